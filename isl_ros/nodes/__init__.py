@@ -1,0 +1,1 @@
+"""ROS 2 nodes: thin event-driven shells around the isl_ros library."""

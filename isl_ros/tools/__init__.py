@@ -1,0 +1,1 @@
+"""Command-line tools (learn, evaluate, batch, launch_graph, the ros2 shim)."""
