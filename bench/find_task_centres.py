@@ -1,0 +1,41 @@
+"""Search a centre configuration per Table 1 task so that the whole grid is
+reachable by IK and every target is open-loop stable (used once to choose
+``isl_ros.targets.TABLE1`` centres; rerun to check them)."""
+import sys
+import numpy as np
+from dataclasses import replace
+from isl_ros.sim.robots import load_spec
+from isl_ros.sim.ground_truth import GroundTruth
+from isl_ros.targets import TABLE1, task_targets
+
+
+def score(task, g, s):
+    ts = task_targets(task, g, s.lower, s.upper)
+    unstable = sum(not g.is_stable(q) for q in np.vstack([ts.train_q, ts.test_q]))
+    margin = min(np.min(ts.train_q - s.lower), np.min(s.upper - ts.train_q))
+    return ts.ik_residual_m, unstable, margin
+
+
+def main(names):
+    rng = np.random.default_rng(1)
+    for name in names:
+        task = TABLE1[name]
+        s = load_spec(task.robot)
+        g = GroundTruth(s)
+        best = None
+        cands = [np.array(task.centre_q)] + [rng.uniform(s.lower + 0.2, s.upper - 0.2) for _ in range(300)]
+        for q in cands:
+            if not g.is_stable(q):
+                continue
+            t = replace(task, centre_q=tuple(np.round(q, 3)))
+            res, uns, margin = score(t, g, s)
+            key = (res > 1e-6, uns, -margin)
+            if best is None or key < best[0]:
+                best = (key, t.centre_q, res, uns, margin)
+            if res < 1e-6 and uns == 0 and margin > 0.3:
+                break
+        print(name, 'centre_q =', best[1], 'ik residual', best[2], 'unstable', best[3], 'margin', round(best[4], 3), flush=True)
+
+
+if __name__ == '__main__':
+    main(sys.argv[1:] or list(TABLE1))

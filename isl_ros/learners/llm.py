@@ -1,0 +1,174 @@
+"""Local Linear Map (LLM) as used by online Goal Babbling.
+
+Rolf, Steil, Gienger (2011) "Online goal babbling for rapid bootstrapping of
+inverse models in high dimensions"; paper Sec. III-A (the incremental learner
+of Alg. 1).  K prototypes with centre c_k, offset b_k and matrix W_k::
+
+    psi_k(q) = exp(-|q - c_k|^2 / (2 sigma^2)) / sum_j exp(-|q - c_j|^2 / (2 sigma^2))
+    G_hat(q) = sum_k psi_k(q) (b_k + W_k (q - c_k))
+
+With no prototype the map answers the constant ``tau_home`` for every q
+(Alg. 1 line 2).  ``partial_fit`` processes the rows one after the other: if
+the input is farther than ``radius`` from all centres (and fewer than
+``max_prototypes`` exist) a prototype is inserted at it, with b = G_hat(q) (the
+current prediction, so the output at q does not jump) and W = sum_k psi_k W_k
+(the activation-weighted local slope; the full Jacobian including dpsi/dq was
+tried and inflates W where neighbouring prototypes disagree); then one gradient step on E = w |tau - G_hat(q)|^2 (paper Eq. 4)::
+
+    b_k += eta w psi_k e,     W_k += eta w psi_k e (q - c_k)^T,   e = tau - G_hat(q)
+"""
+import numpy as np
+
+from . import _persist
+
+KIND = 'llm'
+
+
+class LocalLinearMap:
+    """Online LLM regressor: rows of X are configurations q [rad], rows of y torques tau [Nm].
+
+    Parameters: ``n_joints`` input dimension; ``n_outputs`` (default n_joints);
+    ``radius`` insertion distance [rad]; ``sigma`` Gaussian width (default
+    radius/2); ``learning_rate`` eta of the gradient step (0 < eta <= 1);
+    ``tau_home`` initial constant output (default zeros); ``max_prototypes``.
+    """
+
+    kind = KIND
+
+    def __init__(self, n_joints, n_outputs=None, radius=0.3, sigma=None, learning_rate=0.5,
+                 tau_home=None, max_prototypes=2000):
+        self.n_joints = int(n_joints)
+        self.n_outputs = self.n_joints if n_outputs is None else int(n_outputs)
+        if self.n_joints < 1 or self.n_outputs < 1:
+            raise ValueError('n_joints and n_outputs must be >= 1')
+        self.radius = float(radius)
+        self.sigma = self.radius / 2.0 if sigma is None else float(sigma)
+        self.learning_rate = float(learning_rate)
+        self.max_prototypes = int(max_prototypes)
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            raise ValueError(f'radius must be > 0, got {radius}')
+        if not (np.isfinite(self.sigma) and self.sigma > 0):
+            raise ValueError(f'sigma must be > 0, got {sigma}')
+        if not (0 < self.learning_rate <= 1):
+            raise ValueError(f'learning_rate must be in (0, 1], got {learning_rate}')
+        if self.max_prototypes < 1:
+            raise ValueError('max_prototypes must be >= 1')
+        self.tau_home = (np.zeros(self.n_outputs) if tau_home is None
+                         else _persist.check_vector(tau_home, self.n_outputs, 'tau_home'))
+        n, m = self.n_joints, self.n_outputs
+        self.centers_ = np.empty((0, n))
+        self.offsets_ = np.empty((0, m))
+        self.matrices_ = np.empty((0, m, n))
+        self.n_samples_seen_ = 0
+
+    # -- model ---------------------------------------------------------------
+    @property
+    def n_prototypes(self):
+        return self.centers_.shape[0]
+
+    def _activations(self, X):
+        """Normalised Gaussian activations psi (N, K), computed stably."""
+        d2 = ((X[:, None, :] - self.centers_[None, :, :]) ** 2).sum(axis=2)
+        a = -d2 / (2.0 * self.sigma ** 2)
+        a -= a.max(axis=1, keepdims=True)
+        e = np.exp(a)
+        return e / e.sum(axis=1, keepdims=True)
+
+    def _predict(self, X):
+        if self.n_prototypes == 0:
+            return np.tile(self.tau_home, (X.shape[0], 1))
+        psi = self._activations(X)
+        K, m, n = self.matrices_.shape
+        const = self.offsets_ - np.einsum('kmn,kn->km', self.matrices_, self.centers_)
+        Wmix = (psi @ self.matrices_.reshape(K, m * n)).reshape(-1, m, n)
+        return psi @ const + np.einsum('imn,in->im', Wmix, X)
+
+    def predict(self, X):
+        """Torques for configurations X (N, n) -> (N, m); a 1-D q gives a 1-D tau."""
+        X = np.asarray(X, dtype=float)
+        if X.ndim == 1:
+            return self._predict(_persist.check_X(X[None, :], self.n_joints))[0]
+        return self._predict(_persist.check_X(X, self.n_joints))
+
+    def jacobian(self, q):
+        """dG_hat/dq at one configuration q, shape (m, n)."""
+        q = _persist.check_X(np.asarray(q, dtype=float)[None, :], self.n_joints)[0]
+        return self._jacobian(q)
+
+    def _jacobian(self, q):
+        if self.n_prototypes == 0:
+            return np.zeros((self.n_outputs, self.n_joints))
+        psi = self._activations(q[None, :])[0]
+        diff = q - self.centers_
+        local = self.offsets_ + np.einsum('kmn,kn->km', self.matrices_, diff)  # f_k(q)
+        grad_logit = -diff / self.sigma ** 2                                      # (K, n)
+        dpsi = psi[:, None] * (grad_logit - psi @ grad_logit)                     # dpsi_k/dq
+        return np.einsum('k,kmn->mn', psi, self.matrices_) + local.T @ dpsi
+
+    def _insert(self, q):
+        tau = self._predict(q[None, :])[0]
+        if self.n_prototypes:
+            psi = self._activations(q[None, :])[0]
+            J = np.einsum('k,kmn->mn', psi, self.matrices_)
+        else:
+            J = np.zeros((self.n_outputs, self.n_joints))
+        self.centers_ = np.vstack([self.centers_, q[None, :]])
+        self.offsets_ = np.vstack([self.offsets_, tau[None, :]])
+        self.matrices_ = np.concatenate([self.matrices_, J[None]], axis=0)
+
+    def partial_fit(self, X, y, sample_weight=None):
+        """One online pass over the rows (Eq. 4 gradient step per sample); returns self."""
+        X, y, w = _persist.check_fit_args(X, y, sample_weight, self.n_joints, self.n_outputs)
+        eta = self.learning_rate
+        for q, tau, wi in zip(X, y, w):
+            self.n_samples_seen_ += 1
+            if wi == 0.0:          # a zero-weight sample changes nothing (no insertion either)
+                continue
+            if self.n_prototypes < self.max_prototypes:
+                if self.n_prototypes == 0 or np.min(
+                        np.linalg.norm(self.centers_ - q, axis=1)) > self.radius:
+                    self._insert(q)
+            psi = self._activations(q[None, :])[0]
+            err = tau - self._predict(q[None, :])[0]
+            g = eta * wi * psi                                   # (K,)
+            self.offsets_ += g[:, None] * err[None, :]
+            self.matrices_ += g[:, None, None] * err[None, :, None] * (q - self.centers_)[:, None, :]
+        return self
+
+    # -- persistence ---------------------------------------------------------
+    def get_params(self):
+        return {'n_joints': self.n_joints, 'n_outputs': self.n_outputs, 'radius': self.radius,
+                'sigma': self.sigma, 'learning_rate': self.learning_rate,
+                'tau_home': self.tau_home.tolist(), 'max_prototypes': self.max_prototypes}
+
+    def save(self, path, meta=None):
+        """Write the model atomically to ``path`` (npz + JSON header with ``meta``)."""
+        _persist.save_npz(path, KIND, self.get_params(), meta, {
+            'centers': self.centers_, 'offsets': self.offsets_, 'matrices': self.matrices_,
+            'n_samples_seen': np.array(self.n_samples_seen_)})
+        self.meta = dict(meta or {})
+
+    @classmethod
+    def load(cls, path):
+        """Read a model written by :meth:`save`; ``.meta`` holds the stored meta dict."""
+        header, arrays = _persist.read_npz(path, KIND)
+        return cls._from_parts(path, header, arrays)
+
+    @classmethod
+    def _from_parts(cls, path, header, arrays):
+        try:
+            model = cls(**header['hyper'])
+        except (TypeError, ValueError, KeyError) as exc:
+            raise ValueError(f'{path}: corrupt hyper-parameters ({exc})') from None
+        n, m = model.n_joints, model.n_outputs
+        _persist.require_arrays(path, arrays, {'centers': (None, n), 'offsets': (None, m),
+                                               'matrices': (None, m, n), 'n_samples_seen': ()})
+        K = arrays['centers'].shape[0]
+        if arrays['offsets'].shape[0] != K or arrays['matrices'].shape[0] != K:
+            raise ValueError(f'{path}: corrupt learner file (inconsistent prototype counts)')
+        model.centers_ = arrays['centers'].astype(float)
+        model.offsets_ = arrays['offsets'].astype(float)
+        model.matrices_ = arrays['matrices'].astype(float)
+        model.n_samples_seen_ = int(arrays['n_samples_seen'])
+        model.meta = header.get('meta', {})
+        return model

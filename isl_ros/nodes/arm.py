@@ -1,0 +1,306 @@
+"""The simulated arm as a ROS 2 node (contract: msgs_doc/arm.md).
+
+Torque commands in (ros2_control JointGroupEffortController convention),
+joint states, sim clock and diagnostics out, plus a fast settle service
+(``/arm/settle_request`` -> ``/arm/settled``) for sample-hungry learners.
+Physics runs from timers only; pybullet lives in :mod:`isl_ros.sim.arm_sim`.
+"""
+import math
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from isl_ros.nodes.common import (BadMessage, ParameterError, RejectCounter, declare, decode_rows,
+                                  encode_rows, require, run_node)
+from isl_ros.sim import arm_sim
+from isl_ros.sim.arm_sim import ArmSim
+from isl_ros.sim.robots import ROBOTS, load_spec
+
+SETTLE_REQUEST = 'isl_ros/settle_request/v1'
+SETTLED = 'isl_ros/settled/v1'
+CMD_TOPIC = '/effort_controller/commands'
+FREE_RUN_BATCH_WALL = 0.002   # s of wall time per physics timer tick when rtf = 0
+QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+QOS_SETTLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+
+
+def _stamp(t):
+    sec = math.floor(t)
+    return Time(sec=int(sec), nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
+
+
+class ArmNode(Node):
+    """Torque-controlled simulated arm (pybullet DIRECT)."""
+
+    def __init__(self, **kwargs):
+        kwargs.setdefault('node_name', 'arm')
+        super().__init__(**kwargs)
+        try:
+            self._setup()
+        except ParameterError:
+            self.destroy_node()
+            raise
+
+    # -- parameters ------------------------------------------------------
+    def _dyn(self, name, default, description):
+        """Declare a dynamically typed parameter (so 0 and 0.0, [] and [1.0] all work)."""
+        desc = ParameterDescriptor(description=description, dynamic_typing=True)
+        return self.declare_parameter(name, default, desc).value
+
+    def _num(self, name, default, description, check, message):
+        value = self._dyn(name, default, description)
+        require(isinstance(value, (int, float)) and not isinstance(value, bool)
+                and math.isfinite(value) and check(value), name, f'{message} (got {value!r})')
+        return float(value)
+
+    def _list(self, name, description):
+        value = self._dyn(name, [], description)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = [float(value)]
+        require(isinstance(value, (list, tuple, bytes)) or hasattr(value, '__len__'), name,
+                f'must be a list of numbers (got {value!r})')
+        try:
+            arr = np.asarray(list(value), dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"parameter '{name}': must be a list of numbers (got {value!r})") from None
+        require(np.all(np.isfinite(arr)), name, 'values must be finite')
+        return arr
+
+    def _setup(self):
+        robot = declare(self, 'robot', '2r', f'robot model: one of {", ".join(sorted(ROBOTS))} (ignored if urdf is set)')
+        urdf = declare(self, 'urdf', '', 'path to a URDF to simulate instead of a built-in robot ("" = use robot)')
+        rtf = self._num('real_time_factor', 1.0, 'sim seconds per wall second; 0 = as fast as possible',
+                        lambda v: v >= 0, 'must be >= 0')
+        rate = self._num('physics_rate', 0.0, 'physics steps per sim second [Hz]; 0 = robot default',
+                         lambda v: v == 0 or 1.0 <= v <= 100000.0, 'must be 0 (default) or in [1, 1e5] Hz')
+        pub_rate = self._num('publish_rate', 50.0, '/joint_states and /clock rate in sim time [Hz]',
+                             lambda v: v > 0, 'must be > 0')
+        limits = self._list('torque_limits', 'per-joint torque limits [Nm]; [] = URDF effort limits')
+        damping = self._list('damping', 'viscous joint damping [Nm s/rad], scalar or per joint; [] or < 0 = robot default')
+        friction = self._num('friction', 0.0, 'joint friction torque f [Nm] (arm holds where |tau - G(q)| <= f)',
+                             lambda v: v >= 0, 'must be >= 0')
+        home = self._list('home', 'home configuration [rad]; [] = robot default')
+        self.vel_tol = self._num('settle_vel_tol', arm_sim.DEFAULT_VEL_TOL,
+                                 'settle: every |qd| below this [rad/s] counts as still', lambda v: v > 0, 'must be > 0')
+        self.hold_time = self._num('settle_hold_time', arm_sim.DEFAULT_HOLD_TIME,
+                                   'settle: still for this long [sim s] = settled', lambda v: v >= 0, 'must be >= 0')
+        self.max_time = self._num('settle_max_time', arm_sim.DEFAULT_MAX_TIME,
+                                  'settle: give up (timeout) after this long [sim s]', lambda v: v > 0, 'must be > 0')
+
+        if urdf:
+            try:
+                spec = load_spec(robot=None, urdf=urdf)
+            except ValueError as exc:
+                raise ParameterError(f"parameter 'urdf': {exc}") from None
+        else:
+            require(robot in ROBOTS, 'robot', f'unknown robot {robot!r}; known: {", ".join(sorted(ROBOTS))}')
+            spec = load_spec(robot)
+        n = spec.n
+        if home.size:
+            try:
+                spec = load_spec(robot=spec.name if not urdf else None, urdf=urdf or None, home=home)
+            except ValueError as exc:
+                raise ParameterError(f"parameter 'home': {exc}") from None
+        require(limits.size in (0, n) and np.all(limits > 0), 'torque_limits',
+                f'must be empty or {n} positive values (got {limits.tolist()})')
+        if damping.size == 0 or np.any(damping < 0):
+            damping = None
+        else:
+            require(damping.size in (1, n), 'damping', f'must be empty, a scalar or {n} values')
+        try:
+            self.sim = ArmSim(spec, physics_rate=rate or None, damping=damping, friction=friction,
+                              torque_limits=limits if limits.size else None)
+        except ValueError as exc:
+            name = 'urdf' if urdf else 'robot'
+            raise ParameterError(f"parameter '{name}': {exc}") from None
+        self.spec = spec
+        self.n = n
+        self.rtf = rtf
+        self.pub_period = 1.0 / pub_rate
+        self.rejects = RejectCounter(self)
+        self.cmd_received = 0
+        self.clamped_count = 0
+        self.settle_requests = 0
+        self.settle_rows = 0
+        self.limit_hits = 0
+        self._next_pub = 0.0
+        self._last_clamped = np.zeros(n, dtype=bool)
+
+        self.pub_js = self.create_publisher(JointState, '/joint_states', QOS)
+        self.pub_clock = self.create_publisher(Clock, '/clock', QOS)
+        self.pub_settled = self.create_publisher(Float64MultiArray, '/arm/settled', QOS_SETTLE)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', QOS)
+        self.create_subscription(Float64MultiArray, CMD_TOPIC, self._on_command, QOS)
+        self.create_subscription(Float64MultiArray, '/arm/settle_request', self._on_settle, QOS_SETTLE)
+        self.create_subscription(Float64MultiArray, '/arm/reset', self._on_reset, QOS)
+
+        self._rebase()
+        self._diag_wall, self._diag_sim = time.monotonic(), self.sim.time
+        if rtf > 0:
+            period = min(0.02, max(0.001, self.pub_period / rtf))
+        else:
+            period = 0.001
+            self._batch = 64
+        self.create_timer(period, self._on_physics)
+        self.create_timer(1.0, self._on_diagnostics)
+        self.get_logger().info(
+            f'arm {spec.name}: {n} joints {list(spec.joint_names)}, physics {self.sim.physics_rate:g} Hz, '
+            f'rtf {rtf:g}, friction {friction:g} Nm')
+        self._publish_state()
+
+    # -- physics ---------------------------------------------------------
+    def _rebase(self):
+        self._wall0 = time.monotonic()
+        self._sim0 = self.sim.time
+
+    def _on_physics(self):
+        sim = self.sim
+        if self.rtf > 0:
+            target = self._sim0 + self.rtf * (time.monotonic() - self._wall0)
+            k = int((target - sim.time) * sim.physics_rate + 1e-9)
+            max_k = int(sim.physics_rate * 0.5) + 1
+            if k > max_k:            # cannot keep up: drop the backlog instead of spiralling
+                k = max_k
+                self._rebase()
+            if k <= 0:
+                return
+        else:
+            t0 = time.perf_counter()
+            sim.step(self._batch)
+            dt = time.perf_counter() - t0
+            # adapt the batch so one tick costs about FREE_RUN_BATCH_WALL
+            self._batch = int(min(5000, max(8, self._batch * FREE_RUN_BATCH_WALL / max(dt, 1e-6))))
+            k = 0
+        if k:
+            sim.step(k)
+        if sim.time + 1e-12 >= self._next_pub:
+            self._publish_state()
+
+    def _publish_state(self):
+        q, qd = self.sim.state()
+        stamp = _stamp(self.sim.time)
+        js = JointState()
+        js.header.stamp = stamp
+        js.name = list(self.spec.joint_names)
+        js.position = q.tolist()
+        js.velocity = qd.tolist()
+        js.effort = self.sim.tau.tolist()
+        self.pub_js.publish(js)
+        self.pub_clock.publish(Clock(clock=stamp))
+        self._next_pub = self.sim.time + self.pub_period
+
+    # -- inputs ----------------------------------------------------------
+    def _apply(self, tau):
+        applied, clamped = self.sim.set_torque(tau)
+        if clamped.any():
+            self.clamped_count += 1
+            self.get_logger().warning(
+                f'torque clamped to limits on joints {np.flatnonzero(clamped).tolist()} (#{self.clamped_count})',
+                throttle_duration_sec=2.0)
+        self._last_clamped = clamped
+        return applied, clamped
+
+    def _on_command(self, msg):
+        data = np.asarray(msg.data, dtype=float)
+        if data.shape != (self.n,):
+            self.rejects.reject(CMD_TOPIC, f'expected {self.n} values, got {data.size}')
+            return
+        if not np.all(np.isfinite(data)):
+            self.rejects.reject(CMD_TOPIC, 'NaN or infinite value')
+            return
+        self.cmd_received += 1
+        self._apply(data)
+
+    def _on_settle(self, msg):
+        try:
+            rows = decode_rows(msg, SETTLE_REQUEST, columns=1 + self.n)
+        except BadMessage as exc:
+            self.rejects.reject('/arm/settle_request', str(exc))
+            return
+        self.settle_requests += 1
+        n = self.n
+        out = np.empty((len(rows), 4 + 3 * n))
+        for i, row in enumerate(rows):
+            self._apply(row[1:])
+            r = self.sim.settle(self.sim.tau, vel_tol=self.vel_tol, hold_time=self.hold_time,
+                                max_time=self.max_time)
+            if r.status == 'joint_limit':
+                self.limit_hits += 1
+            out[i, :4] = (row[0], r.code, float(self._last_clamped.any()), self.sim.time)
+            out[i, 4:4 + n] = r.q
+            out[i, 4 + n:4 + 2 * n] = r.qd
+            out[i, 4 + 2 * n:] = r.tau_applied
+            self._publish_state()
+        self.settle_rows += len(rows)
+        if len(rows):
+            self.pub_settled.publish(encode_rows(SETTLED, out))
+        self._rebase()
+
+    def _on_reset(self, msg):
+        data = np.asarray(msg.data, dtype=float)
+        if data.size == 0:
+            q = self.spec.home
+        elif data.shape != (self.n,) or not np.all(np.isfinite(data)):
+            self.rejects.reject('/arm/reset', f'expected 0 or {self.n} finite values, got {data.size}')
+            return
+        elif np.any(data < self.sim.lower) or np.any(data > self.sim.upper):
+            self.rejects.reject('/arm/reset', 'configuration outside the joint limits')
+            return
+        else:
+            q = data
+        self.sim.reset(q)
+        self._rebase()
+        self._publish_state()
+
+    # -- diagnostics -----------------------------------------------------
+    def _on_diagnostics(self):
+        now, sim_t = time.monotonic(), self.sim.time
+        rtf_achieved = (sim_t - self._diag_sim) / max(now - self._diag_wall, 1e-9)
+        self._diag_wall, self._diag_sim = now, sim_t
+        at_limit = self.sim.at_limit()
+        st = DiagnosticStatus()
+        st.name = f'{self.get_name()}: arm'
+        st.hardware_id = self.spec.name
+        if at_limit.any():
+            st.level = DiagnosticStatus.WARN
+            st.message = f'joints at limit: {[self.spec.joint_names[i] for i in np.flatnonzero(at_limit)]}'
+        elif self._last_clamped.any():
+            st.level = DiagnosticStatus.WARN
+            st.message = 'last torque command was clamped'
+        else:
+            st.level = DiagnosticStatus.OK
+            st.message = 'ok'
+        values = {
+            'commands_received': self.cmd_received,
+            'commands_rejected': self.rejects.total,
+            'clamped_count': self.clamped_count,
+            'joints_at_limit': ','.join(self.spec.joint_names[i] for i in np.flatnonzero(at_limit)),
+            'joints_at_limit_count': int(at_limit.sum()),
+            'settle_requests': self.settle_requests,
+            'settle_rows': self.settle_rows,
+            'settle_joint_limit_hits': self.limit_hits,
+            'sim_time': f'{sim_t:.6f}',
+            'real_time_factor_target': self.rtf,
+            'real_time_factor_achieved': f'{rtf_achieved:.3f}',
+        }
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = _stamp(sim_t)
+        arr.status = [st]
+        self.pub_diag.publish(arr)
+
+
+def main(args=None):
+    return run_node(ArmNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

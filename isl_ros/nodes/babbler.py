@@ -1,0 +1,382 @@
+"""babbler node: modified online Goal Babbling (Alg. 1) or Direction Sampling (Alg. 2).
+
+An event-driven shell around :mod:`isl_ros.goal_babbling` /
+:mod:`isl_ros.direction_sampling`: every step is a chain of callbacks
+
+  next target q*  →  /isl/predict_request  →  Ĝ(q*) from the learner
+  →  τ+ = Ĝ(q*) + σ(q*, t), moved into the SST (Alg. 1 l. 13-17)
+  →  /arm/settle_request  →  settled q+ from the arm (l. 18)
+  →  w_dir (Eq. 3)  →  /isl/samples to the learner (l. 20)
+
+Before babbling, the arm is sent home (τ_home, observing q_home) and the SST is
+explored by a random walk in torque space (:mod:`isl_ros.sst_exploration`)
+unless an SST arrives on the latched ``/isl/sst`` (e.g. from a resumed model).
+Topic contracts: ``msgs_doc/learning.md``.
+"""
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from isl_ros.nodes.common import (BadMessage, RejectCounter, declare, decode_rows,
+                                  encode_rows, require, run_node)
+from isl_ros.nodes.learner import (LATCHED, RELIABLE, REPLY_SCHEMA, REQUEST_SCHEMA,
+                                   SAMPLE_SCHEMA, SST_SCHEMA)
+
+SETTLE_REQUEST_SCHEMA = 'isl_ros/settle_request/v1'
+SETTLED_SCHEMA = 'isl_ros/settled/v1'
+STATUS = {0: 'settled', 1: 'joint_limit', 2: 'timeout'}
+
+
+class BabblerNode(Node):
+    """Drives the arm through Alg. 1 / Alg. 2 and streams samples to the learner."""
+
+    def __init__(self, **kwargs):
+        kwargs.setdefault('node_name', 'babbler')
+        super().__init__(**kwargs)
+        d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        p = self.p = {}
+        p['mode'] = d('mode', 'goal_babbling', "'goal_babbling' (Alg. 1, needs goals) or "
+                      "'direction_sampling' (Alg. 2, no goals)")
+        p['goals'] = d('goals', [0.0], 'Goal configurations Q* (rad), flattened row by row '
+                       '(n_goals x n_joints values); required for goal_babbling')
+        p['n_joints'] = d('n_joints', 0, 'Number of joints; 0 = from the arm\'s first settled reply')
+        p['tau_home'] = d('tau_home', [0.0], 'Torque that holds the home posture (Alg. 1 input); '
+                          'one value per joint or one for all. 0 = the arm hangs at rest')
+        p['L'] = d('L', 10, 'Intermediate targets per path between goals (Alg. 1 l. 5)')
+        p['p_home'] = d('p_home', 0.0001, 'Probability of choosing the home posture as the next target')
+        p['noise_amplitude'] = d('noise_amplitude', 0.05, 'Exploratory noise σ(q*, t): stationary std of the '
+                                 'random linear map\'s offset, as a fraction of the SST\'s torque range')
+        p['noise_slope'] = d('noise_slope', 0.05, 'Exploratory noise: stationary std of the slope (per rad) as '
+                             'a fraction of the SST\'s torque range')
+        p['noise_step'] = d('noise_step', 0.1, 'Exploratory noise: relative step δ of the variance-preserving '
+                            'random walk of its parameters')
+        p['epsilon'] = d('epsilon', 0.05, 'Direction Sampling step width ε (rad, Eq. 5)')
+        p['lower'] = d('lower', [0.0], 'Direction Sampling: lower joint limits for targets (rad); [0] = -pi')
+        p['upper'] = d('upper', [0.0], 'Direction Sampling: upper joint limits for targets (rad); [0] = +pi')
+        p['max_samples'] = d('max_samples', 0, 'Stop after this many samples sent to the learner; 0 = never')
+        p['sst_samples'] = d('sst_samples', 300, 'Valid torques to collect while exploring the SST')
+        p['sst_torque_box'] = d('sst_torque_box', [10.0], 'Exploration box |τ_j| <= box_j (Nm) for the SST '
+                                'random walk; one value per joint or one for all')
+        p['sst_step'] = d('sst_step', 0.1, 'SST random-walk step as a fraction of the torque box')
+        p['learn_from_sst'] = d('learn_from_sst', True, 'Also send the SST exploration\'s settled (τ, q) '
+                                'pairs to the learner as samples (weight 1)')
+        p['use_latched_sst'] = d('use_latched_sst', True, 'Skip SST exploration if an SST arrives on /isl/sst '
+                                 'within sst_wait seconds (resuming)')
+        p['sst_wait'] = d('sst_wait', 0.5, 'Seconds to wait for a latched SST before exploring')
+        p['reply_timeout'] = d('reply_timeout', 2.0, 'Seconds before an unanswered request is sent again')
+        p['seed'] = d('seed', 0, 'Random seed (noise, goal order, exploration)')
+        self._validate()
+
+        self.rng = np.random.default_rng(p['seed'])
+        self.rejects = RejectCounter(self)
+        self.pub_settle = self.create_publisher(Float64MultiArray, '/arm/settle_request', RELIABLE)
+        self.pub_predict = self.create_publisher(Float64MultiArray, '/isl/predict_request', RELIABLE)
+        self.pub_samples = self.create_publisher(Float64MultiArray, '/isl/samples', RELIABLE)
+        self.pub_sst = self.create_publisher(Float64MultiArray, '/isl/sst', LATCHED)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(Float64MultiArray, '/arm/settled', self._on_settled, RELIABLE)
+        self.create_subscription(Float64MultiArray, '/isl/predict_reply', self._on_reply, RELIABLE)
+        self.create_subscription(Float64MultiArray, '/isl/sst', self._on_sst, LATCHED)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10)
+
+        self.state = 'wait_graph'
+        self.n = p['n_joints'] or None
+        self.next_id = 1
+        self.outstanding = None      # (kind, id, message, t_sent, callback)
+        self.seq = 0                 # last sample sequence number sent
+        self.counts = {'samples': 0, 'settles': 0, 'joint_limit': 0, 'timeouts': 0, 'moved_to_sst': 0,
+                       'resent': 0, 'sst_valid': 0, 'sst_invalid': 0}
+        self.sst = None
+        self.scheme = None
+        self.q_home = None
+        self.t_start = time.monotonic()
+        self.t_babble = None
+        self._sst_wait_until = None
+        self.create_timer(0.02, self._tick)
+        self.create_timer(0.5, self._publish_diagnostics)
+
+    # ------------------------------------------------------------ parameters
+    def _validate(self):
+        p = self.p
+        require(p['mode'] in ('goal_babbling', 'direction_sampling'), 'mode',
+                f"must be 'goal_babbling' or 'direction_sampling', got '{p['mode']}'")
+        require(p['L'] >= 1, 'L', 'must be >= 1')
+        require(0 <= p['p_home'] <= 1, 'p_home', 'must be a probability')
+        require(p['max_samples'] >= 0, 'max_samples', 'must be >= 0')
+        require(p['sst_samples'] >= 0, 'sst_samples', 'must be >= 0')
+        require(p['epsilon'] > 0, 'epsilon', 'must be > 0')
+        require(p['reply_timeout'] > 0, 'reply_timeout', 'must be > 0')
+        for k in ('noise_amplitude', 'noise_slope', 'noise_step', 'sst_step'):
+            require(np.isfinite(p[k]) and p[k] >= 0, k, 'must be finite and >= 0')
+        for k in ('goals', 'tau_home', 'sst_torque_box', 'lower', 'upper'):
+            require(all(np.isfinite(p[k])), k, 'must be finite')
+        require(all(b > 0 for b in p['sst_torque_box']), 'sst_torque_box', 'must be > 0')
+        if p['mode'] == 'goal_babbling':
+            require(len(p['goals']) > 1, 'goals', 'goal_babbling needs goal configurations')
+        if p['n_joints']:
+            self._check_sizes(p['n_joints'])
+
+    def _per_joint(self, name, n):
+        v = np.asarray(self.p[name], dtype=float)
+        if v.size == 1:
+            return np.full(n, v[0])
+        require(v.size == n, name, f'needs 1 or {n} values, got {v.size}')
+        return v
+
+    def _check_sizes(self, n):
+        if self.p['mode'] == 'goal_babbling':
+            require(len(self.p['goals']) % n == 0, 'goals',
+                    f'{len(self.p["goals"])} values is not a multiple of {n} joints')
+        for k in ('tau_home', 'sst_torque_box'):
+            self._per_joint(k, n)
+
+    # ---------------------------------------------------------- request plumbing
+    def _send(self, kind, rows, callback):
+        rid = self.next_id
+        self.next_id += 1
+        rows = np.atleast_2d(rows)
+        rows[:, 0] = rid
+        if kind == 'settle':
+            msg, pub = encode_rows(SETTLE_REQUEST_SCHEMA, rows), self.pub_settle
+        else:
+            msg, pub = encode_rows(REQUEST_SCHEMA, rows), self.pub_predict
+        self.outstanding = (kind, rid, msg, time.monotonic(), callback)
+        pub.publish(msg)
+
+    def _settle(self, tau, callback):
+        self._send('settle', np.concatenate([[0.0], tau]), callback)
+
+    def _predict(self, q, callback):
+        self._send('predict', np.concatenate([[0.0, float(self.seq)], q]), callback)
+
+    def _take(self, kind, rid):
+        if self.outstanding is None or self.outstanding[0] != kind or self.outstanding[1] != rid:
+            return None
+        cb = self.outstanding[4]
+        self.outstanding = None
+        return cb
+
+    def _on_settled(self, msg):
+        try:
+            rows = decode_rows(msg, SETTLED_SCHEMA)
+            n = (rows.shape[1] - 4) // 3
+            if n < 1 or rows.shape[1] != 4 + 3 * n:
+                raise BadMessage(f'{rows.shape[1]} columns is not 4 + 3n')
+            if n != self.n:
+                raise BadMessage(f'{n} joints, expected {self.n}')
+            status = int(rows[0, 1])
+            if status not in STATUS:
+                raise BadMessage(f'unknown status code {status}')
+        except BadMessage as exc:
+            self.rejects.reject('/arm/settled', str(exc))
+            return
+        cb = self._take('settle', int(rows[0, 0]))
+        if cb is None:
+            return  # a reply to somebody else's request, or a stale one
+        r = rows[0]
+        self.counts['settles'] += 1
+        cb(STATUS[status], r[4:4 + n].copy(), r[4 + 2 * n:4 + 3 * n].copy(), bool(r[2]))
+
+    def _on_reply(self, msg):
+        try:
+            rows = decode_rows(msg, REPLY_SCHEMA)
+            if self.n is not None and rows.shape[1] != 1 + self.n:
+                raise BadMessage(f'{rows.shape[1] - 1} torques, expected {self.n}')
+        except BadMessage as exc:
+            self.rejects.reject('/isl/predict_reply', str(exc))
+            return
+        cb = self._take('predict', int(rows[0, 0]))
+        if cb is not None:
+            cb(rows[0, 1:].copy())
+
+    def _on_sst(self, msg):
+        if self.sst is not None:
+            return
+        try:
+            from isl_ros.sst import SST
+            self.sst = SST(decode_rows(msg, SST_SCHEMA))
+            self.get_logger().info('using the SST received on /isl/sst')
+        except (BadMessage, ValueError) as exc:
+            self.rejects.reject('/isl/sst', str(exc))
+
+    # ----------------------------------------------------------- state machine
+    def _tick(self):
+        if self.outstanding is not None:
+            kind, rid, msg, t0, cb = self.outstanding
+            if time.monotonic() - t0 > self.p['reply_timeout']:
+                self.counts['resent'] += 1
+                self.get_logger().warning(f'no reply to {kind} request {rid}; sending it again',
+                                          throttle_duration_sec=2.0)
+                self.outstanding = (kind, rid, msg, time.monotonic(), cb)
+                (self.pub_settle if kind == 'settle' else self.pub_predict).publish(msg)
+            return
+        if self.state == 'wait_graph':
+            if self.n and self.pub_settle.get_subscription_count() \
+                    and self.pub_predict.get_subscription_count() and self.pub_samples.get_subscription_count():
+                self.state = 'home'
+                self.tau_home = self._per_joint('tau_home', self.n)
+                self._go_home(self._after_first_home)
+        elif self.state == 'wait_sst':
+            if self.sst is not None:
+                self._start_babbling()
+            elif time.monotonic() > self._sst_wait_until:
+                self._start_sst()
+        elif self.state == 'sst':
+            self._sst_step()
+        elif self.state == 'babble':
+            self._babble_step()
+
+    def _on_joint_states(self, msg):
+        if self.n is None and len(msg.position):
+            self.n = len(msg.position)
+            self._check_sizes(self.n)
+
+    def _go_home(self, then):
+        self._settle(self.tau_home, then)
+
+    def _after_first_home(self, status, q, tau, clamped):
+        if status != 'settled':
+            self.get_logger().error(f'tau_home does not hold the arm still ({status}); retrying')
+            self._go_home(self._after_first_home)
+            return
+        self.q_home = q
+        self.get_logger().info(f'home posture q_home = {np.round(q, 4).tolist()}')
+        if self.p['use_latched_sst']:
+            self.state = 'wait_sst'
+            self._sst_wait_until = time.monotonic() + self.p['sst_wait']
+        else:
+            self._start_sst()
+
+    # SST exploration ---------------------------------------------------------
+    def _start_sst(self):
+        from isl_ros.sst_exploration import SSTExploration
+        self.explorer = SSTExploration(self.tau_home, self._per_joint('sst_torque_box', self.n),
+                                       step=self.p['sst_step'], rng=self.rng)
+        self.state = 'sst'
+        self.get_logger().info(f"exploring the SST ({self.p['sst_samples']} valid torques)")
+
+    def _sst_step(self):
+        if self.counts['sst_valid'] >= self.p['sst_samples']:
+            self._finish_sst()
+            return
+        tau = self.explorer.next_torque()
+
+        def done(status, q, tau_applied, clamped):
+            home = self.explorer.observe(tau_applied, status, q)
+            if status == 'settled':
+                self.counts['sst_valid'] += 1
+                if self.p['learn_from_sst']:
+                    self._emit(tau_applied, q, 1.0)
+            else:
+                self.counts['sst_invalid'] += 1
+            if home:
+                self._go_home(lambda *a: None)
+        self._settle(tau, done)
+
+    def _finish_sst(self):
+        from isl_ros.sst import SST
+        try:
+            self.sst = SST(self.explorer.points)
+        except ValueError as exc:
+            self.get_logger().error(f'SST estimate failed ({exc}); exploring more')
+            self.p['sst_samples'] += 50
+            return
+        self.pub_sst.publish(encode_rows(SST_SCHEMA, self.explorer.points))
+        self.get_logger().info(f"SST estimated from {len(self.explorer.points)} torques "
+                               f"({self.counts['sst_invalid']} outside)")
+        self._start_babbling()
+
+    # babbling ----------------------------------------------------------------
+    def _start_babbling(self):
+        from isl_ros.goal_babbling import ExploratoryNoise
+        span = self.sst.span if hasattr(self.sst, 'span') else np.ptp(self.sst.points, axis=0)
+        noise = ExploratoryNoise(self.n, scale_b=self.p['noise_amplitude'] * span,
+                                 scale_A=self.p['noise_slope'] * span, delta=self.p['noise_step'], rng=self.rng)
+        if self.p['mode'] == 'goal_babbling':
+            from isl_ros.goal_babbling import GoalBabbling
+            goals = np.asarray(self.p['goals'], dtype=float).reshape(-1, self.n)
+            self.scheme = GoalBabbling(goals, q_home=self.q_home, tau_home=self.tau_home, L=self.p['L'],
+                                       p_home=self.p['p_home'], noise=noise, sst=self.sst, rng=self.rng)
+        else:
+            from isl_ros.direction_sampling import DirectionSampling
+            lower = self._limits('lower', -np.pi)
+            upper = self._limits('upper', np.pi)
+            self.scheme = DirectionSampling(q_home=self.q_home, tau_home=self.tau_home,
+                                            epsilon=self.p['epsilon'], lower=lower, upper=upper,
+                                            p_home=self.p['p_home'], noise=noise, sst=self.sst, rng=self.rng)
+        self.state = 'babble'
+        self.t_babble = time.monotonic()
+        self.get_logger().info(f"babbling ({self.p['mode']})")
+
+    def _limits(self, name, default):
+        v = np.asarray(self.p[name], dtype=float)
+        if v.size == 1 and v[0] == 0.0:
+            return np.full(self.n, default)
+        return self._per_joint(name, self.n)
+
+    def _babble_step(self):
+        if self.p['max_samples'] and self.counts['samples'] >= self.p['max_samples']:
+            if self.state != 'done':
+                self.state = 'done'
+                self.get_logger().info(f"done: {self.counts['samples']} samples")
+                self._publish_diagnostics()
+            return
+        q_star = self.scheme.next_target()
+        self._predict(q_star, self._on_estimate)
+
+    def _on_estimate(self, tau_hat):
+        tau_plus, moved = self.scheme.command(tau_hat)
+        self.counts['moved_to_sst'] += int(moved)
+        self._settle(tau_plus, self._on_outcome)
+
+    def _on_outcome(self, status, q_plus, tau_applied, clamped):
+        sample = self.scheme.observe(q_plus, status)
+        if status != 'settled':
+            self.counts['joint_limit' if status == 'joint_limit' else 'timeouts'] += 1
+            self._go_home(self._after_home)
+            return
+        if sample is not None:
+            tau_plus, q, w = sample
+            self._emit(tau_applied, q, w)
+
+    def _after_home(self, status, q, tau, clamped):
+        """Back home physically (τ_home) after a dropped sample: babbling restarts from there."""
+        if status == 'settled':
+            self.scheme.reset(q)
+        else:
+            self._go_home(self._after_home)
+
+    def _emit(self, tau, q, w):
+        self.seq += 1
+        self.counts['samples'] += 1
+        self.pub_samples.publish(encode_rows(SAMPLE_SCHEMA, np.concatenate([[self.seq, w], tau, q])))
+
+    # ------------------------------------------------------------ diagnostics
+    def _publish_diagnostics(self):
+        st = DiagnosticStatus(name='isl_ros/babbler', hardware_id='arm')
+        st.level = DiagnosticStatus.OK if not self.rejects.total else DiagnosticStatus.WARN
+        st.message = self.state
+        elapsed = time.monotonic() - (self.t_babble or self.t_start)
+        kv = dict(self.counts)
+        kv.update({'state': self.state, 'mode': self.p['mode'], 'max_samples': self.p['max_samples'],
+                   'samples_per_s': round(self.counts['samples'] / max(elapsed, 1e-9), 1),
+                   'rejected': self.rejects.total})
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in kv.items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
+
+
+NODE_CLASS = BabblerNode
+
+
+def main(args=None):
+    return run_node(BabblerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,115 @@
+"""Evaluate a saved model and write a run's results: metrics.json, CSVs, a table, plots."""
+import csv
+import json
+import os
+
+import numpy as np
+
+from isl_ros.learners import load_learner
+
+
+def _csv(path, header, rows):
+    with open(path, 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def _target_rows(r):
+    rows = []
+    for i in range(len(r['q'])):
+        rows.append([i, *np.round(r['q'][i], 6), *np.round(r['x'][i], 6), *np.round(r['reached_x'][i], 6),
+                     f"{r['task_error_m'][i]:.3e}", f"{r['torque_error_nm'][i]:.3e}",
+                     int(r['stable'][i]), r['status'][i]])
+    return rows
+
+
+def evaluate_model(out, spec, task, targets, ev, model, samples=None):
+    """Metrics of ``model`` on the task's targets and over the joint grid; writes target CSVs."""
+    n = spec.n
+    res_train = ev.evaluate_targets(model.predict, targets.train_q, 'train')
+    res_test = ev.evaluate_targets(model.predict, targets.test_q, 'test')
+    visited = samples[:, 2 + n:] if samples is not None and len(samples) else None
+    grid = ev.torque_rmse_grid(model.predict, visited=visited)
+    header = ['i'] + [f'q{j + 1}' for j in range(n)] + ['x', 'y', 'z', 'reached_x', 'reached_y', 'reached_z',
+                                                          'task_error_m', 'torque_error_nm', 'stable', 'status']
+    _csv(os.path.join(out, 'targets_train.csv'), header, _target_rows(res_train))
+    _csv(os.path.join(out, 'targets_test.csv'), header, _target_rows(res_test))
+    unstable = {r['label']: [int(i) for i in r['unstable_targets']] for r in (res_train, res_test)}
+    metrics = {
+        'robot': spec.name, 'task': task.name, 'n_train_targets': len(targets.train_q),
+        'n_test_targets': len(targets.test_q),
+        'samples': int(len(samples)) if samples is not None else None,
+        'task_rmse_m': res_train['task_rmse_m'], 'test_task_rmse_m': res_test['task_rmse_m'],
+        'task_max_m': float(np.max(res_train['task_error_m'])),
+        'test_task_max_m': float(np.max(res_test['task_error_m'])),
+        'torque_rmse_nm': grid.get('torque_rmse_visited_nm', res_train['torque_rmse_nm']),
+        'torque_rmse_targets_nm': res_train['torque_rmse_nm'],
+        'torque_rmse_test_targets_nm': res_test['torque_rmse_nm'],
+        'torque_rmse_full_range_nm': grid['torque_rmse_full_nm'],
+        'torque_rmse_visited_nm': grid.get('torque_rmse_visited_nm'),
+        'grid_points': grid['grid_points'], 'visited_grid_points': grid.get('visited_grid_points'),
+        'unstable_targets': unstable,
+        'not_settled_targets': {r['label']: [i for i, s in enumerate(r['status']) if s != 'settled']
+                                for r in (res_train, res_test)},
+        'paper': {'train_m': task.paper_train_m, 'test_m': task.paper_test_m, 'samples': task.paper_samples},
+    }
+    return metrics, res_train, res_test
+
+
+def write_report(out, spec, task, targets, ev, model_path, samples, curve, sst_points, run_info=None):
+    """Evaluate the model saved at ``model_path`` and write everything into ``out``."""
+    from isl_ros import plots
+    os.makedirs(out, exist_ok=True)
+    model = load_learner(model_path)
+    metrics, res_train, res_test = evaluate_model(out, spec, task, targets, ev, model, samples)
+    metrics['model'] = os.path.basename(model_path)
+    metrics['run'] = run_info or {}
+    n = spec.n
+    if samples is not None and len(samples):
+        _csv(os.path.join(out, 'samples.csv'),
+             ['seq', 'w'] + [f'tau{j + 1}' for j in range(n)] + [f'q{j + 1}' for j in range(n)],
+             np.asarray(samples).tolist())
+    _csv(os.path.join(out, 'learning_curve.csv'),
+         ['samples', 'task_rmse_train_m', 'task_rmse_test_m', 'torque_rmse_targets_nm', 'wall_s'], curve)
+    with open(os.path.join(out, 'metrics.json'), 'w') as f:
+        json.dump(metrics, f, indent=2, default=float)
+    with open(os.path.join(out, 'table.md'), 'w') as f:
+        f.write(format_table(metrics) + '\n')
+    title = f'{spec.name} {task.name}: {metrics["samples"]} samples'
+    plots.plot_targets(os.path.join(out, 'targets.png'), [res_train, res_test], axes=task.axes, title=title)
+    plots.plot_learning_curve(os.path.join(out, 'learning_curve.png'), curve, title=title,
+                              paper=(task.paper_train_m, task.paper_test_m, task.paper_samples))
+    if sst_points is not None and len(sst_points) > n:
+        applied = np.asarray(samples)[:, 2:2 + n] if samples is not None and len(samples) else None
+        moved = None
+        if applied is not None:
+            from isl_ros.sst import SST
+            verts = SST(sst_points).vertices
+            on_vertex = (np.abs(applied[:, None, :] - verts[None]).max(axis=2) < 1e-12).any(axis=1)
+            moved = applied[on_vertex]
+        plots.plot_sst(os.path.join(out, 'sst.png'), sst_points, applied, moved, title=f'{spec.name}: SST')
+    return metrics
+
+
+def format_table(m):
+    """The run's figures beside the paper's, as a markdown table."""
+    p = m['paper']
+    lines = [
+        f"| {m['robot']} {m['task']} | this run | paper |",
+        '|---|---|---|',
+        f"| samples | {m['samples']} | {p['samples']} |",
+        f"| training error (task RMSE, {m['n_train_targets']} targets) [m] | {m['task_rmse_m']:.2e} | {p['train_m']:.0e} |",
+        f"| testing error (task RMSE, {m['n_test_targets']} targets) [m] | {m['test_task_rmse_m']:.2e} | {p['test_m']:.0e} |",
+        f"| torque RMSE on training targets [Nm] | {m['torque_rmse_targets_nm']:.2e} | - |",
+        f"| torque RMSE, visited region [Nm] | {_f(m.get('torque_rmse_visited_nm'))} | - |",
+        f"| torque RMSE, whole joint range [Nm] | {m['torque_rmse_full_range_nm']:.2e} | - |",
+    ]
+    uns = sum(len(v) for v in m['unstable_targets'].values())
+    if uns:
+        lines.append(f"| targets not holdable open loop (named in metrics.json) | {uns} | - |")
+    return '\n'.join(lines)
+
+
+def _f(v):
+    return '-' if v is None else f'{v:.2e}'

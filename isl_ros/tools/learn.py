@@ -1,0 +1,308 @@
+"""``ros2 run isl_ros learn``: one command to learn an inverse statics model live.
+
+Starts the arm, learner and babbler nodes (separate processes by default, or
+all on one EventsExecutor with ``--in-process``), shows progress (samples,
+samples/s, current error estimate), stops at the sample budget, then evaluates
+the saved model against the simulator's ground truth and writes into ``--out``:
+``model.npz``, ``metrics.json``, ``samples.csv``, ``learning_curve.csv``,
+``targets_train.csv``, ``targets_test.csv``, ``table.md`` and PNG plots.
+
+The monitor in this process is the evaluation side: it may use ground truth
+(to score the learner's answers for the learning curve), the nodes never do.
+"""
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from isl_ros.targets import DEFAULT_TASK, TABLE1
+
+EVAL_ID_BASE = 1_000_000_000
+# Torque that holds the home posture (Alg. 1's input τ_home).  Zero lets the arm
+# hang at rest; the 3R/4R get a small elbow torque so the resting forearm is off
+# the elbow's mechanical stop (a resting arm against a stop is not "settled").
+TAU_HOME = {'2r': [0.0, 0.0], '3r': [0.0, 0.0, 0.6], '4r': [0.0, 0.0, 0.0, 0.6]}
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(prog='ros2 run isl_ros learn', description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--robot', default='2r', help='2r, 3r or 4r (default 2r)')
+    ap.add_argument('--urdf', default='', help='any other URDF (then --goals-from must name a task or a file)')
+    ap.add_argument('--task', default='', help=f'Table 1 row: {", ".join(TABLE1)} (default per robot)')
+    ap.add_argument('--out', required=True, help='output directory')
+    ap.add_argument('--max-samples', type=int, default=5000, help='sample budget (default 5000)')
+    ap.add_argument('--learner', default='llm', choices=['llm', 'trig'], help='regressor (default llm)')
+    ap.add_argument('--mode', default='goal_babbling', choices=['goal_babbling', 'direction_sampling'])
+    ap.add_argument('--in-process', action='store_true', help='all nodes on one executor in this process')
+    ap.add_argument('--seed', type=int, default=0)
+    ap.add_argument('--eval-every', type=int, default=0,
+                    help='samples between learning-curve points (default: budget/20)')
+    ap.add_argument('--sst-samples', type=int, default=200, help='valid torques for the SST estimate')
+    ap.add_argument('--param', action='append', default=[], metavar='NODE.NAME:=VALUE',
+                    help='extra node parameter, e.g. learner.radius:=0.2 (YAML value)')
+    ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    return ap.parse_args(argv)
+
+
+def _yaml_value(text):
+    import yaml
+    return yaml.safe_load(text)
+
+
+def build_params(args, spec, targets):
+    """Parameters of the three nodes for this run."""
+    tau_home = TAU_HOME.get(spec.name, [0.0] * spec.n)
+    box = np.minimum(spec.torque_limits, 50.0).tolist()
+    params = {
+        'arm': {'robot': args.robot, 'urdf': args.urdf, 'real_time_factor': 1.0},
+        'learner': {'learner': args.learner, 'robot': spec.name, 'task': args.task_name, 'n_joints': spec.n,
+                    'joint_names': list(spec.joint_names), 'tau_home': list(map(float, tau_home)),
+                    'model_path': os.path.join(os.path.abspath(args.out), 'model.npz'),
+                    'checkpoint_period': 5.0},
+        'babbler': {'mode': args.mode, 'goals': targets.train_q.ravel().tolist(), 'n_joints': spec.n,
+                    'tau_home': list(map(float, tau_home)), 'max_samples': args.max_samples,
+                    'sst_samples': args.sst_samples, 'sst_torque_box': box, 'seed': args.seed,
+                    'lower': spec.lower.tolist(), 'upper': spec.upper.tolist()},
+    }
+    for item in args.param:
+        key, _, value = item.partition(':=')
+        node, _, name = key.partition('.')
+        if node not in params or not name:
+            raise SystemExit(f'--param {item!r}: expected NODE.NAME:=VALUE with NODE in {list(params)}')
+        params[node][name] = _yaml_value(value)
+    return params
+
+
+class Monitor:
+    """Evaluation-side observer: progress, the learning curve, the sample log."""
+
+    def __init__(self, node, evaluator, targets, n, eval_every, budget, quiet):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from std_msgs.msg import Float64MultiArray
+        from isl_ros.nodes.learner import LATCHED, RELIABLE
+        from isl_ros.nodes.babbler import SETTLE_REQUEST_SCHEMA  # noqa: F401
+        from isl_ros.nodes.common import encode_rows
+        self.node, self.ev, self.targets, self.n = node, evaluator, targets, n
+        self.eval_every, self.budget, self.quiet = eval_every, budget, quiet
+        self.encode_rows = encode_rows
+        self.samples = []
+        self.sst_points = None
+        self.curve = []
+        self.babbler = {}
+        self.learner = {}
+        self.next_eval = eval_every
+        self.pending_eval = None
+        self.t0 = time.monotonic()
+        self.last_print = 0.0
+        self.pub_req = node.create_publisher(Float64MultiArray, '/isl/predict_request', RELIABLE)
+        node.create_subscription(Float64MultiArray, '/isl/samples', self._on_samples, RELIABLE)
+        node.create_subscription(Float64MultiArray, '/isl/predict_reply', self._on_reply, RELIABLE)
+        node.create_subscription(Float64MultiArray, '/isl/sst', self._on_sst, LATCHED)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
+        node.create_timer(0.5, self._progress)
+
+    @property
+    def done(self):
+        return self.babbler.get('state') == 'done' and self.pending_eval is None
+
+    def _on_samples(self, msg):
+        from isl_ros.nodes.common import BadMessage, decode_rows
+        try:
+            self.samples.extend(decode_rows(msg, 'isl_ros/sample/v1').tolist())
+        except BadMessage:
+            return
+        if len(self.samples) >= self.next_eval and self.pending_eval is None:
+            self._request_eval()
+
+    def _on_sst(self, msg):
+        from isl_ros.nodes.common import decode_rows
+        self.sst_points = decode_rows(msg, 'isl_ros/sst/v1')
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            kv = {k.key: k.value for k in st.values}
+            if st.name == 'isl_ros/babbler':
+                self.babbler = kv
+            elif st.name == 'isl_ros/learner':
+                self.learner = kv
+
+    def _request_eval(self):
+        Q = np.vstack([self.targets.train_q, self.targets.test_q])
+        rid = EVAL_ID_BASE + len(self.curve)
+        seq = self.samples[-1][0] if self.samples else -1
+        rows = np.column_stack([np.full(len(Q), rid), np.full(len(Q), seq), Q])
+        self.pending_eval = (rid, len(self.samples))
+        self.pub_req.publish(self.encode_rows('isl_ros/predict_request/v1', rows))
+
+    def _on_reply(self, msg):
+        from isl_ros.nodes.common import BadMessage, decode_rows
+        if self.pending_eval is None:
+            return
+        try:
+            rows = decode_rows(msg, 'isl_ros/predict_reply/v1')
+        except BadMessage:
+            return
+        rid, count = self.pending_eval
+        if int(rows[0, 0]) != rid:
+            return
+        k = len(self.targets.train_q)
+        tau_hat = rows[:, 1:]
+        Q = np.vstack([self.targets.train_q, self.targets.test_q])
+        d, _, status = self.ev.task_errors(Q, tau_hat)
+        ok = np.array([s == 'settled' for s in status])
+        tr = d[:k][ok[:k]]
+        te = d[k:][ok[k:]]
+        G = self.ev.gt.gravity_torque(Q)
+        from isl_ros.metrics import rmse
+        self.curve.append([count, float(np.sqrt(np.mean(tr ** 2))) if len(tr) else np.nan,
+                           float(np.sqrt(np.mean(te ** 2))) if len(te) else np.nan, rmse(tau_hat, G),
+                           time.monotonic() - self.t0])
+        self.pending_eval = None
+        self.next_eval = count + self.eval_every
+        if self.babbler.get('state') == 'done' or (self.budget and count >= self.budget):
+            self.next_eval = float('inf')
+
+    def final_eval_needed(self):
+        return not self.curve or self.curve[-1][0] < len(self.samples)
+
+    def _progress(self):
+        if self.quiet:
+            return
+        s = len(self.samples)
+        el = time.monotonic() - self.t0
+        err = f'train {self.curve[-1][1] * 1e3:.3f} mm, test {self.curve[-1][2] * 1e3:.3f} mm, ' \
+              f'torque {self.curve[-1][3]:.4f} Nm' if self.curve else 'no estimate yet'
+        state = self.babbler.get('state', 'starting')
+        rate = self.babbler.get('samples_per_s', '-')
+        pct = f'{100 * s / self.budget:5.1f}%' if self.budget else ''
+        print(f'[learn {el:7.1f}s] {state:10s} samples {s:7d}/{self.budget} {pct} '
+              f'({rate}/s)  error: {err}', flush=True)
+
+
+def _write_params_file(params, path):
+    import yaml
+    doc = {f'/{node}': {'ros__parameters': p} for node, p in params.items()}
+    with open(path, 'w') as f:
+        yaml.safe_dump(doc, f)
+
+
+def _start_processes(params, domain_id, out):
+    pfile = os.path.join(out, 'params.yaml')
+    _write_params_file(params, pfile)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    procs = {}
+    for node in ('arm', 'learner', 'babbler'):
+        log = open(os.path.join(out, f'{node}.log'), 'w')
+        procs[node] = subprocess.Popen(
+            [sys.executable, '-m', f'isl_ros.nodes.{node}', '--ros-args', '-r', f'__node:={node}',
+             '--params-file', pfile], env=env, stdout=log, stderr=subprocess.STDOUT)
+    return procs
+
+
+def _stop_processes(procs, timeout=10.0):
+    for name in ('babbler', 'learner', 'arm'):
+        p = procs.get(name)
+        if p and p.poll() is None:
+            p.send_signal(signal.SIGINT)
+            try:
+                p.wait(timeout)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def run(args):
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.parameter import Parameter
+
+    from isl_ros.evaluation import Evaluator
+    from isl_ros.sim.robots import load_spec
+    from isl_ros.targets import task_targets
+
+    os.makedirs(args.out, exist_ok=True)
+    spec = load_spec(robot=None if args.urdf else args.robot, urdf=args.urdf or None)
+    task_name = args.task or DEFAULT_TASK.get(spec.name)
+    if task_name not in TABLE1:
+        raise SystemExit(f"--task: unknown task '{task_name}'; known: {', '.join(TABLE1)}")
+    task = TABLE1[task_name]
+    if task.robot != spec.name:
+        raise SystemExit(f"--task {task_name} is for robot '{task.robot}', not '{spec.name}'")
+    ev = Evaluator(spec)
+    targets = task_targets(task, ev.gt, spec.lower, spec.upper)
+    model_path = os.path.join(os.path.abspath(args.out), 'model.npz')
+    if os.path.exists(model_path):
+        os.replace(model_path, model_path + '.previous')   # a fresh run, but keep the old model
+    args.task_name = task_name
+    params = build_params(args, spec, targets)
+    eval_every = args.eval_every or max(1, args.max_samples // 20)
+
+    domain_id = 1 + (os.getpid() % 100)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    executor = EventsExecutor(context=ctx)
+    monitor_node = rclpy.create_node('learn_monitor', context=ctx)
+    executor.add_node(monitor_node)
+    monitor = Monitor(monitor_node, ev, targets, spec.n, eval_every, args.max_samples, args.quiet)
+    nodes, procs = [], {}
+    if args.in_process:
+        from isl_ros.nodes.arm import ArmNode
+        from isl_ros.nodes.babbler import BabblerNode
+        from isl_ros.nodes.learner import LearnerNode
+        for cls, name in ((ArmNode, 'arm'), (LearnerNode, 'learner'), (BabblerNode, 'babbler')):
+            overrides = [Parameter(k, value=v) for k, v in params[name].items()]
+            node = cls(context=ctx, parameter_overrides=overrides)
+            executor.add_node(node)
+            nodes.append(node)
+    else:
+        procs = _start_processes(params, domain_id, args.out)
+    t_start = time.monotonic()
+    try:
+        while not monitor.done:
+            executor.spin_once(timeout_sec=0.05)
+            dead = [k for k, p in procs.items() if p.poll() is not None]
+            if dead:
+                raise SystemExit(f'node(s) {dead} exited early; see {args.out}/<node>.log')
+        if monitor.final_eval_needed():
+            monitor._request_eval()
+            while monitor.pending_eval is not None:
+                executor.spin_once(timeout_sec=0.05)
+        wall = time.monotonic() - t_start
+        if args.in_process:
+            nodes[1].checkpoint()
+        else:
+            _stop_processes({'babbler': procs.pop('babbler'), 'learner': procs.pop('learner')})
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        _stop_processes(procs)
+        executor.shutdown()
+        rclpy.try_shutdown(context=ctx)
+    from isl_ros.report import write_report
+    metrics = write_report(args.out, spec, task, targets, ev, model_path, np.asarray(monitor.samples),
+                           monitor.curve, monitor.sst_points,
+                           run_info={'wall_s': wall, 'in_process': bool(args.in_process),
+                                     'learner': args.learner, 'mode': args.mode, 'seed': args.seed,
+                                     'babbler': monitor.babbler, 'learner_status': monitor.learner})
+    ev.close()
+    return metrics
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    metrics = run(args)
+    from isl_ros.report import format_table
+    print(format_table(metrics))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,867 @@
+"""``ros2``: hand over to the real ros2cli when it is installed, else a small rclpy shim.
+
+The shim implements the verbs isl_ros needs (see ``msgs_doc/cli.md``):
+
+* ``ros2 run [--prefix CMD] <pkg> <executable> [args...]``
+* ``ros2 launch <pkg> <graph.yaml> [name:=value ...]`` (same as ``launch_graph``)
+* ``ros2 topic list [-t]``, ``echo``, ``hz``, ``info``
+* ``ros2 node list [-a]``
+* ``ros2 pkg prefix [--share] <pkg>``, ``ros2 pkg executables [--full-path] [pkg]``,
+  ``ros2 pkg list``
+
+Output formats follow ros2cli (Jazzy).  ``echo`` prints YAML produced by
+:func:`message_to_yaml`, our own field walk that reproduces
+``rosidl_runtime_py.message_to_yaml`` (which is not installable here).
+
+Set ``ISL_ROS2_SHIM=1`` to use the shim even where ros2cli is importable.
+"""
+import argparse
+import importlib
+import importlib.metadata
+import math
+import os
+import shlex
+import signal
+import sys
+import sysconfig
+import threading
+import time
+
+import yaml
+
+DEFAULT_TRUNCATE_LENGTH = 128
+# There is no daemon, so every call discovers the graph afresh.  Fast DDS participants
+# announce themselves every 3 s and do not answer a newcomer at once, so a remote node
+# can take up to ~3 s to appear: lists spin that long, topic look-ups stop when found.
+DEFAULT_SPIN_TIME = 3.5          # seconds: `topic list`, `node list`, `topic info`
+DEFAULT_TOPIC_WAIT = 5.0         # seconds: longest wait for the topic of `echo`
+DEFAULT_HZ_WINDOW = 10000
+SHIM_NODE_PREFIX = '_ros2cli_shim_'
+
+
+class CliError(RuntimeError):
+    """A user-facing error: printed to stderr without a traceback, exit code 1."""
+
+
+# --------------------------------------------------------------------------------------
+# message -> YAML (the format of rosidl_runtime_py.message_to_yaml, written from scratch)
+# --------------------------------------------------------------------------------------
+
+class _Fields(dict):
+    """The fields of one message, in .msg order (emitted as a block mapping)."""
+
+
+class _YamlDumper(yaml.SafeDumper):
+    """SafeDumper whose message mappings carry no flow style of their own.
+
+    ros2cli's representer builds a bare MappingNode for every message, so with
+    ``--flow-style`` only sequences become ``[a, b]`` while messages stay block
+    mappings; this reproduces that.
+    """
+
+
+def _represent_fields(dumper, data):
+    items = [(dumper.represent_data(k), dumper.represent_data(v)) for k, v in data.items()]
+    return yaml.nodes.MappingNode('tag:yaml.org,2002:map', items)
+
+
+_YamlDumper.add_representer(_Fields, _represent_fields)
+
+
+def _is_message(value):
+    return hasattr(value, 'get_fields_and_field_types') and hasattr(value, 'SLOT_TYPES')
+
+
+def _type_name(value_type):
+    """Name of an element type as ros2cli prints it in ``--no-arr`` summaries."""
+    kind = type(value_type).__name__
+    if kind == 'BasicType':
+        return value_type.typename
+    if kind in ('UnboundedString', 'BoundedString'):
+        return 'string'
+    if kind in ('UnboundedWString', 'BoundedWString'):
+        return 'wstring'
+    if kind == 'NamespacedType':
+        return '/'.join(list(value_type.namespaces) + [value_type.name])
+    if kind == 'NamedType':
+        return value_type.name
+    return 'unknown'
+
+
+def _array_summary(value, field_type):
+    kind = type(field_type).__name__
+    elem = _type_name(getattr(field_type, 'value_type', None))
+    if kind == 'Array':
+        return f'<array type: {elem}[{field_type.size}]>'
+    if kind == 'BoundedSequence':
+        return f'<sequence type: {elem}[{field_type.maximum_size}], length: {len(value)}>'
+    if kind == 'UnboundedSequence':
+        return f'<sequence type: {elem}, length: {len(value)}>'
+    return 'unknown'
+
+
+def _plain(value, field_type=None, truncate_length=None, no_arr=False, no_str=False):
+    """Turn one field value into plain Python data (str/int/float/bool/list/_Fields)."""
+    import array
+    import numpy
+    if isinstance(value, bytes):                        # byte / octet fields
+        text = ''.join(chr(c) for c in value)
+        if truncate_length is not None and len(value) > truncate_length:
+            text = text[:truncate_length] + '...'
+        return text
+    if isinstance(value, str):
+        if no_str:
+            return f'<string length: <{len(value)}>>'
+        if truncate_length is not None and len(value) > truncate_length:
+            return value[:truncate_length] + '...'
+        return value
+    if isinstance(value, (list, tuple, array.array, numpy.ndarray)):
+        if no_arr and field_type is not None:
+            return _array_summary(value, field_type)
+        items = list(value)
+        cut = truncate_length is not None and len(items) > truncate_length
+        if cut:
+            items = items[:truncate_length]
+        out = [_plain(v, None, truncate_length, no_arr, no_str) for v in items]
+        if cut:
+            out.append('...')
+        return out
+    if isinstance(value, dict):
+        return {_plain(k): _plain(v, None, truncate_length, no_arr, no_str)
+                for k, v in value.items()}
+    if isinstance(value, numpy.generic) and not isinstance(value, numpy.bool_):
+        return value.item()
+    if isinstance(value, (bool, int, float)):
+        return value
+    if isinstance(value, numpy.bool_):
+        return bool(value)
+    return message_to_fields(value, truncate_length=truncate_length, no_arr=no_arr,
+                             no_str=no_str)
+
+
+def message_to_fields(msg, *, truncate_length=None, no_arr=False, no_str=False):
+    """The message as an ordered mapping field name -> plain value (nested for submessages)."""
+    fields = _Fields()
+    names = list(msg.get_fields_and_field_types())
+    for name, field_type in zip(names, msg.SLOT_TYPES):
+        fields[name] = _plain(getattr(msg, name), field_type, truncate_length, no_arr, no_str)
+    return fields
+
+
+def message_to_yaml(msg, *, truncate_length=None, no_arr=False, no_str=False, flow_style=False):
+    """YAML text of a message exactly as ``ros2 topic echo`` prints it (without ``---``)."""
+    return yaml.dump(
+        message_to_fields(msg, truncate_length=truncate_length, no_arr=no_arr, no_str=no_str),
+        Dumper=_YamlDumper, allow_unicode=True, width=sys.maxsize,
+        default_flow_style=flow_style, sort_keys=False)
+
+
+def get_message_class(type_name):
+    """'sensor_msgs/msg/JointState' (or 'sensor_msgs/JointState') -> the message class."""
+    parts = type_name.split('/')
+    if len(parts) == 2:
+        parts = [parts[0], 'msg', parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise CliError('The passed message type is invalid')
+    try:
+        module = importlib.import_module(f'{parts[0]}.{parts[1]}')
+        return getattr(module, parts[2])
+    except (ImportError, AttributeError):
+        raise CliError('The passed message type is invalid') from None
+
+
+# --------------------------------------------------------------------------------------
+# packages and executables (ament index first, then console scripts of a distribution)
+# --------------------------------------------------------------------------------------
+
+def ament_prefix(package):
+    """Install prefix of an ament package, or None if AMENT_PREFIX_PATH does not know it."""
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    except ImportError:  # pragma: no cover - ament_index_python is a dependency
+        return None
+    try:
+        return get_package_prefix(package)
+    except (PackageNotFoundError, ValueError, LookupError, OSError):
+        return None  # OSError: AMENT_PREFIX_PATH unset (a plain venv)
+
+
+def ament_executables(package, prefix):
+    """{name: path} of the executables in <prefix>/lib/<package> (what ros2cli lists)."""
+    libdir = os.path.join(prefix, 'lib', package)
+    found = {}
+    if os.path.isdir(libdir):
+        for entry in sorted(os.listdir(libdir)):
+            path = os.path.join(libdir, entry)
+            if os.path.isfile(path) and os.access(path, os.X_OK):
+                found[entry] = path
+    return found
+
+
+def _distribution(package):
+    try:
+        return importlib.metadata.distribution(package)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def console_scripts(package):
+    """{name: EntryPoint} of the console scripts of the installed distribution ``package``."""
+    dist = _distribution(package)
+    if dist is None:
+        return {}
+    return {ep.name: ep for ep in dist.entry_points if ep.group == 'console_scripts'}
+
+
+def _script_path(name):
+    """The wrapper pip put into the environment's scripts dir, if it exists."""
+    for d in (sysconfig.get_path('scripts'), os.path.dirname(sys.executable)):
+        path = os.path.join(d, name)
+        if os.path.isfile(path) and os.access(path, os.X_OK):
+            return path
+    return None
+
+
+def entry_point_command(ep):
+    """argv prefix that runs a console-script entry point (its wrapper if there is one)."""
+    path = _script_path(ep.name)
+    if path is not None:
+        return [path]
+    module, _, attr = ep.value.partition(':')
+    attr = attr.strip() or 'main'
+    code = (f'import sys; sys.argv[0] = {ep.name!r}; from {module.strip()} import '
+            f'{attr.split(".")[0]} as _m; sys.exit(_m{attr[len(attr.split(".")[0]):]}())')
+    return [sys.executable, '-c', code]
+
+
+def package_executables(package):
+    """(source, {name: path-or-EntryPoint}) where source is 'ament' or 'python'; None if unknown."""
+    prefix = ament_prefix(package)
+    if prefix is not None:
+        return 'ament', ament_executables(package, prefix)
+    scripts = console_scripts(package)
+    if scripts:
+        return 'python', scripts
+    return None
+
+
+def ament_packages():
+    """{package: prefix} of the ament index ({} when AMENT_PREFIX_PATH is unset)."""
+    try:
+        from ament_index_python.packages import get_packages_with_prefixes
+        return dict(get_packages_with_prefixes())
+    except (ImportError, OSError):
+        return {}
+
+
+def known_packages():
+    """Packages with executables: ament packages with a lib/<pkg> dir, plus isl_ros."""
+    names = {pkg for pkg, prefix in ament_packages().items() if ament_executables(pkg, prefix)}
+    if console_scripts('isl_ros'):
+        names.add('isl_ros')
+    return sorted(names)
+
+
+def resolve_executable(package, executable):
+    """argv prefix that runs ``executable`` of ``package``, like ``ros2 run`` finds it."""
+    found = package_executables(package)
+    if found is None:
+        avail = ', '.join(known_packages()) or '(none)'
+        raise CliError(f"Package '{package}' not found (packages with executables: {avail})")
+    source, table = found
+    if executable not in table:
+        avail = ', '.join(sorted(table)) or '(none)'
+        raise CliError(f"No executable '{executable}' found in package '{package}' "
+                       f"(available: {avail})")
+    if source == 'ament':
+        return [table[executable]]
+    return entry_point_command(table[executable])
+
+
+# --------------------------------------------------------------------------------------
+# verbs: run, launch, pkg
+# --------------------------------------------------------------------------------------
+
+RUN_USAGE = 'usage: ros2 run [-h] [--prefix PREFIX] package_name executable_name ...'
+
+
+def cmd_run(argv):
+    prefix = None
+    rest = list(argv)
+    while rest and rest[0].startswith('-'):
+        opt = rest.pop(0)
+        if opt in ('-h', '--help'):
+            print(RUN_USAGE + '\n\nRun a package specific executable\n\n'
+                  'positional arguments:\n  package_name     Name of the ROS package\n'
+                  '  executable_name  Name of the executable\n'
+                  '  argv             Pass arbitrary arguments to the executable\n\n'
+                  'options:\n  --prefix PREFIX  Prefix command, which should go before '
+                  'the executable (e.g. --prefix "gdb -ex run --args")')
+            return 0
+        if opt == '--prefix' and rest:
+            prefix = rest.pop(0)
+        elif opt.startswith('--prefix='):
+            prefix = opt.split('=', 1)[1]
+        else:
+            raise CliError(f'{RUN_USAGE}\nros2 run: error: unrecognized option {opt}')
+    if len(rest) < 2:
+        raise CliError(f'{RUN_USAGE}\nros2 run: error: the following arguments are required: '
+                       'package_name, executable_name')
+    package, executable, args = rest[0], rest[1], rest[2:]
+    cmd = resolve_executable(package, executable) + args
+    if prefix:
+        cmd = shlex.split(prefix) + cmd
+    sys.stdout.flush()
+    sys.stderr.flush()
+    try:
+        if prefix:
+            os.execvp(cmd[0], cmd)
+        os.execv(cmd[0], cmd)
+    except OSError as exc:
+        raise CliError(f"Failed to execute '{cmd[0]}': {exc}") from None
+
+
+def find_graph_file(package, name):
+    """Path of a graph file given as a path, or by name in the package's share/graphs."""
+    if os.path.isfile(name):
+        return name
+    candidates = [name] if name.endswith(('.yaml', '.yml')) else [name, name + '.yaml']
+    dirs = []
+    prefix = ament_prefix(package)
+    if prefix is not None:
+        share = os.path.join(prefix, 'share', package)
+        dirs += [os.path.join(share, 'graphs'), os.path.join(share, 'launch'), share]
+    try:
+        module = importlib.import_module(package)
+        for base in getattr(module, '__path__', []):
+            dirs.append(os.path.join(base, 'graphs'))
+    except ImportError:
+        pass
+    for d in dirs:
+        for c in candidates:
+            path = os.path.join(d, c)
+            if os.path.isfile(path):
+                return path
+    if prefix is None and not dirs:
+        raise CliError(f"Package '{package}' not found")
+    raise CliError(f"file '{name}' was not found in the share directory of package "
+                   f"'{package}' (looked in: {', '.join(dirs) or '-'})")
+
+
+def cmd_launch(argv):
+    if not argv or argv[0] in ('-h', '--help'):
+        print('usage: ros2 launch [-h] package_name graph_file [name:=value ...] '
+              '[--in-process] [--show-args] [--print]\n\n'
+              'Run a graph file (see msgs_doc/cli.md). Without a package, pass a path.')
+        return 0
+    if len(argv) >= 2 and not os.path.isfile(argv[0]):
+        package, name, rest = argv[0], argv[1], argv[2:]
+        path = find_graph_file(package, name)
+    else:
+        path, rest = argv[0], argv[1:]
+    from isl_ros.tools import launch_graph
+    return launch_graph.main([path] + rest)
+
+
+def cmd_pkg(argv):
+    parser = argparse.ArgumentParser(prog='ros2 pkg', description='Various package related sub-commands')
+    sub = parser.add_subparsers(dest='verb', metavar='Call `ros2 pkg <command> -h` for more detailed usage.')
+    p = sub.add_parser('prefix', help='Output the prefix path of a package')
+    p.add_argument('package_name')
+    p.add_argument('--share', action='store_true', help='Show share directory for the package')
+    p = sub.add_parser('executables', help='Output a list of package specific executables')
+    p.add_argument('package_name', nargs='?')
+    p.add_argument('--full-path', action='store_true', help='Output the full path of the executables')
+    sub.add_parser('list', help='Output a list of available packages')
+    args = parser.parse_args(argv)
+    if args.verb == 'prefix':
+        prefix = ament_prefix(args.package_name)
+        if prefix is None:
+            raise CliError('Package not found')
+        print(os.path.join(prefix, 'share', args.package_name) if args.share else prefix)
+    elif args.verb == 'executables':
+        packages = [args.package_name] if args.package_name else known_packages()
+        for pkg in packages:
+            found = package_executables(pkg)
+            if found is None:
+                raise CliError('Package not found')
+            source, table = found
+            for name in sorted(table):
+                if args.full_path:
+                    print(table[name] if source == 'ament' else ' '.join(entry_point_command(table[name])))
+                else:
+                    print(f'{pkg} {name}')
+    elif args.verb == 'list':
+        names = set(ament_packages())
+        if console_scripts('isl_ros'):
+            names.add('isl_ros')
+        for name in sorted(names):
+            print(name)
+    else:
+        parser.print_help()
+    return 0
+
+
+# --------------------------------------------------------------------------------------
+# graph introspection over a temporary hidden rclpy node
+# --------------------------------------------------------------------------------------
+
+class _Terminate(Exception):
+    """Raised from the SIGTERM handler to unwind like Ctrl-C."""
+
+
+class GraphNode:
+    """A hidden temporary node in its own Context, for one CLI invocation."""
+
+    def __init__(self, use_sim_time=False):
+        import rclpy
+        from rclpy.parameter import Parameter
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(args=None, context=self.context)
+        overrides = [Parameter('use_sim_time', value=True)] if use_sim_time else []
+        self.node = rclpy.create_node(
+            f'{SHIM_NODE_PREFIX}{os.getpid()}', context=self.context,
+            start_parameter_services=False, enable_rosout=False,
+            parameter_overrides=overrides)
+        from rclpy.executors import SingleThreadedExecutor
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_once(self, timeout=0.05):
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def spin_for(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.spin_once(min(0.05, max(0.0, end - time.monotonic())))
+
+    def wait_until(self, predicate, timeout):
+        end = time.monotonic() + timeout
+        while True:
+            value = predicate()
+            if value or time.monotonic() >= end:
+                return value
+            self.spin_once(0.05)
+
+    def discover(self, spin_time):
+        """Spin ``spin_time`` seconds so that DDS discovery fills the graph."""
+        self.spin_for(spin_time)
+
+    def topic_types(self, topic):
+        for name, types in self.node.get_topic_names_and_types():
+            if name == topic:
+                return list(types)
+        return None
+
+    def close(self):
+        try:
+            self.executor.shutdown(timeout_sec=0.1)
+            self.node.destroy_node()
+        except Exception:  # pragma: no cover - best effort at exit
+            pass
+        self.rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def _add_node_args(parser, spin_time=DEFAULT_SPIN_TIME):
+    parser.add_argument('--spin-time', type=float, default=spin_time,
+                        help='Spin time in seconds to wait for discovery (default: %(default)s)')
+    parser.add_argument('-s', '--use-sim-time', action='store_true',
+                        help='Enable ROS simulation time')
+    parser.add_argument('--no-daemon', action='store_true', help='ignored (the shim has no daemon)')
+
+
+def _add_qos_args(parser):
+    parser.add_argument('--qos-profile', choices=['system_default', 'sensor_data', 'services_default',
+                                                  'parameters', 'parameter_events', 'action_status_default'],
+                        default='sensor_data',
+                        help='Quality of service preset profile to subscribe with (default: sensor_data)')
+    parser.add_argument('--qos-depth', type=int, default=None)
+    parser.add_argument('--qos-history', choices=['system_default', 'keep_last', 'keep_all'], default=None)
+    parser.add_argument('--qos-reliability', choices=['system_default', 'reliable', 'best_effort'],
+                        default=None)
+    parser.add_argument('--qos-durability', choices=['system_default', 'volatile', 'transient_local'],
+                        default=None)
+
+
+def _hidden(name):
+    return any(part.startswith('_') for part in name.split('/') if part)
+
+
+def _expand(node, topic):
+    from rclpy.expand_topic_name import expand_topic_name
+    try:
+        return expand_topic_name(topic, node.get_name(), node.get_namespace())
+    except Exception as exc:
+        raise CliError(str(exc)) from None
+
+
+def choose_qos(node, topic, args):
+    """The subscription QoS ros2cli would pick: a preset, adapted to the publishers on the topic."""
+    from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles,
+                           QoSReliabilityPolicy)
+    profile = QoSPresetProfiles.get_from_short_key(args.qos_profile)
+    explicit = any(getattr(args, k) is not None for k in
+                   ('qos_reliability', 'qos_durability', 'qos_depth', 'qos_history'))
+    if explicit:
+        if args.qos_reliability is not None:
+            profile.reliability = QoSReliabilityPolicy.get_from_short_key(args.qos_reliability)
+        if args.qos_durability is not None:
+            profile.durability = QoSDurabilityPolicy.get_from_short_key(args.qos_durability)
+        if args.qos_history is not None:
+            profile.history = QoSHistoryPolicy.get_from_short_key(args.qos_history)
+        if args.qos_depth is not None:
+            profile.depth = args.qos_depth
+        return profile
+    pubs = node.get_publishers_info_by_topic(topic)
+    if not pubs:
+        return profile
+    reliable = sum(p.qos_profile.reliability == QoSReliabilityPolicy.RELIABLE for p in pubs)
+    transient = sum(p.qos_profile.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
+    if reliable == len(pubs):
+        profile.reliability = QoSReliabilityPolicy.RELIABLE
+    else:
+        if reliable:
+            print('Some, but not all, publishers are offering QoSReliabilityPolicy.RELIABLE. '
+                  'Falling back to QoSReliabilityPolicy.BEST_EFFORT as it will connect to all '
+                  'publishers')
+        profile.reliability = QoSReliabilityPolicy.BEST_EFFORT
+    if transient == len(pubs):
+        profile.durability = QoSDurabilityPolicy.TRANSIENT_LOCAL
+    else:
+        if transient:
+            print('Some, but not all, publishers are offering QoSDurabilityPolicy.TRANSIENT_LOCAL. '
+                  'Falling back to QoSDurabilityPolicy.VOLATILE as it will connect to all '
+                  'publishers')
+        profile.durability = QoSDurabilityPolicy.VOLATILE
+    return profile
+
+
+def _wait_for_topic(g, topic, spin_time, need_publisher=True):
+    """Spin until ``topic`` is in the graph (with a publisher); return its types or None."""
+    def ready():
+        types = g.topic_types(topic)
+        if types and (not need_publisher or g.node.count_publishers(topic) > 0):
+            return types
+        return None
+    return g.wait_until(ready, spin_time)
+
+
+def topic_list(argv):
+    parser = argparse.ArgumentParser(prog='ros2 topic list', description='Output a list of available topics')
+    parser.add_argument('-t', '--show-types', action='store_true', help='Additionally show the topic type')
+    parser.add_argument('-c', '--count-topics', action='store_true', help='Only display the number of topics discovered')
+    parser.add_argument('--include-hidden-topics', action='store_true', help='Consider hidden topics as well')
+    _add_node_args(parser)
+    args = parser.parse_args(argv)
+    with GraphNode(args.use_sim_time) as g:
+        g.discover(args.spin_time)
+        topics = sorted((n, t) for n, t in g.node.get_topic_names_and_types()
+                        if args.include_hidden_topics or not _hidden(n))
+    if args.count_topics:
+        print(len(topics))
+        return 0
+    for name, types in topics:
+        print(f"{name} [{', '.join(types)}]" if args.show_types else name)
+    return 0
+
+
+def topic_info(argv):
+    parser = argparse.ArgumentParser(prog='ros2 topic info', description='Print information about a topic')
+    parser.add_argument('topic_name')
+    parser.add_argument('-v', '--verbose', action='store_true',
+                        help='Prints detailed information like the node name, node namespace, '
+                             'topic type, GUID and QoS Profile of the publishers and subscribers')
+    _add_node_args(parser)
+    args = parser.parse_args(argv)
+    with GraphNode(args.use_sim_time) as g:
+        start = time.monotonic()
+        topic = _expand(g.node, args.topic_name)
+        types = _wait_for_topic(g, topic, args.spin_time, need_publisher=False)
+        if not types:
+            raise CliError(f"Unknown topic '{topic}'")
+        g.discover(max(0.0, args.spin_time - (time.monotonic() - start)))  # all endpoints
+        end = '\n' if args.verbose else ''
+        print(f"Type: {', '.join(g.topic_types(topic) or types)}{end}")
+        pubs = g.node.get_publishers_info_by_topic(topic)
+        print(f'Publisher count: {len(pubs)}{end}')
+        if args.verbose:
+            for info in pubs:
+                print(info, end='\n\n')
+        subs = g.node.get_subscriptions_info_by_topic(topic)
+        print(f'Subscription count: {len(subs)}{end}')
+        if args.verbose:
+            for info in subs:
+                print(info, end='\n\n')
+    return 0
+
+
+def node_list(argv):
+    parser = argparse.ArgumentParser(prog='ros2 node list', description='Output a list of available nodes')
+    parser.add_argument('-a', '--all', action='store_true', help='Display all nodes even hidden ones')
+    parser.add_argument('-c', '--count-nodes', action='store_true', help='Only display the number of nodes discovered')
+    _add_node_args(parser)
+    args = parser.parse_args(argv)
+    with GraphNode(args.use_sim_time) as g:
+        g.discover(args.spin_time)
+        own = g.node.get_fully_qualified_name()
+        names = set()
+        for name, ns in g.node.get_node_names_and_namespaces():
+            full = ns.rstrip('/') + '/' + name
+            if full == own:
+                continue
+            if args.all or not _hidden(full):
+                names.add(full)
+    if args.count_nodes:
+        print(len(names))
+        return 0
+    for name in sorted(names):
+        print(name)
+    return 0
+
+
+def _resolve_topic_class(g, topic, message_type, spin_time):
+    if message_type is not None:
+        _wait_for_topic(g, topic, spin_time)  # only to learn the publishers' QoS
+        return get_message_class(message_type)
+    types = _wait_for_topic(g, topic, spin_time)
+    if types is None:
+        types = g.topic_types(topic)  # subscribers only: the type is still known
+    if not types:
+        print(f'WARNING: topic [{topic}] does not appear to be published yet', file=sys.stderr)
+        raise CliError('Could not determine the type for the passed topic')
+    if len(types) > 1:
+        raise CliError(f"Cannot echo topic '{topic}', as it contains more than one type: "
+                       f"[{', '.join(types)}]")
+    return get_message_class(types[0])
+
+
+def topic_echo(argv):
+    parser = argparse.ArgumentParser(prog='ros2 topic echo', description='Output messages from a topic')
+    parser.add_argument('topic_name', help="Name of the ROS topic to listen to (e.g. '/chatter')")
+    parser.add_argument('message_type', nargs='?', help="Type of the ROS message (e.g. 'std_msgs/msg/String')")
+    _add_qos_args(parser)
+    parser.add_argument('--field', default=None, help="Echo only this field; '.' selects sub-fields")
+    parser.add_argument('-f', '--full-length', action='store_true',
+                        help="Output all elements for arrays, bytes, and strings (no truncation)")
+    parser.add_argument('-l', '--truncate-length', type=int, default=DEFAULT_TRUNCATE_LENGTH,
+                        help='The length to truncate arrays, bytes, and strings to (default: %(default)s)')
+    parser.add_argument('--no-arr', action='store_true', help="Don't print array fields of messages")
+    parser.add_argument('--no-str', action='store_true', help="Don't print string fields of messages")
+    parser.add_argument('--flow-style', action='store_true', help='Print collections in the flow style')
+    parser.add_argument('--once', action='store_true', help='Print the first message received and then exit.')
+    parser.add_argument('--timeout', type=float, default=None, metavar='N',
+                        help='Stop after N seconds (exit code 0; with --once and no message: 1)')
+    _add_node_args(parser, DEFAULT_TOPIC_WAIT)
+    args = parser.parse_args(argv)
+    if args.truncate_length < 0:
+        parser.error('value must be non-negative integer')
+    field = None
+    if args.field is not None:
+        field = [f for f in args.field.split('.') if f]
+        if not field:
+            raise CliError(f"Invalid field value '{args.field}'")
+    truncate = None if args.full_length else args.truncate_length
+    state = {'count': 0}
+
+    def callback(msg):
+        sub = msg
+        for f in field or ():
+            try:
+                sub = getattr(sub, f)
+            except AttributeError as exc:
+                raise CliError(f"Invalid field '{'.'.join(field)}': {exc}") from None
+        if state['count'] and args.once:
+            return
+        state['count'] += 1
+        if not _is_message(sub):
+            print(sub, end='\n---\n')
+        else:
+            print(message_to_yaml(sub, truncate_length=truncate, no_arr=args.no_arr,
+                                  no_str=args.no_str, flow_style=args.flow_style), end='---\n')
+        sys.stdout.flush()
+
+    with GraphNode(args.use_sim_time) as g:
+        topic = _expand(g.node, args.topic_name)
+        msg_class = _resolve_topic_class(g, topic, args.message_type, args.spin_time)
+        qos = choose_qos(g.node, topic, args)
+        g.node.create_subscription(msg_class, topic, callback, qos)
+        end = None if args.timeout is None else time.monotonic() + args.timeout
+        while not (args.once and state['count']):
+            if end is not None and time.monotonic() >= end:
+                return 1 if args.once else 0
+            g.spin_once(0.1)
+    return 0
+
+
+class _HzStats:
+    """Inter-arrival statistics like ros2cli's ROSTopicHz (nanoseconds, one topic)."""
+
+    def __init__(self, clock, window):
+        self.clock = clock
+        self.window = window
+        self.lock = threading.Lock()
+        self.t0 = -1
+        self.tn = 0
+        self.times = []
+        self.last_printed = 0
+
+    def on_message(self, _msg):
+        with self.lock:
+            now = self.clock.now().nanoseconds
+            if now == 0:
+                if self.times:
+                    print('time has reset, resetting counters')
+                    self.times = []
+                return
+            if self.t0 < 0 or self.t0 > now:
+                self.t0 = self.tn = now
+                self.times = []
+            else:
+                self.times.append(now - self.tn)
+                self.tn = now
+            if len(self.times) > self.window:
+                self.times.pop(0)
+
+    def report(self):
+        """The ros2cli text once a second of new messages has arrived, else None."""
+        with self.lock:
+            if not self.times:
+                return None
+            if self.last_printed == 0:
+                self.last_printed = self.tn
+                return None
+            if self.tn < self.last_printed + 1e9:
+                return None
+            n = len(self.times)
+            mean = sum(self.times) / n
+            rate = 1.0 / mean if mean > 0 else 0.0
+            std = math.sqrt(sum((x - mean) ** 2 for x in self.times) / n)
+            self.last_printed = self.tn
+            return ('average rate: %.3f\n\tmin: %.3fs max: %.3fs std dev: %.5fs window: %s'
+                    % (rate * 1e9, min(self.times) * 1e-9, max(self.times) * 1e-9, std * 1e-9, n))
+
+
+def topic_hz(argv):
+    parser = argparse.ArgumentParser(prog='ros2 topic hz', description='Print the average receiving rate to screen.')
+    parser.add_argument('topic_name', help="Name of the ROS topic to listen to (e.g. '/chatter')")
+    parser.add_argument('-w', '--window', dest='window_size', type=int, default=DEFAULT_HZ_WINDOW,
+                        metavar='WINDOW', help='window size, in # of messages, for calculating rate '
+                                               '(default: %(default)s)')
+    parser.add_argument('--wall-time', dest='use_wtime', action='store_true',
+                        help='calculates rate using wall time')
+    _add_qos_args(parser)
+    _add_node_args(parser)
+    args = parser.parse_args(argv)
+    if args.window_size <= 0:
+        parser.error('value must be a positive integer')
+    from rclpy.clock import Clock, ClockType
+    with GraphNode(args.use_sim_time) as g:
+        topic = _expand(g.node, args.topic_name)
+        types = None
+        while types is None:  # like ros2cli: pause until the topic is published
+            types = _wait_for_topic(g, topic, 1.0)
+        msg_class = get_message_class(types[0])
+        clock = Clock(clock_type=ClockType.SYSTEM_TIME) if args.use_wtime else g.node.get_clock()
+        stats = _HzStats(clock, args.window_size)
+        g.node.create_subscription(msg_class, topic, stats.on_message, choose_qos(g.node, topic, args),
+                                   raw=True)
+        while True:
+            g.spin_once(0.05)
+            text = stats.report()
+            if text is not None:
+                print(text)
+                sys.stdout.flush()
+
+
+TOPIC_VERBS = {'list': topic_list, 'echo': topic_echo, 'hz': topic_hz, 'info': topic_info}
+NODE_VERBS = {'list': node_list}
+
+
+def _dispatch(table, group, argv):
+    if not argv or argv[0] in ('-h', '--help'):
+        print(f'usage: ros2 {group} <command> ...\n\ncommands (isl_ros shim): {", ".join(table)}')
+        return 0
+    verb = table.get(argv[0])
+    if verb is None:
+        raise CliError(f"ros2 {group}: unknown command '{argv[0]}' (supported by the isl_ros "
+                       f"shim: {', '.join(table)})")
+    return verb(argv[1:])
+
+
+COMMANDS = {
+    'run': cmd_run,
+    'launch': cmd_launch,
+    'pkg': cmd_pkg,
+    'topic': lambda argv: _dispatch(TOPIC_VERBS, 'topic', argv),
+    'node': lambda argv: _dispatch(NODE_VERBS, 'node', argv),
+}
+
+USAGE = """usage: ros2 <command> [options]
+
+isl_ros ros2 shim (ros2cli is not installed). Commands:
+  run       Run a package specific executable
+  launch    Run a graph file (isl_ros graph YAML)
+  pkg       prefix | executables | list
+  topic     list | echo | hz | info
+  node      list
+
+  Call `ros2 <command> -h` for more detailed usage."""
+
+
+def _real_ros2cli():
+    if os.environ.get('ISL_ROS2_SHIM') == '1':
+        return None
+    try:
+        from ros2cli.cli import main as real_main
+    except ImportError:
+        return None
+    return real_main
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminate()
+
+
+def main(argv=None):
+    real = _real_ros2cli()
+    if real is not None:
+        if argv is not None:
+            sys.argv = ['ros2'] + list(argv)
+        return real()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv or argv[0] in ('-h', '--help'):
+        print(USAGE)
+        return 0
+    command = COMMANDS.get(argv[0])
+    if command is None:
+        print(USAGE, file=sys.stderr)
+        print(f"ros2: error: unknown command '{argv[0]}' (the isl_ros shim supports: "
+              f"{', '.join(COMMANDS)})", file=sys.stderr)
+        return 2
+    if argv[0] != 'launch' and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return command(argv[1:]) or 0
+    except CliError as exc:
+        print(exc, file=sys.stderr)
+        return 1
+    except (KeyboardInterrupt, _Terminate):
+        return 0
+    except Exception as exc:  # rclpy's ExternalShutdownException after Ctrl-C, broken pipe
+        if type(exc).__name__ == 'ExternalShutdownException':
+            return 0
+        if isinstance(exc, BrokenPipeError):
+            return 0
+        raise
+
+
+if __name__ == '__main__':
+    sys.exit(main())

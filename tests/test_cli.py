@@ -1,0 +1,565 @@
+"""The ``ros2`` shim (isl_ros.tools.ros2) and ``launch_graph``.
+
+* message -> YAML against text written out by hand in the ros2cli format;
+* cross-process: a publisher (the real ``arm`` if it exists, else a fake arm
+  written below) on a private domain id, read with ``ros2 topic echo/list/hz/info``
+  and ``ros2 node list`` run as subprocesses of the shim;
+* ``ros2 run`` errors and exec, graph files, ``launch_graph`` process handling.
+"""
+import importlib.util
+import os
+import queue
+import re
+import shlex
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+
+import pytest
+import yaml
+
+from isl_ros.tools.ros2 import message_to_yaml
+
+BIN = os.path.dirname(sys.executable)
+ROS2 = os.path.join(BIN, 'ros2')
+LAUNCH_GRAPH = os.path.join(BIN, 'launch_graph')
+HAVE_ARM = importlib.util.find_spec('isl_ros.nodes.arm') is not None and os.path.exists(
+    os.path.join(BIN, 'arm'))
+
+# --------------------------------------------------------------------------------------
+# message -> YAML (pure)
+# --------------------------------------------------------------------------------------
+
+
+def joint_state():
+    from sensor_msgs.msg import JointState
+    m = JointState()
+    m.header.stamp.sec = 12
+    m.header.stamp.nanosec = 500000000
+    m.name = ['j0', 'j1']
+    m.position = [0.5, -1.25]
+    m.effort = [0.0, 2.0]
+    return m
+
+
+def test_yaml_joint_state():
+    assert message_to_yaml(joint_state()) + '---\n' == textwrap.dedent("""\
+        header:
+          stamp:
+            sec: 12
+            nanosec: 500000000
+          frame_id: ''
+        name:
+        - j0
+        - j1
+        position:
+        - 0.5
+        - -1.25
+        velocity: []
+        effort:
+        - 0.0
+        - 2.0
+        ---
+        """)
+
+
+def test_yaml_clock():
+    from rosgraph_msgs.msg import Clock
+    m = Clock()
+    m.clock.sec = 3
+    m.clock.nanosec = 250
+    assert message_to_yaml(m) == 'clock:\n  sec: 3\n  nanosec: 250\n'
+
+
+def test_yaml_float64_multi_array():
+    from isl_ros.nodes.common import encode_rows
+    m = encode_rows('isl_ros/sample/v1', [[1.0, 2.5, 1e-05], [float('nan'), float('inf'), -3.0]])
+    assert message_to_yaml(m) == textwrap.dedent("""\
+        layout:
+          dim:
+          - label: isl_ros/sample/v1
+            size: 2
+            stride: 6
+          - label: columns
+            size: 3
+            stride: 3
+          data_offset: 0
+        data:
+        - 1.0
+        - 2.5
+        - 1.0e-05
+        - .nan
+        - .inf
+        - -3.0
+        """)
+
+
+def test_yaml_options_and_quoting():
+    from std_msgs.msg import Float64MultiArray, String
+    m = joint_state()
+    # --flow-style: sequences inline, messages still block mappings (as ros2cli)
+    assert message_to_yaml(m, flow_style=True) == textwrap.dedent("""\
+        header:
+          stamp:
+            sec: 12
+            nanosec: 500000000
+          frame_id: ''
+        name: [j0, j1]
+        position: [0.5, -1.25]
+        velocity: []
+        effort: [0.0, 2.0]
+        """)
+    assert message_to_yaml(m, no_arr=True).splitlines()[5:] == [
+        "name: '<sequence type: string, length: 2>'",
+        "position: '<sequence type: double, length: 2>'",
+        "velocity: '<sequence type: double, length: 0>'",
+        "effort: '<sequence type: double, length: 2>'"]
+    long = Float64MultiArray(data=[float(i) for i in range(5)])
+    assert message_to_yaml(long, truncate_length=2).endswith("data:\n- 0.0\n- 1.0\n- '...'\n")
+    assert message_to_yaml(String(data='true')) == "data: 'true'\n"
+    assert message_to_yaml(String(data='abcdef'), truncate_length=3) == 'data: abc...\n'
+    assert message_to_yaml(String(data='x'), no_str=True) == "data: '<string length: <1>>'\n"
+
+
+# --------------------------------------------------------------------------------------
+# cross-process helpers
+# --------------------------------------------------------------------------------------
+
+FAKE_ARM = '''\
+"""Stand-in for isl_ros.nodes.arm: fixed JointState on /joint_states and /clock at 50 Hz."""
+import sys
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+
+class FakeArm(Node):
+    def __init__(self, **kwargs):
+        kwargs.setdefault('node_name', 'arm')
+        super().__init__(**kwargs)
+        self.rate = self.declare_parameter('rate', 50.0).value
+        self.pub = self.create_publisher(JointState, '/joint_states', 10)
+        self.clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self.create_subscription(Float64MultiArray, '/effort_controller/commands', lambda m: None, 10)
+        self.create_timer(1.0 / self.rate, self.tick)
+        self.t = 0
+
+    def tick(self):
+        m = JointState()
+        m.header.stamp.sec = 7
+        m.name = ['j0', 'j1']
+        m.position = [0.5, -1.25]
+        m.effort = [0.0, 2.0]
+        self.pub.publish(m)
+        c = Clock()
+        self.t += 1
+        c.clock.nanosec = self.t
+        self.clock_pub.publish(c)
+
+
+NODE_CLASS = FakeArm
+
+
+def main():
+    rclpy.init()
+    node = FakeArm()
+    print(f'fake arm {node.get_fully_qualified_name()} ready', flush=True)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
+'''
+
+_domain_counter = iter(range(1000))
+
+
+def private_env(**extra):
+    """Environment on a fresh private domain id (101..200: apart from conftest's 1..100)."""
+    domain = 101 + (os.getpid() * 11 + next(_domain_counter) * 17) % 100
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ISL_ROS2_SHIM='1', PYTHONUNBUFFERED='1')
+    env.update(extra)
+    return env
+
+
+class Proc:
+    """A subprocess whose merged output is read line by line on a thread."""
+
+    def __init__(self, cmd, env, **kw):
+        self.p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                  text=True, **kw)
+        self.lines = []
+        self.q = queue.Queue()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.p.stdout:
+            self.q.put(line)
+        self.q.put(None)
+
+    def wait_for(self, pattern, timeout=15.0):
+        """Collect lines until one matches ``pattern``; return the match (fail on timeout)."""
+        end = time.monotonic() + timeout
+        rx = re.compile(pattern)
+        while time.monotonic() < end:
+            try:
+                line = self.q.get(timeout=max(0.01, end - time.monotonic()))
+            except queue.Empty:
+                break
+            if line is None:
+                break
+            self.lines.append(line)
+            m = rx.search(line)
+            if m:
+                return m
+        pytest.fail(f'no line matching {pattern!r} within {timeout}s; output:\n{self.text()}')
+
+    def finish(self, timeout=15.0):
+        rc = self.p.wait(timeout=timeout)
+        while True:
+            try:
+                line = self.q.get(timeout=2.0)
+            except queue.Empty:
+                break
+            if line is None:
+                break
+            self.lines.append(line)
+        return rc
+
+    def text(self):
+        return ''.join(self.lines)
+
+    def kill(self):
+        if self.p.poll() is None:
+            self.p.kill()
+            self.p.wait()
+
+
+def ros2(env, *args, timeout=30):
+    return subprocess.run([ROS2, *args], env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def ros2_parallel(env, *calls, timeout=30):
+    """Run several ``ros2`` calls at once (each spins ~3.5 s for discovery)."""
+    procs = [subprocess.Popen([ROS2, *a], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for a in calls]
+    return [(p.wait(timeout=timeout),) + p.communicate() for p in procs]
+
+
+def _stop(proc, timeout=5):
+    proc.p.send_signal(signal.SIGINT)
+    try:
+        proc.p.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
+@pytest.fixture(scope='module')
+def publisher(tmp_path_factory):
+    """The fake arm (fixed messages, 50 Hz) on a private domain; yields (env, True)."""
+    env = private_env()
+    script = tmp_path_factory.mktemp('fake') / 'fake_arm.py'
+    script.write_text(FAKE_ARM)
+    proc = Proc([sys.executable, str(script)], env)
+    try:
+        yield env, True
+    finally:
+        _stop(proc)
+
+
+@pytest.mark.skipif(not HAVE_ARM, reason='isl_ros.nodes.arm not written yet')
+def test_real_arm_echo_once():
+    """The real arm (console script ``arm``) read through the shim."""
+    env = private_env()
+    proc = Proc([os.path.join(BIN, 'arm'), '--ros-args', '-p', 'real_time_factor:=0.0'], env)
+    try:
+        r = ros2(env, 'topic', 'echo', '--once', '--spin-time', '15', '/joint_states', timeout=25)
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.startswith('header:\n  stamp:\n    sec: ') and r.stdout.endswith('\n---\n')
+        msg = yaml.safe_load(r.stdout[:-len('---\n')])
+        assert list(msg) == ['header', 'name', 'position', 'velocity', 'effort']
+        assert len(msg['name']) == len(msg['position']) > 0
+    except subprocess.TimeoutExpired:
+        pytest.fail('no /joint_states message from the arm within 25 s; arm output:\n'
+                    + ''.join(proc.lines))
+    finally:
+        _stop(proc)
+
+
+# --------------------------------------------------------------------------------------
+# ros2 topic / node against a running publisher
+# --------------------------------------------------------------------------------------
+
+def test_topic_echo_once(publisher):
+    env, fake = publisher
+    r = ros2(env, 'topic', 'echo', '--once', '--spin-time', '15', '/joint_states')
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith('header:\n  stamp:\n    sec: ') and r.stdout.endswith('\n---\n'), r.stdout
+    assert r.stdout.count('---\n') == 1
+    msg = yaml.safe_load(r.stdout[:-len('---\n')])
+    assert list(msg) == ['header', 'name', 'position', 'velocity', 'effort']
+    if fake:
+        assert r.stdout == textwrap.dedent("""\
+            header:
+              stamp:
+                sec: 7
+                nanosec: 0
+              frame_id: ''
+            name:
+            - j0
+            - j1
+            position:
+            - 0.5
+            - -1.25
+            velocity: []
+            effort:
+            - 0.0
+            - 2.0
+            ---
+            """)
+    else:
+        assert len(msg['name']) == len(msg['position']) > 0
+
+
+def test_topic_echo_field_and_type(publisher):
+    env, fake = publisher
+    r = ros2(env, 'topic', 'echo', '/joint_states', 'sensor_msgs/msg/JointState', '--once',
+             '--field', 'header.stamp', '--spin-time', '15')
+    assert r.returncode == 0, r.stderr
+    assert re.fullmatch(r'sec: \d+\nnanosec: \d+\n---\n', r.stdout), r.stdout
+
+
+def test_topic_list_info_node_list(publisher):
+    env, fake = publisher
+    ros2(env, 'topic', 'echo', '--once', '--spin-time', '15', '/clock')   # the node is up
+    calls = {'list': ['topic', 'list'], 'list_t': ['topic', 'list', '-t'],
+             'info': ['topic', 'info', '/joint_states'],
+             'unknown': ['topic', 'info', '/no_such_topic', '--spin-time', '0.5'],
+             'nodes': ['node', 'list']}
+    procs = {k: subprocess.Popen([ROS2, *a], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                 text=True) for k, a in calls.items()}     # in parallel: ~4 s
+    res = {k: (p.wait(timeout=30),) + p.communicate() for k, p in procs.items()}
+    rc, out, err = res['list']
+    assert rc == 0, err
+    topics = out.split()
+    for t in ('/joint_states', '/clock', '/effort_controller/commands', '/parameter_events', '/rosout'):
+        assert t in topics, out
+    assert topics == sorted(topics)
+    lines = res['list_t'][1].splitlines()
+    assert '/joint_states [sensor_msgs/msg/JointState]' in lines, lines
+    assert '/clock [rosgraph_msgs/msg/Clock]' in lines
+    assert '/effort_controller/commands [std_msgs/msg/Float64MultiArray]' in lines
+    rc, out, err = res['info']
+    assert rc == 0, err
+    assert out == 'Type: sensor_msgs/msg/JointState\nPublisher count: 1\nSubscription count: 0\n'
+    rc, out, err = res['unknown']
+    assert rc == 1 and "Unknown topic '/no_such_topic'" in err
+    rc, out, err = res['nodes']
+    assert rc == 0, err
+    assert '/arm' in out.split(), out
+    assert '_ros2cli' not in out          # the shim's own node is hidden
+
+
+def test_topic_hz_and_ctrl_c(publisher):
+    env, fake = publisher
+    p = Proc([ROS2, 'topic', 'hz', '/joint_states', '--window', '20'], env)
+    try:
+        p.wait_for(r'^average rate: ', timeout=20)
+        p.wait_for(r'window: \d+$', timeout=5)
+        first = ''.join(p.lines[-2:])
+        m = re.fullmatch(r'average rate: (\d+\.\d{3})\n\tmin: (\d+\.\d{3})s max: (\d+\.\d{3})s '
+                         r'std dev: (\d+\.\d{5})s window: (\d+)\n', first)
+        assert m, first
+        rate, lo, hi, _std, window = (float(g) for g in m.groups())
+        assert 0 < window <= 20 and lo <= hi and rate > 0
+        if fake:
+            assert 20 < rate < 80      # published at 50 Hz
+        p.p.send_signal(signal.SIGINT)
+        assert p.finish(timeout=10) == 0
+        assert 'Traceback' not in p.text(), p.text()
+    finally:
+        p.kill()
+
+
+# --------------------------------------------------------------------------------------
+# ros2 run / pkg
+# --------------------------------------------------------------------------------------
+
+def test_run_unknown_executable_and_package():
+    env = private_env()
+    r = ros2(env, 'run', 'isl_ros', 'no_such_exe')
+    assert r.returncode == 1 and 'Traceback' not in r.stderr
+    assert "No executable 'no_such_exe' found in package 'isl_ros'" in r.stderr
+    assert 'launch_graph' in r.stderr and 'learner' in r.stderr      # lists what exists
+    r = ros2(env, 'run', 'no_such_pkg', 'x')
+    assert r.returncode == 1 and "Package 'no_such_pkg' not found" in r.stderr
+    r = ros2(env, 'run', 'isl_ros')
+    assert r.returncode == 1 and 'executable_name' in r.stderr
+
+
+def test_run_execs_with_arguments():
+    env = private_env()
+    r = ros2(env, 'run', 'isl_ros', 'launch_graph', 'arm.yaml', 'robot:=3r', '--print')
+    assert r.returncode == 0, r.stderr
+    assert re.search(r'^arm-1: \S*arm --ros-args -r __node:=arm -p robot:=3r '
+                     r'-p real_time_factor:=1.0$', r.stdout, re.M), r.stdout
+    r = ros2(env, 'pkg', 'executables', 'isl_ros')
+    assert r.returncode == 0
+    for exe in ('arm', 'learner', 'babbler', 'learn', 'evaluate', 'launch_graph'):
+        assert f'isl_ros {exe}' in r.stdout.splitlines()
+
+
+# --------------------------------------------------------------------------------------
+# graph files and launch_graph
+# --------------------------------------------------------------------------------------
+
+def test_graph_arguments_and_errors(tmp_path):
+    g = tmp_path / 'g.yaml'
+    g.write_text(textwrap.dedent("""\
+        arguments:
+          robot: {default: 2r, description: the robot}
+          rtf: 1.0
+          tag: {description: required one}
+          with_b: 'true'
+        nodes:
+          - executable: arm
+            name: arm_$(arg tag)
+            parameters: {robot: $(arg robot), real_time_factor: $(arg rtf), label: 'r-$(arg robot)',
+                         gains: [1.0, 2.5], flag: true, quoted: 'true'}
+            remappings: {/joint_states: /robot/joint_states}
+          - executable: babbler
+            if: $(arg with_b)
+        """))
+    env = private_env()
+    run = lambda *a: subprocess.run([LAUNCH_GRAPH, str(g), *a], env=env, capture_output=True,
+                                    text=True, timeout=30)
+    r = run('tag:=x', 'robot:=3r', 'rtf:=0.0', '--print')
+    assert r.returncode == 0, r.stderr
+    arm, babbler = r.stdout.splitlines()
+    assert shlex.split(arm.split(': ', 1)[1])[1:] == [
+        '--ros-args', '-r', '__node:=arm_x', '-p', 'robot:=3r', '-p', 'real_time_factor:=0.0',
+        '-p', 'label:=r-3r', '-p', 'gains:=[1.0, 2.5]', '-p', 'flag:=true', '-p', "quoted:='true'",
+        '-r', '/joint_states:=/robot/joint_states'], arm
+    assert babbler.startswith('babbler-1: ')
+    r = run('tag:=x', 'with_b:=false', '--print')
+    assert r.returncode == 0 and 'babbler' not in r.stdout
+    r = run('--print')
+    assert r.returncode == 1 and "argument 'tag' has no default" in r.stderr
+    r = run('tag:=x', 'bogus:=1', '--print')
+    assert r.returncode == 1 and "unknown launch argument 'bogus'" in r.stderr
+    r = run('--show-args')
+    assert "'robot':" in r.stdout and "(default: '2r')" in r.stdout and '(required)' in r.stdout
+
+
+def test_shipped_graphs():
+    env = private_env()
+    r = ros2(env, 'launch', 'isl_ros', 'learn.yaml', 'robot:=3r', '--print')
+    assert r.returncode == 0, r.stderr
+    labels = [line.split(':')[0] for line in r.stdout.splitlines()]
+    assert labels == ['arm-1', 'learner-1', 'babbler-1']
+    assert r.stdout.count('-p robot:=3r') == 3
+    r = subprocess.run([LAUNCH_GRAPH, 'arm.yaml', '--print'], env=env, capture_output=True,
+                       text=True, timeout=30)
+    assert r.returncode == 0 and r.stdout.count('\n') == 1 and '__node:=arm' in r.stdout
+
+
+def _fake_graph(tmp_path, extra_nodes=''):
+    script = tmp_path / 'fake_arm.py'
+    script.write_text(FAKE_ARM)
+    g = tmp_path / 'two.yaml'
+    g.write_text(textwrap.dedent(f"""\
+        nodes:
+          - command: [{sys.executable}, {script}]
+            name: a
+            parameters: {{rate: 20.0}}
+          - command: [{sys.executable}, {script}]
+            name: b
+            remappings: {{/joint_states: /b/joint_states}}
+        """) + extra_nodes)
+    return g
+
+
+def _gone(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    try:    # a zombie of ours? launch_graph reaps its children, so it must not be one
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().split()[2] == 'Z'
+    except OSError:
+        return True
+
+
+def test_launch_graph_two_processes_stop_cleanly(tmp_path):
+    env = private_env()
+    p = Proc([LAUNCH_GRAPH, str(_fake_graph(tmp_path))], env)
+    try:
+        pids = [int(p.wait_for(r'^\[INFO\] \[a-1\]: process started with pid \[(\d+)\]').group(1)),
+                int(p.wait_for(r'^\[INFO\] \[b-1\]: process started with pid \[(\d+)\]').group(1))]
+        p.wait_for(r'^\[[ab]-1\] fake arm /[ab] ready')
+        p.wait_for(r'^\[[ab]-1\] fake arm /[ab] ready')
+        (_, nodes, _), (_, topics, _) = ros2_parallel(env, ['node', 'list'], ['topic', 'list'])
+        assert {'/a', '/b'} <= set(nodes.split()), nodes
+        assert '/b/joint_states' in topics.split(), topics
+        p.p.send_signal(signal.SIGINT)
+        assert p.finish() == 0, p.text()
+        out = p.text()
+        assert out.count('process has finished cleanly') == 2, out
+        assert 'Traceback' not in out
+        assert all(_gone(pid) for pid in pids)
+    finally:
+        p.kill()
+
+
+def test_launch_graph_node_failure_stops_the_others(tmp_path):
+    crash = (f"  - command: [{sys.executable}, -c, 'import sys, time; time.sleep(1.5); "
+             f"print(\"crashing\"); sys.exit(3)']\n")
+    env = private_env()
+    p = Proc([LAUNCH_GRAPH, str(_fake_graph(tmp_path, crash))], env)
+    try:
+        rc = p.finish(timeout=30)
+        out = p.text()
+        assert rc == 3, out
+        assert re.search(r'^\[python\S*-1\] crashing$', out, re.M), out
+        assert re.search(r"^\[ERROR\] \[python\S*-1\]: process has died \[pid \d+, exit code 3,", out, re.M)
+        assert out.count('process has finished cleanly') == 2, out
+    finally:
+        p.kill()
+
+
+def test_launch_graph_in_process_sigterm(tmp_path):
+    (tmp_path / 'fake_arm.py').write_text(FAKE_ARM)
+    g = tmp_path / 'inproc.yaml'
+    g.write_text(textwrap.dedent("""\
+        nodes:
+          - {executable: fake, class: 'fake_arm:FakeArm', name: a, parameters: {rate: 10.0}}
+          - {executable: fake, class: 'fake_arm:FakeArm', name: b,
+             remappings: {/joint_states: /b/joint_states}}
+        """))
+    env = private_env(PYTHONPATH=str(tmp_path))
+    p = Proc([LAUNCH_GRAPH, str(g), '--in-process'], env)
+    try:
+        p.wait_for(r'fake-2: /b \(fake_arm\.FakeArm\) in process')
+        (_, nodes, _), (_, topics, _) = ros2_parallel(env, ['node', 'list'], ['topic', 'list'])
+        assert {'/a', '/b'} <= set(nodes.split()), nodes
+        assert {'/joint_states', '/b/joint_states'} <= set(topics.split()), topics
+        p.p.send_signal(signal.SIGTERM)
+        assert p.finish() == 0, p.text()
+        assert 'Traceback' not in p.text()
+    finally:
+        p.kill()

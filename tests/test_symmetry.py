@@ -1,0 +1,366 @@
+"""Tests of isl_ros.symmetry (paper Sec. IV, V-B-1) against the closed-form 2R / 3R."""
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from isl_ros.symmetry import (
+    BCTS, DiscoveryAction, PrimaryRelation, SymmetryDiscovery, analytic_level_set_2r,
+    analytic_primary_relations_2r, analytic_primary_relations_3r,
+    analytic_primary_relations_3r_hanging, angle_dist, augment, gravity_3r_hanging,
+    bcts_2r, close_group, generate_torque_profile, gravity_2r, gravity_3r,
+    learn_primary_relations, potential_2r, resolve_contradictions, sign_patterns,
+    snap_relation, torque_profile, uniform_box_p_tau, wrap_angle)
+
+A2, B2 = 1.0, 0.5
+PI = math.pi
+
+
+# ---------------------------------------------------------------- helpers
+def settle_2r(q0, tau, lim=PI):
+    """Test-only 'physics': argmin of V(q) - tau^T q from q0 within joint limits +-lim."""
+    tau = np.asarray(tau, float)
+    res = minimize(lambda q: potential_2r(q, A2, B2) - tau @ q, np.clip(q0, -lim, lim),
+                   jac=lambda q: gravity_2r(q, A2, B2) - tau, method='L-BFGS-B',
+                   bounds=[(-lim, lim)] * 2)
+    q = res.x
+    return q, ('joint_limit' if np.any(np.abs(q) >= lim - 1e-6) else 'settled')
+
+
+def synthetic_level_sets(n_tau, rng, noise=0.0, patterns=None):
+    """Full analytic level sets L(Upsilon tau*) of the 2R for random admissible tau*."""
+    patterns = sign_patterns(2) if patterns is None else patterns
+    sets = []
+    for _ in range(n_tau):
+        tau = gravity_2r(rng.uniform(-PI, PI, 2), A2, B2)
+        ls = {}
+        for u in patterns:
+            L = analytic_level_set_2r(u * tau, A2, B2)
+            if len(L):
+                ls[tuple(u)] = wrap_angle(L + noise * rng.standard_normal(L.shape))
+        sets.append(ls)
+    return sets
+
+
+def contains_map(rels, rel, tol=1e-9):
+    return any(r.same_map(rel, tol) for r in rels)
+
+
+# ---------------------------------------------------------------- sign patterns, profiles
+def test_sign_patterns():
+    for n in (1, 2, 3, 4):
+        S = sign_patterns(n)
+        assert S.shape == (2 ** n, n)
+        assert np.all(S[0] == 1)
+        assert len({tuple(r) for r in S}) == 2 ** n
+        assert set(np.unique(S)) <= {-1, 1}
+    with pytest.raises(ValueError):
+        sign_patterns(0)
+
+
+def test_torque_profile_endpoints_and_zero_end_derivatives():
+    rng = np.random.default_rng(0)
+    tau_star = np.array([0.7, -0.3])
+    ups = np.array([-1, 1])
+    p_tau = uniform_box_p_tau([-2, -1], [2, 1])
+    prof, spline = generate_torque_profile(tau_star, ups, p_tau, 25, rng, return_spline=True)
+    assert prof.shape == (25, 2)
+    np.testing.assert_allclose(prof[0], ups * tau_star)
+    np.testing.assert_allclose(prof[-1], ups * tau_star)
+    d = spline.derivative()
+    np.testing.assert_allclose(d(0.0), 0.0, atol=1e-12)
+    np.testing.assert_allclose(d(24.0), 0.0, atol=1e-12)
+    assert np.max(np.abs(np.diff(prof, axis=0))) > 1e-3      # vias actually move it
+    # plain profile with explicit vias, and degenerate sample counts
+    p = torque_profile([0, 0], [1, 1], 10, via=[[2, -2]])
+    np.testing.assert_allclose(p[[0, -1]], [[0, 0], [1, 1]])
+    assert torque_profile([0, 0], [1, 1], 1, via=[[2, 2]]).tolist() == [[1.0, 1.0]]
+    assert torque_profile([0, 0], [1, 1], 2, via=[[2, 2]]).shape == (2, 2)
+    with pytest.raises(ValueError):
+        torque_profile([0], [1], 0)
+
+
+# ---------------------------------------------------------------- analytic references
+def test_analytic_primary_relations_hold_numerically():
+    rng = np.random.default_rng(1)
+    Q = rng.uniform(-PI, PI, (200, 2))
+    rels = analytic_primary_relations_2r()
+    assert len(rels) == 8 and rels[0].is_identity()
+    for r in rels:
+        np.testing.assert_allclose(gravity_2r(r.apply(Q)), np.array(r.upsilon) * gravity_2r(Q), atol=1e-12)
+    assert len({(tuple(r.A.ravel()), tuple(r.d)) for r in rels}) == 8
+    Q3 = rng.uniform(-PI, PI, (200, 3))
+    rels3 = analytic_primary_relations_3r()
+    assert len(rels3) == 16
+    for r in rels3:
+        np.testing.assert_allclose(gravity_3r(r.apply(Q3)), np.array(r.upsilon) * gravity_3r(Q3), atol=1e-12)
+    rels3h = analytic_primary_relations_3r_hanging()
+    assert len(rels3h) == 16 and rels3h[0].is_identity()
+    for r in rels3h:
+        np.testing.assert_allclose(gravity_3r_hanging(r.apply(Q3)),
+                                   np.array(r.upsilon) * gravity_3r_hanging(Q3), atol=1e-12)
+    # G = dV/dq for the hanging 3R (finite differences of its potential)
+    def V(q, a=2.0, b=0.8):
+        return (-a * np.cos(q[0]) * np.cos(q[1])
+                + b * (np.sin(q[0]) * np.sin(q[2]) - np.cos(q[0]) * np.cos(q[1]) * np.cos(q[2])))
+    q, h = Q3[0], 1e-6
+    fd = [(V(q + h * e) - V(q - h * e)) / (2 * h) for e in np.eye(3)]
+    np.testing.assert_allclose(gravity_3r_hanging(q), fd, atol=1e-6)
+    # the relations form a group: closure adds nothing
+    assert len(close_group(analytic_primary_relations_3r_hanging(False))) == 16
+    assert len(close_group(analytic_primary_relations_2r(False))) == 8
+    assert len(close_group(analytic_primary_relations_3r(False))) == 16
+    # level sets: 4 points with G = tau
+    tau = gravity_2r([0.4, -1.1])
+    L = analytic_level_set_2r(tau)
+    assert L.shape == (4, 2)
+    np.testing.assert_allclose(gravity_2r(L), np.tile(tau, (4, 1)), atol=1e-12)
+
+
+def test_close_group_from_generators():
+    rels = analytic_primary_relations_2r()
+    gens = [rels[1], rels[2], rels[4]]          # (-q1, 2q1+q2), (q1, -2q1-q2), (q1+pi, q2)
+    G = close_group(gens)
+    assert len(G) == 8
+    for r in rels:
+        assert contains_map(G, r)
+
+
+# ---------------------------------------------------------------- discovery state machine
+def run_discovery(sd, q_home, lim=PI, max_steps=100000):
+    q = q_home.copy()
+    steps = 0
+    while not sd.done and steps < max_steps:
+        act = sd.next_command()
+        assert act is sd.next_command()              # idempotent until observe
+        if act.kind == 'home':
+            q = q_home.copy()
+            sd.observe(q, 'settled')
+        else:
+            q, status = settle_2r(q, act.tau, lim)
+            if act.kind == 'apply' and status == 'settled':
+                status = 'moving'
+            sd.observe(q, status)
+        steps += 1
+    return steps
+
+
+def test_discovery_state_machine_finds_level_set_points():
+    rng = np.random.default_rng(2)
+    taus = [gravity_2r(rng.uniform(-PI, PI, 2)) for _ in range(6)]
+    q_home = np.array([-PI / 2, 0.0])                  # hanging down: stable
+    sd = SymmetryDiscovery(taus, n_pr=8, p_n=lambda r: int(r.integers(4, 8)),
+                           p_tau=uniform_box_p_tau([-1.5, -0.5], [1.5, 0.5]), rng=rng)
+    run_discovery(sd, q_home)
+    assert sd.done and sd.next_command() is None
+    assert len(sd.results) == 6
+    n_points = 0
+    for res in sd.results:
+        for ups, Q in res.level_sets.items():
+            for q in Q:                                 # every recorded q is in L(Upsilon tau*)
+                np.testing.assert_allclose(gravity_2r(q), np.array(ups) * res.tau_star, atol=1e-4)
+                n_points += 1
+    assert n_points >= 8
+    assert sum(r.n_joint_limit for r in sd.results) >= 1     # some profiles hit the limits
+    assert len(sd.static_samples) >= n_points
+    ls = sd.level_sets()
+    assert len(ls) == 6 and all(isinstance(v, np.ndarray) for d in ls for v in d.values())
+
+
+def test_discovery_protocol_joint_limit_goes_home_and_is_never_recorded():
+    rng = np.random.default_rng(3)
+    sd = SymmetryDiscovery(iter([np.array([0.2, 0.1])]), n_pr=2, p_n=3,
+                           p_tau=uniform_box_p_tau([-1, -1], [1, 1]), rng=rng,
+                           upsilons=[(1, 1)], max_settle_steps=3)
+    assert sd.next_command().kind == 'home'
+    sd.observe([0, 0], 'moving')                       # still homing
+    assert sd.next_command().kind == 'home'
+    sd.observe([0, 0], 'settled')
+    act = sd.next_command()
+    assert act.kind == 'apply' and isinstance(act, DiscoveryAction)
+    np.testing.assert_allclose(act.tau, [0.2, 0.1])
+    sd.observe([0.1, 0.1], 'joint_limit')              # -> home, next profile
+    assert sd.next_command().kind == 'home'
+    sd.observe([0, 0], 'settled')
+    for _ in range(3):
+        assert sd.next_command().kind == 'apply'
+        sd.observe([0.3, 0.3], 'moving')
+    for _ in range(3):                                 # never settles -> give up after 3
+        assert sd.next_command().kind == 'settle'
+        sd.observe([0.3, 0.3], 'moving')
+    assert sd.done
+    assert sd.results[0].level_sets == {}
+    with pytest.raises(ValueError):
+        SymmetryDiscovery([[0, 0]], 1, 3, None).observe([0, 0], 'bogus')
+
+
+def test_discovery_dedups_and_wraps():
+    sd = SymmetryDiscovery([np.array([0.1, 0.1])], n_pr=3, p_n=2,
+                           p_tau=lambda r: np.zeros(2), upsilons=[(1, 1)], dedup_tol=1e-2)
+    sd.observe([0, 0], 'settled')                      # home
+    for q in ([PI + 0.1, 0.0], [-PI + 0.1 + 1e-3, 0.0], [0.5, 0.5]):
+        while sd.next_command().kind != 'settle':
+            sd.observe([0, 0], 'moving')
+        sd.observe(q, 'settled')
+    Q = sd.results[0].level_sets[(1, 1)]
+    assert len(Q) == 2 and sd.results[0].hits[(1, 1)] == [2, 1]
+    assert np.all(np.abs(np.array(Q)) <= PI)
+
+
+# ---------------------------------------------------------------- relation learning
+def test_learn_relations_recovers_analytic_set_exactly():
+    rng = np.random.default_rng(4)
+    sets = synthetic_level_sets(30, rng)               # includes the secondary patterns (+,-), (-,+)
+    res = learn_primary_relations(sets, snap_tol=0.05, rng=np.random.default_rng(0))
+    analytic = analytic_primary_relations_2r(include_identity=False)
+    assert len(res.relations) == 7, [r.to_dict() for r in res.relations]
+    for a in analytic:
+        assert contains_map(res.relations, a)
+    for r in res.relations:
+        assert r.exact and r.rms < 1e-6 and r.support == 30
+    for r in res.raw:                                  # raw regression is already exact-ish
+        assert r.rms < 1e-6 and not r.exact
+    assert res.reason == ''
+
+
+def test_learn_relations_noisy_data():
+    rng = np.random.default_rng(5)
+    sets = synthetic_level_sets(30, rng, noise=0.005, patterns=sign_patterns(2)[[0, 3]])
+    res = learn_primary_relations(sets, inlier_tol=0.08, snap_tol=0.1, rng=np.random.default_rng(1))
+    found = [a for a in analytic_primary_relations_2r(False) if contains_map(res.relations, a)]
+    assert len(found) >= 6
+    for r in res.raw:
+        assert 0 < r.rms < 0.02
+        assert np.max(np.abs(r.A - np.round(r.A))) < 0.05
+
+
+def test_learn_relations_bad_input_never_crashes():
+    for bad in ([], [{}, {}], [{(1, 1): []}] * 5):
+        res = learn_primary_relations(bad)
+        assert res.relations == [] and res.reason
+    rng = np.random.default_rng(6)
+    few = synthetic_level_sets(3, rng)                  # n + 2 = 4 needed
+    res = learn_primary_relations(few)
+    assert res.relations == [] and 'too few' in res.reason
+    # degenerate: the same tau* repeated -> rank-deficient regression
+    one = synthetic_level_sets(1, rng)[0]
+    res = learn_primary_relations([one] * 10)
+    assert res.relations == [] and res.reason
+    # inconsistent dimensions
+    res = learn_primary_relations([{(1, 1): [[0.1, 0.2]]}, {(1, 1, 1): [[0.1, 0.2, 0.3]]}])
+    assert res.relations == [] and 'bad input' in res.reason
+    # random unrelated points: nothing found, reason given
+    junk = [{(1, 1): rng.uniform(-PI, PI, (3, 2)), (-1, -1): rng.uniform(-PI, PI, (3, 2))}
+            for _ in range(20)]
+    res = learn_primary_relations(junk)
+    assert res.relations == [] and res.reason
+
+
+def test_contradicting_relations_keep_better_supported():
+    good = PrimaryRelation((-1, -1), -np.eye(2), [PI, 0], support=20, rms=1e-3)
+    bad = PrimaryRelation((-1, -1), np.array([[-1.0, 0.2], [0.0, -1.0]]), [PI, 0], support=8, rms=1e-3)
+    other = PrimaryRelation((1, 1), -np.eye(2), [0, 0], support=5)
+    keys_good = {(0, i, 0) for i in range(20)}
+    keys_bad = {(0, i, 0) for i in range(8)}
+    rejected = []
+    kept = resolve_contradictions([(bad, keys_bad), (good, keys_good), (other, keys_bad)], rejected=rejected)
+    assert [k[0] for k in kept] == [good, other]
+    assert len(rejected) == 1 and rejected[0][0] is bad and 'contradicts' in rejected[0][1]
+    # mixed data: half the tau* follow one map, half another (same Upsilon): both reported, no crash
+    rng = np.random.default_rng(7)
+    r8, r5 = analytic_primary_relations_2r()[7], analytic_primary_relations_2r()[4]
+    sets = []
+    for t in range(24):
+        q = rng.uniform(-PI, PI, 2)
+        partner = (r8 if t < 16 else r5).apply(q)
+        sets.append({(1, 1): q[None], (-1, -1): partner[None]})
+    res = learn_primary_relations(sets, snap_tol=0.05, min_coverage=0.2)
+    assert res.relations and res.relations[0].same_map(r8)   # better supported first
+    assert res.relations[0].support > res.relations[-1].support or len(res.relations) == 1
+
+
+def test_relations_from_discovered_level_sets_partial_discovery():
+    """Settling only reaches stable configurations: of S_A only (pi - q1, -q2) is found."""
+    rng = np.random.default_rng(8)
+    taus = [gravity_2r(rng.uniform(-PI, PI, 2)) for _ in range(16)]
+    sd = SymmetryDiscovery(taus, n_pr=4, p_n=3, p_tau=uniform_box_p_tau([-1.5, -0.5], [1.5, 0.5]),
+                           rng=rng, upsilons=[(1, 1), (-1, -1)])
+    run_discovery(sd, np.array([-PI / 2, 0.0]))
+    res = learn_primary_relations(sd.level_sets(), snap_tol=0.05)
+    r8 = analytic_primary_relations_2r()[7]
+    assert res.relations and res.relations[0].same_map(r8)
+    assert all(contains_map(analytic_primary_relations_2r(), r) for r in res.relations)
+
+
+# ---------------------------------------------------------------- exploitation
+def test_augment_produces_symmetric_samples():
+    rng = np.random.default_rng(9)
+    rels = analytic_primary_relations_2r()
+    for _ in range(20):
+        q = rng.uniform(-PI, PI, 2)
+        tau = gravity_2r(q)
+        Q, T = augment(q, tau, rels)
+        assert Q.shape == (8, 2) and T.shape == (8, 2)
+        np.testing.assert_allclose(Q[0], q)
+        np.testing.assert_allclose(gravity_2r(Q), T, atol=1e-12)
+    q = np.array([0.3, 0.4])
+    lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    Q, T = augment(q, gravity_2r(q), rels, lo, hi)
+    assert np.all((Q >= lo) & (Q <= hi)) and 1 <= len(Q) < 8
+    np.testing.assert_allclose(gravity_2r(Q), T, atol=1e-12)
+
+
+def test_relation_apply_wraps_and_dict_roundtrip():
+    r = analytic_primary_relations_2r()[6]           # (pi - q1, 2 q1 + q2)
+    Q = np.array([[3.0, 3.0], [-3.0, 0.5]])
+    out = r.apply(Q)
+    assert np.all(out > -PI) and np.all(out <= PI)
+    np.testing.assert_allclose(angle_dist(out, [[PI - 3.0, 9.0], [PI + 3.0, -5.5]]), 0, atol=1e-12)
+    r2 = PrimaryRelation.from_dict(r.to_dict())
+    assert r2.same_map(r, 0) and r2.exact == r.exact and r2.upsilon == r.upsilon
+    noisy = PrimaryRelation((1, 1), [[-1.01, 0.02], [1.98, 1.0]], [0.03, -0.01])
+    assert snap_relation(noisy, 0.05).same_map(analytic_primary_relations_2r()[1])
+    assert not snap_relation(noisy, 0.005).exact
+
+
+# ---------------------------------------------------------------- BCTS
+def test_bcts_canonical_maps_all_partners_to_one_point():
+    B = bcts_2r()
+    assert B.order == 8
+    rng = np.random.default_rng(10)
+    rels = analytic_primary_relations_2r()
+    for _ in range(50):
+        q = rng.uniform(-PI, PI, 2)
+        partners = np.array([r.apply(q) for r in rels])
+        C = B.canonical(partners)
+        np.testing.assert_allclose(angle_dist(C, C[0]), 0, atol=1e-9)
+        assert B.contains(C[:1])[0]
+        assert np.sum(B.contains(partners)) == 1
+    Q = rng.uniform(-PI, PI, (20000, 2))
+    inside = B.contains(Q)
+    s = wrap_angle(Q[:, 0] + Q[:, 1])
+    parallelogram = (Q[:, 0] >= 0) & (Q[:, 0] <= PI) & (s >= 0) & (s <= PI / 2)
+    assert np.mean(inside == parallelogram) > 0.999
+    assert abs(inside.mean() - 1 / 8) < 0.01
+    # generic reference point and a learned-style (raw) relation list also work
+    B2 = BCTS(analytic_primary_relations_2r(False))
+    q = rng.uniform(-PI, PI, 2)
+    C = B2.canonical(np.array([r.apply(q) for r in rels]))
+    np.testing.assert_allclose(angle_dist(C, C[0]), 0, atol=1e-9)
+    with pytest.raises(ValueError):
+        BCTS(analytic_primary_relations_2r(False), reference=[0.0, 0.0])   # fixed by (-q1, -q2)
+
+
+def test_bcts_fraction_discovered():
+    B = bcts_2r()
+    rng = np.random.default_rng(11)
+    Q = rng.uniform(-PI, PI, (40000, 2))
+    inside = Q[B.contains(Q)]
+    assert B.fraction_discovered(inside, resolution=30) > 0.97
+    half = inside[inside[:, 0] < PI / 2]
+    assert 0.35 < B.fraction_discovered(half, resolution=30) < 0.65
+    assert B.fraction_discovered(np.zeros((0, 2))) == 0.0
+    outside = Q[~B.contains(Q)][:500]
+    assert B.fraction_discovered(outside, resolution=30) < 0.05
+    assert B.fraction_discovered(outside, resolution=30, canonicalize=True) > 0.3
