@@ -98,7 +98,7 @@ def cross_process(name, T, G, batch):
     dom = 150 + os.getpid() % 50
     env = dict(os.environ, ROS_DOMAIN_ID=str(dom), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     proc = subprocess.Popen([sys.executable, '-m', 'isl_ros.nodes.arm', '--ros-args', '-p', f'robot:={name}',
-                             '--log-level', 'warn'], env=env)
+                             '--log-level', 'warn'], env=env, stdout=subprocess.DEVNULL)
     g = RosGraph(dom)
     try:
         return ros_client(g, ROBOTS[name].n, T, G, batch)

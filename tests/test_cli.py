@@ -294,6 +294,9 @@ def test_real_arm_echo_once():
         assert list(msg) == ['header', 'name', 'position', 'velocity', 'effort']
         assert len(msg['name']) == len(msg['position']) > 0
     except subprocess.TimeoutExpired:
+        _stop(proc)
+        while not proc.q.empty():
+            proc.lines.append(proc.q.get() or '')
         pytest.fail('no /joint_states message from the arm within 25 s; arm output:\n'
                     + ''.join(proc.lines))
     finally:

@@ -30,13 +30,21 @@ class LocalLinearMap:
     Parameters: ``n_joints`` input dimension; ``n_outputs`` (default n_joints);
     ``radius`` insertion distance [rad]; ``sigma`` Gaussian width (default
     radius/2); ``learning_rate`` eta of the gradient step (0 < eta <= 1);
-    ``tau_home`` initial constant output (default zeros); ``max_prototypes``.
+    ``tau_home`` initial constant output (default zeros); ``max_prototypes``;
+    ``matrix_rate`` the step of the local linear maps W_k relative to
+    ``learning_rate``, in units of 1/sigma^2 (default 0: the plain gradient,
+    whose W step shrinks with |q - c_k|^2; a value around 0.5 normalises it so
+    offsets and slopes learn at comparable speed); ``rate_decay`` (default 0
+    = constant rate): each prototype's rate becomes
+    eta / (1 + A_k / rate_decay), A_k its accumulated weighted activation,
+    floored at ``min_rate`` -- a running average, so the constant-rate noise
+    floor of the online gradient goes away where the arm has been often.
     """
 
     kind = KIND
 
     def __init__(self, n_joints, n_outputs=None, radius=0.3, sigma=None, learning_rate=0.5,
-                 tau_home=None, max_prototypes=2000):
+                 tau_home=None, max_prototypes=2000, matrix_rate=0.0, rate_decay=0.0, min_rate=0.0):
         self.n_joints = int(n_joints)
         self.n_outputs = self.n_joints if n_outputs is None else int(n_outputs)
         if self.n_joints < 1 or self.n_outputs < 1:
@@ -45,6 +53,15 @@ class LocalLinearMap:
         self.sigma = self.radius / 2.0 if sigma is None else float(sigma)
         self.learning_rate = float(learning_rate)
         self.max_prototypes = int(max_prototypes)
+        self.matrix_rate = float(matrix_rate)
+        self.rate_decay = float(rate_decay)
+        self.min_rate = float(min_rate)
+        if not (np.isfinite(self.rate_decay) and self.rate_decay >= 0):
+            raise ValueError(f'rate_decay must be >= 0, got {rate_decay}')
+        if not (np.isfinite(self.min_rate) and 0 <= self.min_rate <= 1):
+            raise ValueError(f'min_rate must be in [0, 1], got {min_rate}')
+        if not (np.isfinite(self.matrix_rate) and self.matrix_rate >= 0):
+            raise ValueError(f'matrix_rate must be >= 0, got {matrix_rate}')
         if not (np.isfinite(self.radius) and self.radius > 0):
             raise ValueError(f'radius must be > 0, got {radius}')
         if not (np.isfinite(self.sigma) and self.sigma > 0):
@@ -59,6 +76,7 @@ class LocalLinearMap:
         self.centers_ = np.empty((0, n))
         self.offsets_ = np.empty((0, m))
         self.matrices_ = np.empty((0, m, n))
+        self.activity_ = np.empty(0)
         self.n_samples_seen_ = 0
 
     # -- model ---------------------------------------------------------------
@@ -115,6 +133,7 @@ class LocalLinearMap:
         self.centers_ = np.vstack([self.centers_, q[None, :]])
         self.offsets_ = np.vstack([self.offsets_, tau[None, :]])
         self.matrices_ = np.concatenate([self.matrices_, J[None]], axis=0)
+        self.activity_ = np.append(self.activity_, 0.0)
 
     def partial_fit(self, X, y, sample_weight=None):
         """One online pass over the rows (Eq. 4 gradient step per sample); returns self."""
@@ -130,21 +149,29 @@ class LocalLinearMap:
                     self._insert(q)
             psi = self._activations(q[None, :])[0]
             err = tau - self._predict(q[None, :])[0]
-            g = eta * wi * psi                                   # (K,)
+            if self.rate_decay:
+                rate = np.maximum(eta / (1.0 + self.activity_ / self.rate_decay), self.min_rate)
+                self.activity_ += wi * psi
+                g = rate * wi * psi
+            else:
+                g = eta * wi * psi                               # (K,)
             self.offsets_ += g[:, None] * err[None, :]
-            self.matrices_ += g[:, None, None] * err[None, :, None] * (q - self.centers_)[:, None, :]
+            gw = g * (1.0 + self.matrix_rate / self.sigma ** 2) if self.matrix_rate else g
+            self.matrices_ += gw[:, None, None] * err[None, :, None] * (q - self.centers_)[:, None, :]
         return self
 
     # -- persistence ---------------------------------------------------------
     def get_params(self):
         return {'n_joints': self.n_joints, 'n_outputs': self.n_outputs, 'radius': self.radius,
                 'sigma': self.sigma, 'learning_rate': self.learning_rate,
-                'tau_home': self.tau_home.tolist(), 'max_prototypes': self.max_prototypes}
+                'tau_home': self.tau_home.tolist(), 'max_prototypes': self.max_prototypes,
+                'matrix_rate': self.matrix_rate, 'rate_decay': self.rate_decay, 'min_rate': self.min_rate}
 
     def save(self, path, meta=None):
         """Write the model atomically to ``path`` (npz + JSON header with ``meta``)."""
         _persist.save_npz(path, KIND, self.get_params(), meta, {
             'centers': self.centers_, 'offsets': self.offsets_, 'matrices': self.matrices_,
+            'activity': self.activity_,
             'n_samples_seen': np.array(self.n_samples_seen_)})
         self.meta = dict(meta or {})
 
@@ -170,5 +197,8 @@ class LocalLinearMap:
         model.offsets_ = arrays['offsets'].astype(float)
         model.matrices_ = arrays['matrices'].astype(float)
         model.n_samples_seen_ = int(arrays['n_samples_seen'])
+        act = arrays.get('activity') if hasattr(arrays, 'get') else None
+        model.activity_ = (np.asarray(act, dtype=float) if act is not None and np.shape(act) == (K,)
+                           else np.zeros(K))
         model.meta = header.get('meta', {})
         return model

@@ -48,9 +48,9 @@ class BabblerNode(Node):
                           'one value per joint or one for all. 0 = the arm hangs at rest')
         p['L'] = d('L', 10, 'Intermediate targets per path between goals (Alg. 1 l. 5)')
         p['p_home'] = d('p_home', 0.0001, 'Probability of choosing the home posture as the next target')
-        p['noise_amplitude'] = d('noise_amplitude', 0.05, 'Exploratory noise σ(q*, t): stationary std of the '
+        p['noise_amplitude'] = d('noise_amplitude', 0.003, 'Exploratory noise σ(q*, t): stationary std of the '
                                  'random linear map\'s offset, as a fraction of the SST\'s torque range')
-        p['noise_slope'] = d('noise_slope', 0.05, 'Exploratory noise: stationary std of the slope (per rad) as '
+        p['noise_slope'] = d('noise_slope', 0.003, 'Exploratory noise: stationary std of the slope (per rad) as '
                              'a fraction of the SST\'s torque range')
         p['noise_step'] = d('noise_step', 0.1, 'Exploratory noise: relative step δ of the variance-preserving '
                             'random walk of its parameters')
@@ -180,6 +180,7 @@ class BabblerNode(Node):
         r = rows[0]
         self.counts['settles'] += 1
         cb(STATUS[status], r[4:4 + n].copy(), r[4 + 2 * n:4 + 3 * n].copy(), bool(r[2]))
+        self._continue()
 
     def _on_reply(self, msg):
         try:
@@ -192,6 +193,12 @@ class BabblerNode(Node):
         cb = self._take('predict', int(rows[0, 0]))
         if cb is not None:
             cb(rows[0, 1:].copy())
+            self._continue()
+
+    def _continue(self):
+        """Start the next step at once when a chain of callbacks ends (the timer is only a fallback)."""
+        if self.outstanding is None:
+            self._tick()
 
     def _on_sst(self, msg):
         if self.sst is not None:

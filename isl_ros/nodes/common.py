@@ -91,26 +91,42 @@ class RejectCounter:
 
 
 def run_node(node_cls, args=None):
-    """Standard ``main()``: init, construct, spin, shut down cleanly on Ctrl-C.
+    """Standard ``main()``: init, construct, spin, shut down cleanly on Ctrl-C/SIGTERM.
 
     A :class:`ParameterError` at start stops the node with exit code 2 and a
-    message that names the parameter.
+    message that names the parameter.  (``EventsExecutor.spin()`` does not
+    return on SIGINT, so the executor is spun in short slices and our own
+    handler turns SIGINT/SIGTERM into a clean stop.)
     """
+    import signal
+
     from rclpy.experimental import EventsExecutor
-    rclpy.init(args=args)
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = {'flag': False}
+
+    def _stop(signum, frame):
+        stop['flag'] = True
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     executor = EventsExecutor()
     try:
         node = node_cls()
         executor.add_node(node)
-        executor.spin()
+        while not stop['flag'] and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except ParameterError as exc:
         print(f'[{node_cls.__name__}] {exc}', file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         executor.shutdown()
         if node is not None:
             node.destroy_node()

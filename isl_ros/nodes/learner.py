@@ -53,9 +53,13 @@ class LearnerNode(Node):
         p['tau_home'] = declare(self, 'tau_home', [0.0],
                                 'Initial estimate Ĝ(q) = tau_home for every q (Alg. 1 l. 2); one value per joint, '
                                 'or one value for all')
-        p['radius'] = declare(self, 'radius', 0.25, "LLM: insert a prototype when an input is farther than this (rad)")
+        p['radius'] = declare(self, 'radius', 0.05, "LLM: insert a prototype when an input is farther than this (rad)")
         p['sigma'] = declare(self, 'sigma', 0.0, 'LLM: Gaussian activation width (rad); 0 = radius/2')
-        p['learning_rate'] = declare(self, 'learning_rate', 0.5, 'LLM: gradient step size of the weighted update (Eq. 4)')
+        p['learning_rate'] = declare(self, 'learning_rate', 0.8, 'LLM: gradient step size of the weighted update (Eq. 4)')
+        p['matrix_rate'] = declare(self, 'matrix_rate', 1.0, 'LLM: step of the local linear maps relative to the '
+                                   'offsets, in units of 1/sigma^2 (0 = plain gradient)')
+        p['rate_decay'] = declare(self, 'rate_decay', 300.0, 'LLM: per-prototype rate eta/(1 + activity/rate_decay); '
+                                  '0 = constant rate')
         p['max_prototypes'] = declare(self, 'max_prototypes', 5000, 'LLM: maximum number of prototypes')
         p['forgetting'] = declare(self, 'forgetting', 1.0, "trig: RLS forgetting factor in (0, 1]; 1 = none")
         p['model_path'] = declare(self, 'model_path', '',
@@ -76,8 +80,10 @@ class LearnerNode(Node):
         require(p['n_joints'] >= 0, 'n_joints', 'must be >= 0')
         require(p['radius'] > 0, 'radius', 'must be > 0')
         require(p['sigma'] >= 0, 'sigma', 'must be >= 0')
-        require(p['learning_rate'] > 0, 'learning_rate', 'must be > 0')
+        require(0 < p['learning_rate'] <= 1, 'learning_rate', 'must be in (0, 1]')
         require(p['max_prototypes'] > 0, 'max_prototypes', 'must be > 0')
+        require(p['matrix_rate'] >= 0, 'matrix_rate', 'must be >= 0')
+        require(p['rate_decay'] >= 0, 'rate_decay', 'must be >= 0')
         require(0 < p['forgetting'] <= 1, 'forgetting', 'must be in (0, 1]')
         require(p['checkpoint_period'] >= 0, 'checkpoint_period', 'must be >= 0')
         require(p['state_rate'] > 0, 'state_rate', 'must be > 0')
@@ -137,7 +143,8 @@ class LearnerNode(Node):
             sigma = self.p['sigma'] or self.p['radius'] / 2
             self.model = make_learner('llm', n, radius=self.p['radius'], sigma=sigma,
                                       learning_rate=self.p['learning_rate'], tau_home=tau_home,
-                                      max_prototypes=self.p['max_prototypes'])
+                                      max_prototypes=self.p['max_prototypes'],
+                                      matrix_rate=self.p['matrix_rate'], rate_decay=self.p['rate_decay'])
         else:
             self.model = make_learner('trig', n, tau_home=tau_home, forgetting=self.p['forgetting'])
         self.n = n
