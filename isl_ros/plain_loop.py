@@ -54,7 +54,7 @@ def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_sampl
         status, q, tau = settle(explorer.next_torque())
         if explorer.observe(tau, status, q):
             stats['sst_invalid'] += 1
-            settle(tau_home)
+            sim.reset(q_home)          # homing after a limit hit, as the babbler does (/arm/reset)
         else:
             valid += 1
             if learn_from_sst:
@@ -78,8 +78,8 @@ def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_sampl
         sample = scheme.observe(q_plus, status)
         if status != 'settled':
             stats['joint_limit'] += 1
-            status, q_back, _ = settle(tau_home)
-            scheme.reset(q_back)
+            sim.reset(q_home)
+            scheme.reset(q_home)
             continue
         if sample is not None:
             emit(tau_applied, q_plus, sample[2])

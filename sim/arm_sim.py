@@ -232,8 +232,10 @@ class ArmSim:
         """Apply tau and step until still, stopped by a joint limit, or max_time.
 
         'settled': every |qd_j| < vel_tol at every step for hold_time (sim) seconds,
-        no joint at a limit.  'joint_limit': a joint came within limit_margin of a
-        limit (ends at once).  'timeout': neither within max_time.
+        no joint at a limit.  'joint_limit': a joint within limit_margin of a limit
+        that is not moving away from it (ends at once; an arm that starts at a
+        limit and is pulled off it, e.g. going home after a hit, is not stopped).
+        'timeout': neither within max_time.
         """
         applied, clamped = self.set_torque(tau)
         start_steps = self.steps
@@ -249,7 +251,7 @@ class ArmSim:
             hit = False
             moving = False
             for (lo, hi), s in zip(bounds, js):
-                if not lo < s[0] < hi:
+                if (s[0] <= lo and s[1] < vt) or (s[0] >= hi and s[1] > -vt):
                     hit = True
                 if not -vt < s[1] < vt:
                     moving = True

@@ -77,6 +77,7 @@ class BabblerNode(Node):
         self.pub_predict = self.create_publisher(Float64MultiArray, '/isl/predict_request', RELIABLE)
         self.pub_samples = self.create_publisher(Float64MultiArray, '/isl/samples', RELIABLE)
         self.pub_sst = self.create_publisher(Float64MultiArray, '/isl/sst', LATCHED)
+        self.pub_reset = self.create_publisher(Float64MultiArray, '/arm/reset', RELIABLE)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Float64MultiArray, '/arm/settled', self._on_settled, RELIABLE)
         self.create_subscription(Float64MultiArray, '/isl/predict_reply', self._on_reply, RELIABLE)
@@ -89,7 +90,7 @@ class BabblerNode(Node):
         self.outstanding = None      # (kind, id, message, t_sent, callback)
         self.seq = 0                 # last sample sequence number sent
         self.counts = {'samples': 0, 'settles': 0, 'joint_limit': 0, 'timeouts': 0, 'moved_to_sst': 0,
-                       'resent': 0, 'sst_valid': 0, 'sst_invalid': 0}
+                       'resent': 0, 'sst_valid': 0, 'sst_invalid': 0, 'homed': 0}
         self.sst = None
         self.scheme = None
         self.q_home = None
@@ -219,7 +220,7 @@ class BabblerNode(Node):
                 self.get_logger().warning(f'no reply to {kind} request {rid}; sending it again',
                                           throttle_duration_sec=2.0)
                 self.outstanding = (kind, rid, msg, time.monotonic(), cb)
-                (self.pub_settle if kind == 'settle' else self.pub_predict).publish(msg)
+                {'settle': self.pub_settle, 'predict': self.pub_predict, 'reset': self.pub_reset}[kind].publish(msg)
             return
         if self.state == 'wait_graph':
             if self.n and self.pub_settle.get_subscription_count() \
@@ -232,6 +233,8 @@ class BabblerNode(Node):
                 self._start_babbling()
             elif time.monotonic() > self._sst_wait_until:
                 self._start_sst()
+        elif self.state == 'error':
+            return
         elif self.state == 'sst':
             self._sst_step()
         elif self.state == 'babble':
@@ -240,7 +243,32 @@ class BabblerNode(Node):
     def _on_joint_states(self, msg):
         if self.n is None and len(msg.position):
             self.n = len(msg.position)
-            self._check_sizes(self.n)
+            try:
+                self._check_sizes(self.n)
+            except ValueError as exc:
+                self.get_logger().error(f'{exc}: the babbler stays idle')
+                self.state = 'error'
+            return
+        if self.outstanding is not None and self.outstanding[0] == 'reset' and len(msg.position) == self.n:
+            q = np.asarray(msg.position)
+            if np.allclose(q, self.q_home, atol=1e-9) and np.allclose(msg.velocity or 0.0, 0.0, atol=1e-9):
+                cb = self._take('reset', 0)
+                cb('settled', q, self.tau_home, False)
+                self._continue()
+
+    def _reset_home(self, then):
+        """Go home after a joint-limit hit: the arm is put back at q_home at rest (/arm/reset).
+
+        Physically, τ_home cannot always bring the arm home from a limit (a 2R
+        resting against q1 = ±π would have to swing up through the top), so the
+        babbler asks the arm node to move it home -- the simulated counterpart of
+        a position-controlled homing routine.  Done when /joint_states shows
+        q_home at zero velocity.
+        """
+        msg = Float64MultiArray(data=[float(v) for v in self.q_home])
+        self.outstanding = ('reset', 0, msg, time.monotonic(), then)
+        self.counts['homed'] += 1
+        self.pub_reset.publish(msg)
 
     def _go_home(self, then):
         self._settle(self.tau_home, then)
@@ -281,7 +309,7 @@ class BabblerNode(Node):
             else:
                 self.counts['sst_invalid'] += 1
             if home:
-                self._go_home(lambda *a: None)
+                self._reset_home(lambda *a: None)
         self._settle(tau, done)
 
     def _finish_sst(self):
@@ -344,7 +372,7 @@ class BabblerNode(Node):
         sample = self.scheme.observe(q_plus, status)
         if status != 'settled':
             self.counts['joint_limit' if status == 'joint_limit' else 'timeouts'] += 1
-            self._go_home(self._after_home)
+            self._reset_home(self._after_home)
             return
         if sample is not None:
             tau_plus, q, w = sample
@@ -352,10 +380,7 @@ class BabblerNode(Node):
 
     def _after_home(self, status, q, tau, clamped):
         """Back home physically (τ_home) after a dropped sample: babbling restarts from there."""
-        if status == 'settled':
-            self.scheme.reset(q)
-        else:
-            self._go_home(self._after_home)
+        self.scheme.reset(q)
 
     def _emit(self, tau, q, w):
         self.seq += 1
