@@ -120,6 +120,7 @@ class ArmSim:
         self._tau_list = [0.0] * self.n
         self._brake = False
         self.time = 0.0
+        self._extra_time = 0.0     # sim time spent in fine-step PD holds
         self.steps = 0
         self.reset()
 
@@ -187,7 +188,7 @@ class ArmSim:
         """Advance k physics steps."""
         if self._brake:
             self.steps += int(k)
-            self.time = self.steps * self.dt
+            self.time = self.steps * self.dt + self._extra_time
             return
         for _ in range(int(k)):
             self._step_once()
@@ -226,7 +227,7 @@ class ArmSim:
         js = self._js
         self._q = np.array([s[0] for s in js])
         self._qd = np.array([s[1] for s in js])
-        self.time = self.steps * self.dt
+        self.time = self.steps * self.dt + self._extra_time
 
     def settle(self, tau, *, vel_tol=DEFAULT_VEL_TOL, hold_time=DEFAULT_HOLD_TIME, max_time=DEFAULT_MAX_TIME):
         """Apply tau and step until still, stopped by a joint limit, or max_time.
@@ -269,3 +270,54 @@ class ArmSim:
         steps = self.steps - start_steps
         return SettleResult(status, self._q.copy(), self._qd.copy(), applied, clamped,
                             steps * self.dt, steps)
+
+    def hold(self, q_target, *, kp, kd=None, tau_ff=None, vel_tol=DEFAULT_VEL_TOL,
+             hold_time=DEFAULT_HOLD_TIME, max_time=DEFAULT_MAX_TIME, rate=1000.0):
+        """Hold ``q_target`` with a PD controller plus feed-forward, until still.
+
+        tau = tau_ff + kp (q* - q) - kd qd, clamped to the torque limits and
+        recomputed every physics step.  The steady state is a true static pair:
+        ``tau_applied`` (the last torque) holds the settled ``q`` still, as a
+        torque sensor would measure it.  With ``tau_ff`` = Ĝ(q*) the remaining
+        offset q* - q shows how good the feed-forward is.  Status as in
+        :meth:`settle`.  A stiff PD needs small steps: the hold runs at ``rate``
+        Hz (the physics time step is restored afterwards; the time spent is added
+        to the sim clock).
+        """
+        q_t = np.asarray(q_target, dtype=float)
+        if q_t.shape != (self.n,) or not np.all(np.isfinite(q_t)):
+            raise ValueError(f'q_target must be {self.n} finite values')
+        kp = np.broadcast_to(np.asarray(kp, dtype=float), (self.n,))
+        kd = 2.0 * np.sqrt(kp) if kd is None else np.broadcast_to(np.asarray(kd, dtype=float), (self.n,))
+        ff = np.zeros(self.n) if tau_ff is None else np.asarray(tau_ff, dtype=float)
+        hold_steps = max(1, int(np.ceil(hold_time * rate - 1e-9)))
+        max_steps = max(1, int(np.ceil(max_time * rate - 1e-9)))
+        pb.setTimeStep(1.0 / rate, physicsClientId=self._cid)
+        steps0 = self.steps
+        q, qd = self.state()
+        clamped_any = np.zeros(self.n, dtype=bool)
+        still, status, steps = 0, 'timeout', 0
+        for _ in range(max_steps):
+            applied, clamped = self.set_torque(ff + kp * (q_t - q) - kd * qd)
+            clamped_any |= clamped
+            js = self._step_once()
+            steps += 1
+            q = np.array([s[0] for s in js])
+            qd = np.array([s[1] for s in js])
+            if np.any(((q <= self.lower + self.limit_margin) & (qd < vel_tol))
+                      | ((q >= self.upper - self.limit_margin) & (qd > -vel_tol))):
+                status = 'joint_limit'
+                break
+            if np.all(np.abs(qd) < vel_tol):
+                still += 1
+                if still >= hold_steps:
+                    status = 'settled'
+                    break
+            else:
+                still = 0
+        pb.setTimeStep(self.dt, physicsClientId=self._cid)
+        self.steps = steps0
+        self._extra_time += steps / rate
+        self._sync()
+        return SettleResult(status, self._q.copy(), self._qd.copy(), applied, clamped_any,
+                            steps / rate, steps)

@@ -164,3 +164,25 @@ def test_custom_urdf_defaults():
     np.testing.assert_allclose(spec.home, [0.0, 0.0, 0.0])
     assert spec.ee_link == 'hand' and spec.n == 3
     assert parse_urdf(ROBOTS['4r'].urdf)['joint_names'][2] == 'shoulder_yaw'
+
+
+def test_pd_hold_measures_the_static_torque_anywhere_2r():
+    """hold(): a stiff PD holds even unstable configurations; its torque is G(q) at the settled q."""
+    from isl_ros.sim.arm_sim import ArmSim
+    from isl_ros.sim.ground_truth import GroundTruth
+    from isl_ros.sim.robots import load_spec
+    spec = load_spec('2r')
+    sim, gt = ArmSim(spec), GroundTruth(spec)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q = rng.uniform(spec.lower + 0.3, spec.upper - 0.3)
+        sim.reset(q)
+        t0 = sim.time
+        r = sim.hold(q, kp=100.0, kd=5.0)
+        assert r.status == 'settled'
+        assert np.abs(r.tau_applied - gt.gravity_torque(r.q)).max() < 1e-3
+        assert sim.time > t0
+    q = np.array([0.5, 0.3])                  # above the base: unstable open loop
+    sim.reset(q)
+    r = sim.hold(q, kp=100.0, kd=5.0, tau_ff=gt.gravity_torque(q))
+    assert r.status == 'settled' and np.abs(r.q - q).max() < 1e-6, 'exact feed-forward: no offset'

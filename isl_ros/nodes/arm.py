@@ -26,6 +26,7 @@ from isl_ros.sim.robots import ROBOTS, load_spec
 
 SETTLE_REQUEST = 'isl_ros/settle_request/v1'
 SETTLED = 'isl_ros/settled/v1'
+HOLD_REQUEST = 'isl_ros/hold_request/v1'
 CMD_TOPIC = '/effort_controller/commands'
 FREE_RUN_BATCH_WALL = 0.002   # s of wall time per physics timer tick when rtf = 0
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
@@ -92,6 +93,10 @@ class ArmNode(Node):
                                  'settle: every |qd| below this [rad/s] counts as still', lambda v: v > 0, 'must be > 0')
         self.hold_time = self._num('settle_hold_time', arm_sim.DEFAULT_HOLD_TIME,
                                    'settle: still for this long [sim s] = settled', lambda v: v >= 0, 'must be >= 0')
+        self.hold_kp = self._num('hold_kp', 100.0, 'hold requests: PD stiffness [Nm/rad]', lambda v: v > 0,
+                                 'must be > 0')
+        self.hold_kd = self._num('hold_kd', 5.0, 'hold requests: PD damping [Nm s/rad]; 0 = 2 sqrt(kp)',
+                                 lambda v: v >= 0, 'must be >= 0')
         self.max_time = self._num('settle_max_time', arm_sim.DEFAULT_MAX_TIME,
                                   'settle: give up (timeout) after this long [sim s]', lambda v: v > 0, 'must be > 0')
 
@@ -141,6 +146,7 @@ class ArmNode(Node):
         self.create_subscription(Float64MultiArray, CMD_TOPIC, self._on_command, QOS)
         self.create_subscription(Float64MultiArray, '/arm/settle_request', self._on_settle, QOS_SETTLE)
         self.create_subscription(Float64MultiArray, '/arm/reset', self._on_reset, QOS)
+        self.create_subscription(Float64MultiArray, '/arm/hold_request', self._on_hold, QOS_SETTLE)
 
         self._rebase()
         self._diag_wall, self._diag_sim = time.monotonic(), self.sim.time
@@ -242,6 +248,40 @@ class ArmNode(Node):
         self.settle_rows += len(rows)
         if len(rows):
             self.pub_settled.publish(encode_rows(SETTLED, out))
+        self._rebase()
+
+    def _on_hold(self, msg):
+        """Rows [id, teleport, q*(n), tau_ff(n)]: PD hold of q* (+ feed-forward) until still.
+
+        teleport = 1 puts the arm at q* at rest first.  The reply on /arm/settled has
+        the settled q and the torque that holds it (PD + feed-forward, clamped).
+        """
+        n = self.n
+        try:
+            rows = decode_rows(msg, HOLD_REQUEST, columns=2 + 2 * n)
+            for row in rows:
+                if np.any(row[2:2 + n] < self.sim.lower) or np.any(row[2:2 + n] > self.sim.upper):
+                    raise BadMessage('target outside the joint limits')
+        except BadMessage as exc:
+            self.rejects.reject('/arm/hold_request', str(exc))
+            return
+        out = np.empty((len(rows), 4 + 3 * n))
+        kd = self.hold_kd or None
+        for i, row in enumerate(rows):
+            q_t, ff = row[2:2 + n], row[2 + n:]
+            if row[1] > 0.5:
+                self.sim.reset(q_t)
+            r = self.sim.hold(q_t, kp=self.hold_kp, kd=kd, tau_ff=ff, vel_tol=self.vel_tol,
+                              hold_time=self.hold_time, max_time=self.max_time)
+            if r.status == 'joint_limit':
+                self.limit_hits += 1
+            out[i, :4] = (row[0], r.code, float(r.clamped.any()), self.sim.time)
+            out[i, 4:4 + n] = r.q
+            out[i, 4 + n:4 + 2 * n] = r.qd
+            out[i, 4 + 2 * n:] = r.tau_applied
+        self.sim.set_torque(self.sim.tau)      # keep applying the last torque, PD off
+        self.pub_settled.publish(encode_rows(SETTLED, out))
+        self._publish_state()
         self._rebase()
 
     def _on_reset(self, msg):
