@@ -27,7 +27,10 @@ def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_sampl
     """
     n = spec.n
     rng = np.random.default_rng(seed)
-    tau_home = np.zeros(n) if tau_home is None else np.asarray(tau_home, dtype=float)
+    if tau_home is None:
+        from isl_ros.targets import TAU_HOME
+        tau_home = TAU_HOME.get(spec.name, np.zeros(n))
+    tau_home = np.asarray(tau_home, dtype=float)
     box = np.minimum(spec.torque_limits, 50.0) if torque_box is None else np.asarray(torque_box)
     model = make_learner(learner, n, tau_home=tau_home, **(hyper or {}))
     samples = []
@@ -45,7 +48,10 @@ def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_sampl
         if callback is not None and every and len(samples) % every == 0:
             callback(model, len(samples))
 
-    status, q_home, _ = settle(tau_home)
+    for _ in range(5):                      # the babbler retries too
+        status, q_home, _ = settle(tau_home)
+        if status == 'settled':
+            break
     if status != 'settled':
         raise RuntimeError(f'tau_home does not hold the arm ({status})')
     explorer = SSTExploration(tau_home, box, step=sst_step, rng=rng)

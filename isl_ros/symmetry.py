@@ -321,6 +321,16 @@ class SymmetryDiscovery:
             if not self.done:
                 self._state = 'home'
 
+    def remaining_profile(self):
+        """The torques of the pending profile still to be applied ((m, n); empty unless applying).
+
+        Lets a node send the rest of a profile in one message and then replay the
+        per-sample outcomes with ``observe`` in order (stopping at a joint limit).
+        """
+        if self._state != 'apply' or self._profile is None:
+            return np.zeros((0, 0))
+        return self._profile[self._j:].copy()
+
     def level_sets(self):
         """Discovered level sets as a list (one per tau*) of {Upsilon: (m, n) array}."""
         return [{k: np.array(v) for k, v in r.level_sets.items() if len(v)} for r in self.results]
@@ -1017,3 +1027,128 @@ def analytic_primary_relations_3r_hanging(include_identity=True):
                                     np.array([k1 * math.pi, k2 * math.pi, 0.0]),
                                     exact=True, source='analytic'))
     return rels if include_identity else rels[1:]
+
+
+# ----------------------------------------------------------------------------
+# wire format of a relation set (topic /isl/primary_relations, msgs_doc/symmetry.md)
+# ----------------------------------------------------------------------------
+RELATIONS_SCHEMA = 'isl_ros/primary_relations/v1'
+SOURCE_CODES = {'analytic': 0, 'regression': 1, 'snapped': 2, 'composed': 3, 'identity': 4}
+SOURCE_NAMES = {v: k for k, v in SOURCE_CODES.items()}
+
+
+def relation_columns(n):
+    """Row width of ``isl_ros/primary_relations/v1`` for n joints: n^2 + 4n + 4 = (n + 2)^2."""
+    return (n + 2) ** 2
+
+
+def _n_from_columns(cols):
+    for n in range(1, 33):
+        if relation_columns(n) == cols:
+            return n
+    raise ValueError(f'{cols} columns is not (n + 2)^2 for any n (row: '
+                     '[upsilon(n), A(n*n), d(n), lower(n), upper(n), exact, rms, support, source])')
+
+
+def relations_to_rows(relations, lower, upper):
+    """Encode relations + joint limits as rows of ``isl_ros/primary_relations/v1``.
+
+    Row: ``[upsilon_1..n, A (n*n, row-major), d_1..n, lower_1..n, upper_1..n,
+    exact, rms, support, source_code]``.  The limits are the same in every row
+    (augmentation drops related configurations outside them).  An empty set is
+    a (0, columns) array.  Identity relations are left out.
+    """
+    lower = np.asarray(lower, dtype=float).ravel()
+    upper = np.asarray(upper, dtype=float).ravel()
+    n = lower.size
+    rows = []
+    for r in relations:
+        if r.n != n:
+            raise ValueError(f'relation for {r.n} joints, limits for {n}')
+        if r.is_identity():
+            continue
+        rows.append(np.concatenate([np.asarray(r.upsilon, float), r.A.ravel(), r.d, lower, upper,
+                                    [float(r.exact), r.rms, r.support, SOURCE_CODES.get(r.source, 1)]]))
+    return np.array(rows).reshape(-1, relation_columns(n))
+
+
+def check_relations(relations, det_tol=1e-3, tol=1e-6):
+    """Reasons why a relation set is unusable ([] if fine).
+
+    Singular: |det A| < det_tol (does not map configurations onto configurations;
+    any primary relation of a revolute arm has |det A| = 1).  Contradicting: an
+    identity map with Upsilon != I (would force G_j = 0), or two relations with
+    the same map but different Upsilon.
+    """
+    bad = []
+    for i, r in enumerate(relations):
+        if abs(np.linalg.det(r.A)) < det_tol:
+            bad.append(f'relation {i} (Upsilon={r.upsilon}): singular A (|det A| = {abs(np.linalg.det(r.A)):.3g})')
+        if (np.allclose(r.A, np.eye(r.n), atol=tol) and np.all(np.abs(wrap_angle(r.d)) <= tol)
+                and any(u != 1 for u in r.upsilon)):
+            bad.append(f'relation {i}: identity map with Upsilon={r.upsilon} != I (contradicts G != 0)')
+        for j in range(i):
+            o = relations[j]
+            if (np.allclose(r.A, o.A, atol=tol) and np.all(np.abs(wrap_angle(r.d - o.d)) <= tol)
+                    and r.upsilon != o.upsilon):
+                bad.append(f'relations {j} and {i}: same map, different Upsilon {o.upsilon} vs {r.upsilon}')
+    return bad
+
+
+def relations_from_rows(rows):
+    """Decode ``isl_ros/primary_relations/v1`` rows -> (relations, lower, upper).
+
+    Raises ValueError with a clear reason for a malformed table (column count,
+    Upsilon entries not +-1, limits not increasing or differing between rows)
+    or an unusable set (:func:`check_relations`).  Zero rows -> ([], None, None).
+    """
+    rows = np.asarray(rows, dtype=float)
+    if rows.ndim != 2:
+        raise ValueError('relation rows must be a 2-D table')
+    if rows.shape[0] == 0:
+        return [], None, None
+    n = _n_from_columns(rows.shape[1])
+    if not np.all(np.isfinite(rows)):
+        raise ValueError('NaN or infinite values')
+    ups = rows[:, :n]
+    if not np.all(np.isin(ups, (-1.0, 1.0))):
+        raise ValueError('Upsilon entries must be +1 or -1')
+    o = n + n * n
+    lower, upper = rows[:, o + n:o + 2 * n], rows[:, o + 2 * n:o + 3 * n]
+    if np.any(lower != lower[0]) or np.any(upper != upper[0]):
+        raise ValueError('joint limits differ between rows')
+    lower, upper = lower[0].copy(), upper[0].copy()
+    if np.any(lower >= upper):
+        raise ValueError('joint limits: lower must be < upper')
+    rels = []
+    for r in rows:
+        meta = r[o + 3 * n:]
+        rels.append(PrimaryRelation(tuple(int(u) for u in r[:n]), r[n:o].reshape(n, n), r[o:o + n],
+                                    rms=float(meta[1]), support=int(meta[2]), exact=bool(meta[0] > 0.5),
+                                    source=SOURCE_NAMES.get(int(meta[3]), 'regression')))
+    bad = check_relations(rels)
+    if bad:
+        raise ValueError('; '.join(bad))
+    return rels, lower, upper
+
+
+def augment_batch(Q, T, W, relations, lower=None, upper=None):
+    """The extra samples of :func:`augment` for a batch: (Q', T', W') without the originals.
+
+    Every (q, tau, w) gives (A q + d, Upsilon tau, w) for each relation whose
+    q' lies inside [lower, upper] and differs from q and the other partners.
+    """
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    T = np.atleast_2d(np.asarray(T, dtype=float))
+    W = np.ones(len(Q)) if W is None else np.asarray(W, dtype=float).ravel()
+    n = Q.shape[1]
+    outQ, outT, outW = [], [], []
+    for q, t, w in zip(Q, T, W):
+        Qa, Ta = augment(q, t, relations, lower, upper, dedup_tol=1e-6)
+        if len(Qa) > 1:
+            outQ.append(Qa[1:])
+            outT.append(Ta[1:])
+            outW.append(np.full(len(Qa) - 1, w))
+    if not outQ:
+        return np.zeros((0, n)), np.zeros((0, n)), np.zeros(0)
+    return np.vstack(outQ), np.vstack(outT), np.concatenate(outW)

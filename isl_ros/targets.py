@@ -48,6 +48,11 @@ TABLE1 = {
     '4r_16x16x2.5': Task('4r_16x16x2.5', '4r', (16, 16, 2.5), (4, 4, 2), 'xyz', (-0.961, -0.093, -0.174, 1.351),
                          6e-3, 4e-3, 200_000),
 }
+# Torque that holds the home posture (Alg. 1's input τ_home).  Zero lets the arm
+# hang at rest; the 3R/4R get a small elbow torque so the resting forearm is off
+# the elbow's mechanical stop (a resting arm against a stop is not "settled").
+# The home configuration q_home is then observed, not given.
+TAU_HOME = {'2r': [0.0, 0.0], '3r': [0.0, 0.0, 0.6], '4r': [0.0, 0.0, 0.0, 0.6]}
 DEFAULT_TASK = {'2r': '2r_6x3', '3r': '3r_17x11', '4r': '4r_16x16x2.5'}
 
 

@@ -7,15 +7,17 @@ torques tau [Nm].
 """
 from . import _persist
 from .llm import LocalLinearMap
+from .peers import PEERS, GPRegressor, KNNRegressor, MLPRegressorPeer
 from .trig import TrigRLS
 
-LEARNERS = {LocalLinearMap.kind: LocalLinearMap, TrigRLS.kind: TrigRLS}
+LEARNERS = {LocalLinearMap.kind: LocalLinearMap, TrigRLS.kind: TrigRLS, **PEERS}
 
-__all__ = ['LocalLinearMap', 'TrigRLS', 'LEARNERS', 'make_learner', 'load_learner']
+__all__ = ['LocalLinearMap', 'TrigRLS', 'KNNRegressor', 'GPRegressor', 'MLPRegressorPeer', 'LEARNERS',
+           'make_learner', 'load_learner']
 
 
 def make_learner(kind, n_joints, **hyper):
-    """A fresh learner of ``kind`` ('llm' or 'trig') for ``n_joints`` joints."""
+    """A fresh learner of ``kind`` ('llm', 'trig'; peers 'knn', 'gp', 'mlp') for ``n_joints`` joints."""
     try:
         cls = LEARNERS[kind]
     except KeyError:

@@ -27,6 +27,8 @@ from isl_ros.sim.robots import ROBOTS, load_spec
 SETTLE_REQUEST = 'isl_ros/settle_request/v1'
 SETTLED = 'isl_ros/settled/v1'
 HOLD_REQUEST = 'isl_ros/hold_request/v1'
+STEP_REQUEST = 'isl_ros/step_request/v1'
+STATUS_MOVING = 3            # step replies: the row's duration elapsed, the arm may still move
 CMD_TOPIC = '/effort_controller/commands'
 FREE_RUN_BATCH_WALL = 0.002   # s of wall time per physics timer tick when rtf = 0
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
@@ -147,6 +149,7 @@ class ArmNode(Node):
         self.create_subscription(Float64MultiArray, '/arm/settle_request', self._on_settle, QOS_SETTLE)
         self.create_subscription(Float64MultiArray, '/arm/reset', self._on_reset, QOS)
         self.create_subscription(Float64MultiArray, '/arm/hold_request', self._on_hold, QOS_SETTLE)
+        self.create_subscription(Float64MultiArray, '/arm/step_request', self._on_step, QOS_SETTLE)
 
         self._rebase()
         self._diag_wall, self._diag_sim = time.monotonic(), self.sim.time
@@ -281,6 +284,48 @@ class ArmNode(Node):
             out[i, 4 + 2 * n:] = r.tau_applied
         self.sim.set_torque(self.sim.tau)      # keep applying the last torque, PD off
         self.pub_settled.publish(encode_rows(SETTLED, out))
+        self._publish_state()
+        self._rebase()
+
+    def _on_step(self, msg):
+        """Rows [id, duration, tau(n)]: apply each tau for duration sim s, in order (no settling).
+
+        A whole torque profile in one message (Alg. 3 l. 7-9).  One reply row per request
+        row on /arm/settled: status 3 (moving) after the row's duration, or 1 (joint_limit)
+        as soon as a joint is at a limit and not moving away (the remaining rows are not
+        executed and repeat that state with status 1).  The last torque stays applied.
+        """
+        n = self.n
+        try:
+            rows = decode_rows(msg, STEP_REQUEST, columns=2 + n)
+            if np.any(rows[:, 1] < 0) or np.any(rows[:, 1] > self.max_time):
+                raise BadMessage(f'durations must be in [0, settle_max_time = {self.max_time:g}] s')
+        except BadMessage as exc:
+            self.rejects.reject('/arm/step_request', str(exc))
+            return
+        sim = self.sim
+        lo, hi = sim.lower + sim.limit_margin, sim.upper - sim.limit_margin
+        vt = self.vel_tol
+        out = np.empty((len(rows), 4 + 3 * n))
+        hit = False
+        for i, row in enumerate(rows):
+            if not hit:
+                self._apply(row[2:])
+                for _ in range(int(round(row[1] * sim.physics_rate))):
+                    sim.step(1)
+                    q, qd = sim.state()
+                    if np.any(((q <= lo) & (qd < vt)) | ((q >= hi) & (qd > -vt))):
+                        hit = True
+                        self.limit_hits += 1
+                        break
+            q, qd = sim.state()
+            out[i, :4] = (row[0], 1 if hit else STATUS_MOVING, float(self._last_clamped.any()), sim.time)
+            out[i, 4:4 + n] = q
+            out[i, 4 + n:4 + 2 * n] = qd
+            out[i, 4 + 2 * n:] = sim.tau
+        self.step_requests = getattr(self, 'step_requests', 0) + 1
+        if len(rows):
+            self.pub_settled.publish(encode_rows(SETTLED, out))
         self._publish_state()
         self._rebase()
 

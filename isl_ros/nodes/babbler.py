@@ -96,6 +96,7 @@ class BabblerNode(Node):
         self.q_home = None
         self.t_start = time.monotonic()
         self.t_babble = None
+        self._t_done = None
         self._sst_wait_until = None
         self.create_timer(0.02, self._tick)
         self.create_timer(0.5, self._publish_diagnostics)
@@ -345,6 +346,7 @@ class BabblerNode(Node):
                                             p_home=self.p['p_home'], noise=noise, sst=self.sst, rng=self.rng)
         self.state = 'babble'
         self.t_babble = time.monotonic()
+        self._samples_at_babble = self.counts['samples']
         self.get_logger().info(f"babbling ({self.p['mode']})")
 
     def _limits(self, name, default):
@@ -357,6 +359,7 @@ class BabblerNode(Node):
         if self.p['max_samples'] and self.counts['samples'] >= self.p['max_samples']:
             if self.state != 'done':
                 self.state = 'done'
+                self._t_done = time.monotonic()
                 self.get_logger().info(f"done: {self.counts['samples']} samples")
                 self._publish_diagnostics()
             return
@@ -392,10 +395,14 @@ class BabblerNode(Node):
         st = DiagnosticStatus(name='isl_ros/babbler', hardware_id='arm')
         st.level = DiagnosticStatus.OK if not self.rejects.total else DiagnosticStatus.WARN
         st.message = self.state
-        elapsed = time.monotonic() - (self.t_babble or self.t_start)
+        if self.t_babble is None:
+            elapsed, done = time.monotonic() - self.t_start, self.counts['samples']
+        else:
+            end = self._t_done or time.monotonic()
+            elapsed, done = end - self.t_babble, self.counts['samples'] - self._samples_at_babble
         kv = dict(self.counts)
         kv.update({'state': self.state, 'mode': self.p['mode'], 'max_samples': self.p['max_samples'],
-                   'samples_per_s': round(self.counts['samples'] / max(elapsed, 1e-9), 1),
+                   'samples_per_s': round(done / max(elapsed, 1e-9), 1),
                    'rejected': self.rejects.total})
         st.values = [KeyValue(key=k, value=str(v)) for k, v in kv.items()]
         arr = DiagnosticArray(status=[st])

@@ -175,6 +175,14 @@ class LearnerNode(Node):
         self.last_seq = meta.get('last_seq')
         if meta.get('sst') is not None:
             self.sst_rows = np.asarray(meta['sst'], dtype=float)
+        if meta.get('relations'):
+            from isl_ros.symmetry import relations_from_rows
+            try:
+                rels, lo, hi = relations_from_rows(np.asarray(meta['relations'], dtype=float))
+                self.relations = list(meta['relations'])
+                self.relations_obj, self.lower, self.upper = rels, lo, hi
+            except ValueError as exc:
+                self.get_logger().error(f'relations stored in the model are unusable ({exc}); ignoring them')
 
     @staticmethod
     def _infer_n(model):
@@ -317,7 +325,10 @@ class LearnerNode(Node):
         self.relations = rows.tolist()
         self.relations_obj, self.lower, self.upper = rels, lower, upper
         self._dirty = True
-        self.get_logger().info(f'{len(rels)} primary relations received; samples are augmented from now on')
+        if rels:
+            self.get_logger().info(f'{len(rels)} primary relations received; samples are augmented from now on')
+        else:
+            self.get_logger().warning('an empty primary relation set was received: no augmentation')
 
     def _publish_diagnostics(self):
         st = DiagnosticStatus(name='isl_ros/learner', hardware_id=self.p['robot'] or 'arm')

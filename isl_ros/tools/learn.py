@@ -21,13 +21,9 @@ import time
 
 import numpy as np
 
-from isl_ros.targets import DEFAULT_TASK, TABLE1
+from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME
 
 EVAL_ID_BASE = 1_000_000_000
-# Torque that holds the home posture (Alg. 1's input τ_home).  Zero lets the arm
-# hang at rest; the 3R/4R get a small elbow torque so the resting forearm is off
-# the elbow's mechanical stop (a resting arm against a stop is not "settled").
-TAU_HOME = {'2r': [0.0, 0.0], '3r': [0.0, 0.0, 0.6], '4r': [0.0, 0.0, 0.0, 0.6]}
 
 
 def parse_args(argv=None):
@@ -48,6 +44,11 @@ def parse_args(argv=None):
     ap.add_argument('--param', action='append', default=[], metavar='NODE.NAME:=VALUE',
                     help='extra node parameter, e.g. learner.radius:=0.2 (YAML value)')
     ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    ap.add_argument('--symmetries', action='store_true',
+                    help='symmetry discovery (Alg. 3) first, then learning with the discovered primary relations')
+    ap.add_argument('--relations', default='discovered', choices=['discovered', 'analytic'],
+                    help="with --symmetries: 'discovered' (default) or 'analytic' = the robot's analytic relation "
+                         'set published instead of discovery (an upper bound, labelled as such)')
     return ap.parse_args(argv)
 
 
@@ -71,6 +72,9 @@ def build_params(args, spec, targets):
                     'sst_samples': args.sst_samples, 'sst_torque_box': box, 'seed': args.seed,
                     'lower': spec.lower.tolist(), 'upper': spec.upper.tolist()},
     }
+    if getattr(args, 'symmetries', False):
+        params['symmetry_discovery'] = {'tau_home': list(map(float, tau_home)), 'sst_torque_box': box,
+                                        'seed': args.seed}
     for item in args.param:
         key, _, value = item.partition(':=')
         node, _, name = key.partition('.')
@@ -106,6 +110,9 @@ class Monitor:
         node.create_subscription(Float64MultiArray, '/isl/predict_reply', self._on_reply, RELIABLE)
         node.create_subscription(Float64MultiArray, '/isl/sst', self._on_sst, LATCHED)
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
+        node.create_subscription(Float64MultiArray, '/isl/primary_relations', self._on_relations, LATCHED)
+        self.relation_rows = None
+        self.discovery = {}
         node.create_timer(0.5, self._progress)
 
     @property
@@ -125,10 +132,19 @@ class Monitor:
         from isl_ros.nodes.common import decode_rows
         self.sst_points = decode_rows(msg, 'isl_ros/sst/v1')
 
+    def _on_relations(self, msg):
+        from isl_ros.nodes.common import BadMessage, decode_rows
+        try:
+            self.relation_rows = decode_rows(msg, 'isl_ros/primary_relations/v1')
+        except BadMessage:
+            return
+
     def _on_diag(self, msg):
         for st in msg.status:
             kv = {k.key: k.value for k in st.values}
-            if st.name == 'isl_ros/babbler':
+            if st.name == 'isl_ros/symmetry_discovery':
+                self.discovery = kv
+            elif st.name == 'isl_ros/babbler':
                 self.babbler = kv
             elif st.name == 'isl_ros/learner':
                 self.learner = kv
@@ -193,13 +209,13 @@ def _write_params_file(params, path):
         yaml.safe_dump(doc, f)
 
 
-def _start_processes(params, domain_id, out):
+def _start_processes(params, domain_id, out, nodes=('arm', 'learner', 'babbler')):
     pfile = os.path.join(out, 'params.yaml')
     _write_params_file(params, pfile)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     procs = {}
-    for node in ('arm', 'learner', 'babbler'):
+    for node in nodes:
         log = open(os.path.join(out, f'{node}.log'), 'w')
         procs[node] = subprocess.Popen(
             [sys.executable, '-m', f'isl_ros.nodes.{node}', '--ros-args', '-r', f'__node:={node}',
@@ -208,7 +224,7 @@ def _start_processes(params, domain_id, out):
 
 
 def _stop_processes(procs, timeout=10.0):
-    for name in ('babbler', 'learner', 'arm'):
+    for name in ('babbler', 'symmetry_discovery', 'learner', 'arm'):
         p = procs.get(name)
         if p and p.poll() is None:
             p.send_signal(signal.SIGINT)
@@ -216,6 +232,24 @@ def _stop_processes(procs, timeout=10.0):
                 p.wait(timeout)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+def _publish_analytic_relations(node, spec):
+    """Publish the robot's ANALYTIC primary relation set latched (an upper bound, not discovered)."""
+    from std_msgs.msg import Float64MultiArray  # noqa: F401
+    from isl_ros import symmetry as sym
+    from isl_ros.nodes.common import encode_rows
+    from isl_ros.nodes.learner import LATCHED
+    table = {'2r': (sym.analytic_primary_relations_2r, 'analytic 2R set S_A (8, upper bound)'),
+             '3r': (sym.analytic_primary_relations_3r_hanging,
+                    'analytic 3R set for sim/urdf/3r.urdf (16, assumes link COMs on the link axes; upper bound)')}
+    if spec.name not in table:
+        raise SystemExit(f"--relations analytic: no analytic relation set for robot '{spec.name}' (2r, 3r)")
+    fn, label = table[spec.name]
+    rows = sym.relations_to_rows(fn(include_identity=False), spec.lower, spec.upper)
+    node._analytic_pub = node.create_publisher(Float64MultiArray, '/isl/primary_relations', LATCHED)
+    node._analytic_pub.publish(encode_rows(sym.RELATIONS_SCHEMA, rows))
+    return {'source': label}
 
 
 def run(args):
@@ -252,19 +286,50 @@ def run(args):
     executor.add_node(monitor_node)
     monitor = Monitor(monitor_node, ev, targets, spec.n, eval_every, args.max_samples, args.quiet)
     nodes, procs = [], {}
+    symmetries = bool(getattr(args, 'symmetries', False))
+    use_analytic = symmetries and args.relations == 'analytic'
+    first = ['arm', 'learner'] + (['symmetry_discovery'] if symmetries and not use_analytic else [])
+    later = ['babbler']
+    classes = {}
     if args.in_process:
         from isl_ros.nodes.arm import ArmNode
         from isl_ros.nodes.babbler import BabblerNode
         from isl_ros.nodes.learner import LearnerNode
-        for cls, name in ((ArmNode, 'arm'), (LearnerNode, 'learner'), (BabblerNode, 'babbler')):
-            overrides = [Parameter(k, value=v) for k, v in params[name].items()]
-            node = cls(context=ctx, parameter_overrides=overrides)
-            executor.add_node(node)
-            nodes.append(node)
-    else:
-        procs = _start_processes(params, domain_id, args.out)
+        from isl_ros.nodes.symmetry_discovery import SymmetryDiscoveryNode
+        classes = {'arm': ArmNode, 'learner': LearnerNode, 'babbler': BabblerNode,
+                   'symmetry_discovery': SymmetryDiscoveryNode}
+
+    def start(names):
+        if args.in_process:
+            for name in names:
+                overrides = [Parameter(k, value=v) for k, v in params[name].items()]
+                node = classes[name](context=ctx, parameter_overrides=overrides)
+                executor.add_node(node)
+                nodes.append(node)
+        else:
+            procs.update(_start_processes(params, domain_id, args.out, names))
+
+    relation_info = None
     t_start = time.monotonic()
     try:
+        start(first)
+        if use_analytic:
+            relation_info = _publish_analytic_relations(monitor_node, spec)
+        if symmetries:
+            t_sym = time.monotonic()
+            while monitor.relation_rows is None:
+                executor.spin_once(timeout_sec=0.05)
+                dead = [k for k, p in procs.items() if p.poll() is not None]
+                if dead:
+                    raise SystemExit(f'node(s) {dead} exited early; see {args.out}/<node>.log')
+            if relation_info is None:
+                relation_info = {'source': 'discovered (symmetry_discovery node)', 'discovery': dict(monitor.discovery)}
+            relation_info.update({'count': int(len(monitor.relation_rows)), 'rows': monitor.relation_rows.tolist(),
+                                  'wall_s': time.monotonic() - t_sym})
+            if not args.quiet:
+                print(f"[learn] relations ({relation_info['source']}): {relation_info['count']} published", flush=True)
+        start(later)
+        learner_node = next((nd for nd in nodes if nd.get_name() == 'learner'), None)
         while not monitor.done:
             executor.spin_once(timeout_sec=0.05)
             dead = [k for k, p in procs.items() if p.poll() is not None]
@@ -276,9 +341,9 @@ def run(args):
                 executor.spin_once(timeout_sec=0.05)
         wall = time.monotonic() - t_start
         if args.in_process:
-            nodes[1].checkpoint()
+            learner_node.checkpoint()
         else:
-            _stop_processes({'babbler': procs.pop('babbler'), 'learner': procs.pop('learner')})
+            _stop_processes({k: procs.pop(k) for k in ('babbler', 'symmetry_discovery', 'learner') if k in procs})
     finally:
         for node in nodes:
             executor.remove_node(node)
@@ -291,7 +356,8 @@ def run(args):
                            monitor.curve, monitor.sst_points,
                            run_info={'wall_s': wall, 'in_process': bool(args.in_process),
                                      'learner': args.learner, 'mode': args.mode, 'seed': args.seed,
-                                     'babbler': monitor.babbler, 'learner_status': monitor.learner})
+                                     'babbler': monitor.babbler, 'learner_status': monitor.learner,
+                                     'symmetries': relation_info})
     ev.close()
     return metrics
 

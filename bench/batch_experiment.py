@@ -1,0 +1,63 @@
+"""Paper Sec. V-B-3 side by side: batch learning of the 3R with lattice sampling.
+
+Rows: (a) N = 700 lattice configurations in the BCTS (restricted to the joint
+range) + the ANALYTIC primary relations, (b) N = 11250 over the whole joint
+range (the paper's two rows), and (c) a control: 700 over the whole range
+without symmetries.  Each: held through the arm node's /arm/hold_request,
+0.2 Nm Gaussian torque noise (seeded), fitted in batch by the 20-neuron MLP
+and by trig; tested on 64 targets (4x4x4 cell centres over the joint range)
+against the exact G.  Writes a markdown table to stdout (runs in runs/batch_experiment/).
+
+    python bench/batch_experiment.py [--quick] [--seed 0]
+"""
+import argparse
+import os
+import sys
+
+from isl_ros.tools import batch
+
+ROWS = [('a', 700, True), ('b', 11250, False), ('c', 700, False)]
+PAPER = {'a': (0.04, 0.0034), 'b': (0.041, 0.005), 'c': (None, None)}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--quick', action='store_true', help='N/10 (smoke run)')
+    ap.add_argument('--seed', type=int, default=0)
+    ap.add_argument('--out', default='runs/batch_experiment')
+    a = ap.parse_args(argv)
+    res = []
+    for tag, N, sym in ROWS:
+        N = max(20, N // 10) if a.quick else N
+        argv_b = ['--robot', '3r', '--lattice', str(N), '--learner', 'mlp', '--compare', 'trig',
+                  '--seed', str(a.seed), '--out', os.path.join(a.out, f'{tag}_{N}_{"bcts" if sym else "whole"}'),
+                  '--quiet'] + (['--symmetries'] if sym else [])
+        print(f'[batch_experiment] row {tag}: {" ".join(argv_b)}', file=sys.stderr, flush=True)
+        res.append((tag, N, sym, batch.run(batch.parse_args(argv_b))))
+    print('| row | sampling | held samples (arm) | training samples | learner | training RMSE [Nm] '
+          '| testing RMSE, 64 targets [Nm] | per component: train / test [Nm] | paper train / test [Nm] |')
+    print('|---|---|---|---|---|---|---|---|---|')
+    for tag, N, sym, m in res:
+        where = f'lattice N={N} in the BCTS + analytic relations' if sym else f'lattice N={N}, whole joint range'
+        for k, r in m['learners'].items():
+            p = PAPER[tag]
+            ps = f'{p[0]} / {p[1]}' if (p[0] is not None and k == 'mlp') else '-'
+            print(f"| {tag} | {where} | {m['held_samples']} | {m['training_samples']} | {k} "
+                  f"| {r['train_rmse_nm']:.4f} | {r['test_rmse_nm']:.4f} "
+                  f"| {r['train_rmse_component_nm']:.4f} / {r['test_rmse_component_nm']:.4f} | {ps} |")
+    m0 = res[0][3]
+    print()
+    print(f"Noise {m0['noise_nm']} Nm (std per joint), seed {a.seed}.  RMSE = sqrt(mean_i |tau_hat_i - tau_i|^2) "
+          f"(Euclidean norm over the {3} joints, isl_ros.metrics); 'per component' divides by sqrt(3).  "
+          f"Training RMSE is against the noisy training torques (as in the paper), so it cannot fall below "
+          f"~{m0['noise_nm'] * 3 ** 0.5:.3f} Nm (row norm) / {m0['noise_nm']} Nm (component).  "
+          f"The BCTS restricted to the 3R's joint range is {100 * m0['bcts_fraction_of_range']:.1f}% of it "
+          f"(the range is not invariant under the 16 relations), so augmentation multiplies the samples by "
+          f"~{m0['training_samples'] / max(1, m0['held_samples']):.1f}, not 16.  "
+          f"Relation check (arm): max |dtau| {m0['relation_check']['max_dtau_nm']:.2e} Nm, "
+          f"control with a wrong sign pattern {m0['relation_check']['control_wrong_upsilon_min_dtau_nm']:.2f} Nm.")
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

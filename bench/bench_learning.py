@@ -1,0 +1,122 @@
+"""Live-graph learning throughput against the same algorithm in a plain loop.
+
+For each learner, the same Goal Babbling run (same robot, task, seed, budget)
+is done three ways, one after the other in this one run:
+
+* plain: ``isl_ros.plain_loop`` -- ArmSim, babbling steps and learner called
+  directly, no ROS;
+* in-process: ``learn --in-process`` -- arm, learner and babbler nodes on one
+  EventsExecutor, exchanging real messages;
+* processes: ``learn`` -- the three nodes as separate processes (Fast DDS).
+
+samples/s counts the babbling phase (after SST exploration, which is the same
+in all three).  The ROS overhead is the plain loop's rate divided by the live
+graph's.  Also: wall-clock time until the learning curve first reaches the
+paper's Table 1 error.  Writes bench/results/learning.md.
+
+    python bench/bench_learning.py [--samples 5000] [--learners trig llm]
+"""
+import argparse
+import csv
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def machine():
+    cpu = 'unknown'
+    try:
+        with open('/proc/cpuinfo') as f:
+            for line in f:
+                if line.startswith('model name'):
+                    cpu = line.split(':', 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f'{os.cpu_count()} cores, {cpu}, Python {platform.python_version()}'
+
+
+def plain(task_name, learner, samples, seed):
+    import numpy as np  # noqa: F401
+    from isl_ros import plain_loop
+    from isl_ros.evaluation import Evaluator
+    from isl_ros.sim.arm_sim import ArmSim
+    from isl_ros.sim.robots import load_spec
+    from isl_ros.targets import TABLE1, task_targets
+    task = TABLE1[task_name]
+    spec = load_spec(task.robot)
+    ev = Evaluator(spec)
+    ts = task_targets(task, ev.gt, spec.lower, spec.upper)
+    model, S, st = plain_loop.run(spec, ArmSim(spec), ts.train_q, learner=learner, max_samples=samples,
+                                  sst_samples=200, seed=seed)
+    n_babble = len(S) - 200          # the first 200 samples come from the SST exploration
+    res = ev.evaluate_targets(model.predict, ts.train_q, 'train')
+    ev.close()
+    return {'samples_per_s': n_babble / st['babble_wall_s'], 'wall_s': st['wall_s'],
+            'train_m': res['task_rmse_m']}
+
+
+def live(task_name, learner, samples, seed, in_process, out):
+    cmd = [sys.executable, '-m', 'isl_ros.tools.learn', '--task', task_name,
+           '--robot', task_name.split('_')[0], '--learner', learner, '--max-samples', str(samples),
+           '--seed', str(seed), '--out', out, '--quiet', '--sst-samples', '200']
+    if in_process:
+        cmd.append('--in-process')
+    t0 = time.monotonic()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    wall = time.monotonic() - t0
+    with open(os.path.join(out, 'metrics.json')) as f:
+        m = json.load(f)
+    rows = list(csv.DictReader(open(os.path.join(out, 'learning_curve.csv'))))
+    b = m['run']['babbler']
+    # babbling-phase rate: samples after the SST phase over the babbling wall time
+    rate = float(b.get('samples_per_s', 'nan'))
+    reach = None
+    for r in rows:
+        if float(r['task_rmse_train_m']) <= m['paper']['train_m']:
+            reach = float(r['wall_s'])
+            break
+    return {'samples_per_s': rate, 'wall_s': wall, 'train_m': m['task_rmse_m'], 'reach_paper_s': reach,
+            'paper_m': m['paper']['train_m']}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--samples', type=int, default=5000)
+    ap.add_argument('--task', default='2r_6x3')
+    ap.add_argument('--learners', nargs='*', default=['trig', 'llm'])
+    ap.add_argument('--out', default=os.path.join(HERE, 'results'))
+    args = ap.parse_args(argv)
+    os.makedirs(args.out, exist_ok=True)
+    lines = [f'# Learning throughput, {args.task}, {args.samples} samples', '',
+             f'Machine: {machine()}.  Command: `python bench/bench_learning.py --samples {args.samples} '
+             f'--task {args.task}`', '',
+             '| learner | way | babbling samples/s | ROS overhead (plain ÷ live) | wall [s] | training error [m] | '
+             'time to paper error [s] |', '|---|---|---|---|---|---|---|']
+    for learner in args.learners:
+        p = plain(args.task, learner, args.samples, 0)
+        print(f'[bench] {learner} plain: {p["samples_per_s"]:.0f}/s', flush=True)
+        res = {'plain': p}
+        for way, inproc in (('in-process', True), ('processes', False)):
+            out = os.path.join('runs', 'bench', f'{learner}-{way}')
+            res[way] = live(args.task, learner, args.samples, 0, inproc, out)
+            print(f'[bench] {learner} {way}: {res[way]["samples_per_s"]:.0f}/s', flush=True)
+        for way, r in res.items():
+            ratio = '1' if way == 'plain' else f'{p["samples_per_s"] / r["samples_per_s"]:.2f}'
+            reach = r.get('reach_paper_s')
+            lines.append(f'| {learner} | {way} | {r["samples_per_s"]:.0f} | {ratio} | {r["wall_s"]:.1f} | '
+                         f'{r["train_m"]:.2e} | {"-" if reach is None else f"{reach:.1f}"} |')
+    text = '\n'.join(lines)
+    with open(os.path.join(args.out, 'learning.md'), 'w') as f:
+        f.write(text + '\n')
+    print(text)
+
+
+if __name__ == '__main__':
+    sys.path.insert(0, os.path.join(HERE, '..'))
+    main()

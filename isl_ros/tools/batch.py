@@ -1,0 +1,521 @@
+"""``ros2 run isl_ros batch``: batch learning with lattice sampling (paper Sec. V-B-3).
+
+Configurations from a rank-1 lattice (``isl_ros.lattice``) over the joint range
+(or, with ``--symmetries``, over the BCTS restricted to the joint range) are
+held by the arm node's PD hold (``/arm/hold_request``, 64 rows per message);
+each reply is a measured static pair (q, tau).  Seeded Gaussian noise
+(``--noise``, default 0.2 Nm) is added to the torques; with ``--symmetries`` the
+noisy BCTS samples are augmented to the whole joint range with the primary
+relations.  **The relations are the ANALYTIC ones of the simulated arm**
+(``symmetry.analytic_primary_relations_3r_hanging`` / ``_2r``), not discovered
+ones (Alg. 3 on a real arm finds only part of them); the tool checks them
+against the arm first: for measured pairs (q, tau) it holds g(q) with the
+feed-forward Upsilon tau -- if the relation is right the PD part is ~0, so the
+arm stays at g(q) and the measured torque equals Upsilon tau.
+
+The learner (``--learner``, default ``mlp``: one hidden layer of 20 tanh neurons,
+L-BFGS) and the comparison learners (``--compare``, default ``trig``) are fitted
+in batch and tested on 4^n targets on a regular grid (cell centres) over the
+whole joint range against the exact G (evaluation only: ``isl_ros.sim.ground_truth``).
+Writes into ``--out``: ``model.npz`` (loadable with ``load_learner``, servable by
+the learner node via ``model_path``), ``model_<kind>.npz``, ``samples.csv``,
+``test_targets.csv``, ``metrics.json``, ``table.md``, ``batch.png``.
+See msgs_doc/batch.md.
+"""
+import argparse
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+ROBOTS = ('2r', '3r')
+KINDS = ('mlp', 'trig', 'llm', 'knn', 'gp')
+HOLD_REQUEST = 'isl_ros/hold_request/v1'
+SETTLED = 'isl_ros/settled/v1'
+STATUS = {0: 'settled', 1: 'joint_limit', 2: 'timeout'}
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(prog='ros2 run isl_ros batch', description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--robot', default='3r', help=f'{" or ".join(ROBOTS)} (default 3r)')
+    ap.add_argument('--lattice', type=int, required=True, metavar='N',
+                    help='number of lattice configurations to hold (in the BCTS with --symmetries)')
+    ap.add_argument('--symmetries', action='store_true',
+                    help='sample the BCTS only and augment with the (analytic) primary relations')
+    ap.add_argument('--learner', default='mlp', help=f'one of {", ".join(KINDS)} (default mlp) -> model.npz')
+    ap.add_argument('--compare', default='trig',
+                    help='comma-separated further learners fitted on the same data -> model_<kind>.npz '
+                         "(default trig; '' = none)")
+    ap.add_argument('--noise', type=float, default=0.2, help='std of the Gaussian torque noise [Nm] (default 0.2)')
+    ap.add_argument('--seed', type=int, default=0, help='seed of the noise, the lattice shift and the learners')
+    ap.add_argument('--margin', type=float, default=0.02, help='keep lattice points this far inside the limits [rad]')
+    ap.add_argument('--batch-rows', type=int, default=64, help='hold rows per /arm/hold_request message')
+    ap.add_argument('--grid', type=int, default=4, help='test grid points per joint (default 4: 4^n targets)')
+    ap.add_argument('--separate-process', action='store_true', help='run the arm node as a subprocess')
+    ap.add_argument('--no-check', action='store_true', help='skip the numerical check of the relations')
+    ap.add_argument('--hyper', action='append', default=[], metavar='KIND.NAME=VALUE',
+                    help='learner hyper-parameter, e.g. mlp.n_init=3 (YAML value)')
+    ap.add_argument('--out', required=True, help='output directory')
+    ap.add_argument('--quiet', action='store_true')
+    args = ap.parse_args(argv)
+    if args.robot not in ROBOTS:
+        ap.error(f"--robot: unknown or unsupported robot '{args.robot}'; choose from {', '.join(ROBOTS)} "
+                 '(the 4r does not settle reliably under the PD hold, msgs_doc/arm.md)')
+    if args.lattice < 8:
+        ap.error(f'--lattice: N must be an integer >= 8, got {args.lattice}')
+    kinds = [args.learner] + [k for k in args.compare.split(',') if k.strip()]
+    bad = [k for k in kinds if k.strip() not in KINDS]
+    if bad:
+        ap.error(f"--learner/--compare: unknown learner kind(s) {bad}; choose from {', '.join(KINDS)}")
+    args.kinds = list(dict.fromkeys(k.strip() for k in kinds))
+    if not (args.noise >= 0 and math.isfinite(args.noise)):
+        ap.error('--noise must be >= 0')
+    if args.batch_rows < 1 or args.grid < 2:
+        ap.error('--batch-rows must be >= 1 and --grid >= 2')
+    return args
+
+
+# ----------------------------------------------------------------------------- symmetry helpers
+def analytic_group(robot):
+    """The analytic primary relations (closed group, identity first) of the simulated robot."""
+    from isl_ros.symmetry import (analytic_primary_relations_2r, analytic_primary_relations_3r_hanging,
+                                  close_group)
+    rels = {'2r': analytic_primary_relations_2r, '3r': analytic_primary_relations_3r_hanging}[robot]()
+    return close_group(rels)
+
+
+def orbit_in_range(Q, group, lower, upper):
+    """Orbits g(q) of the rows of Q: array (m, |G|, n) and a mask (m, |G|) of members inside the limits."""
+    from isl_ros.symmetry import wrap_angle
+    As = np.array([g.A for g in group])
+    ds = np.array([g.d for g in group])
+    orb = wrap_angle(np.einsum('gij,mj->mgi', As, np.atleast_2d(Q)) + ds[None])
+    inside = np.all((orb >= lower - 1e-12) & (orb <= upper + 1e-12), axis=2)
+    return orb, inside
+
+
+def range_domain(group, lower, upper, reference):
+    """``contains(Q)``: the BCTS restricted to the joint range [lower, upper].
+
+    The joint range is not invariant under the relations (e.g. the 3R elbow
+    0..145 deg), so the torus BCTS (``symmetry.BCTS``) does not fit it.  A q in
+    the range is kept iff, among the members of its orbit that lie in the range,
+    it is the one nearest to ``reference`` (a Dirichlet domain inside the range,
+    ties to the lower group index): every orbit that meets the range has exactly
+    one representative, so augmenting it reaches the whole range.
+    """
+    ref = np.asarray(reference, dtype=float)
+
+    def contains(Q):
+        Q = np.atleast_2d(Q)
+        orb, inside = orbit_in_range(Q, group, lower, upper)
+        d2 = np.sum((orb - ref) ** 2, axis=2)
+        d2[~inside] = np.inf
+        return inside[:, 0] & (d2[:, 0] <= np.min(d2, axis=1) + 1e-12)
+    return contains
+
+
+def augment_rows(Q, T, group, lower, upper):
+    """All in-range images (g q, Upsilon_g tau) of every row (row itself first); returns (Q, T, source index)."""
+    orb, inside = orbit_in_range(Q, group, lower, upper)
+    inside[:, 0] = True                                   # the measured sample itself, even if just outside
+    ups = np.array([g.upsilon for g in group], dtype=float)
+    i, g = np.nonzero(inside)
+    return orb[i, g], ups[g] * np.asarray(T)[i], i
+
+
+def lattice_configurations(N, lower, upper, contains=None, rng=None):
+    """About N rank-1-lattice configurations of the box (inside ``contains`` if given).
+
+    Whole box: exactly N points (random Cranley-Patterson shift from ``rng``).
+    In a region: the lattice size M is chosen so that the number of points
+    inside is as close to N as possible (the lattice structure is kept).
+    """
+    from isl_ros.lattice import lattice_in_box
+    shift = rng.uniform(size=len(lower)) if rng is not None else None
+    if contains is None:
+        return lattice_in_box(N, lower, upper, shift=shift)
+    probe = lattice_in_box(max(4000, 20 * N), lower, upper, shift=shift)
+    frac = max(np.mean(contains(probe)), 1e-6)
+    M0 = int(round(N / frac))
+    best = None
+    for M in range(max(N, M0 - 12), M0 + 13):
+        X = lattice_in_box(M, lower, upper, shift=shift)
+        X = X[contains(X)]
+        if best is None or abs(len(X) - N) < abs(len(best) - N):
+            best = X
+        if len(X) == N:
+            break
+    return best
+
+
+# ----------------------------------------------------------------------------- arm client
+class HoldClient:
+    """Sends /arm/hold_request messages (``rows`` per message) and collects the /arm/settled replies."""
+
+    def __init__(self, node, spin_once, rows=64):
+        from std_msgs.msg import Float64MultiArray
+
+        from isl_ros.nodes.arm import QOS_SETTLE
+        self.node, self.spin_once, self.rows = node, spin_once, int(rows)
+        self.pub = node.create_publisher(Float64MultiArray, '/arm/hold_request', QOS_SETTLE)
+        self.replies = {}
+        node.create_subscription(Float64MultiArray, '/arm/settled', self._on_settled, QOS_SETTLE)
+        self.next_id = 1
+        self.messages = 0
+
+    def _on_settled(self, msg):
+        from isl_ros.nodes.common import BadMessage, decode_rows
+        try:
+            rows = decode_rows(msg, SETTLED)
+        except BadMessage:
+            return
+        for r in rows:
+            self.replies[int(r[0])] = r
+
+    def wait_for_arm(self, timeout=20.0):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if self.pub.get_subscription_count() > 0 and self.node.count_publishers('/arm/settled') > 0:
+                return True
+            self.spin_once(0.05)
+        return False
+
+    def hold(self, Q, tau_ff=None, teleport=True, timeout_per_row=30.0, progress=None):
+        """Hold every row of Q; returns (q settled, tau applied, status codes, clamped flags)."""
+        from isl_ros.nodes.common import encode_rows
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        n = Q.shape[1]
+        ff = np.zeros_like(Q) if tau_ff is None else np.atleast_2d(np.asarray(tau_ff, dtype=float))
+        ids = np.arange(self.next_id, self.next_id + len(Q))
+        self.next_id += len(Q)
+        for s in range(0, len(Q), self.rows):
+            sl = slice(s, s + self.rows)
+            rows = np.column_stack([ids[sl], np.full(len(ids[sl]), 1.0 if teleport else 0.0), Q[sl], ff[sl]])
+            self.pub.publish(encode_rows(HOLD_REQUEST, rows))
+            self.messages += 1
+            end = time.monotonic() + timeout_per_row * len(rows)
+            last = int(ids[sl][-1])
+            while last not in self.replies:
+                if time.monotonic() > end:
+                    raise RuntimeError(f'no reply from the arm node for hold rows {int(ids[sl][0])}..{last}')
+                self.spin_once(0.01)
+            if progress:
+                progress(min(s + self.rows, len(Q)), len(Q))
+        R = np.array([self.replies.pop(int(i)) for i in ids])
+        return R[:, 4:4 + n], R[:, 4 + 2 * n:4 + 3 * n], R[:, 1].astype(int), R[:, 2] > 0.5
+
+
+class ArmSession:
+    """The arm node, in this process (one EventsExecutor) or as a subprocess, plus a HoldClient."""
+
+    def __init__(self, robot, separate_process=False, rows=64, arm_params=None):
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+        from rclpy.parameter import Parameter
+        self.domain_id = 1 + (os.getpid() * 11 + int(time.time() * 1000)) % 100
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=self.domain_id)
+        self.executor = EventsExecutor(context=self.ctx)
+        self.node = rclpy.create_node('batch_client', context=self.ctx)
+        self.executor.add_node(self.node)
+        self.arm, self.proc = None, None
+        params = {'robot': robot, 'real_time_factor': 1.0, **(arm_params or {})}
+        if separate_process:
+            env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id))
+            env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+            cmd = [sys.executable, '-m', 'isl_ros.nodes.arm', '--ros-args', '-r', '__node:=arm']
+            for k, v in params.items():
+                cmd += ['-p', f'{k}:={v}']
+            self.proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        else:
+            from isl_ros.nodes.arm import ArmNode
+            self.arm = ArmNode(context=self.ctx, parameter_overrides=[Parameter(k, value=v)
+                                                                      for k, v in params.items()])
+            self.executor.add_node(self.arm)
+        self.client = HoldClient(self.node, lambda t: self.executor.spin_once(timeout_sec=t), rows)
+        if not self.client.wait_for_arm(30.0):
+            err = ''
+            if self.proc is not None and self.proc.poll() is not None:
+                err = self.proc.stderr.read().decode(errors='replace')[-500:]
+            self.close()
+            raise RuntimeError(f'the arm node did not come up {err}')
+
+    def close(self):
+        import rclpy
+        if self.proc is not None and self.proc.poll() is None:
+            import signal
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+        for node in (self.arm, self.node):
+            if node is not None:
+                try:
+                    self.executor.remove_node(node)
+                    node.destroy_node()
+                except Exception:  # pragma: no cover
+                    pass
+        self.executor.shutdown()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+# ----------------------------------------------------------------------------- the pipeline
+def check_relations(client, group, q, tau, lower, upper, k=8):
+    """Hold g(q_i) with feed-forward Upsilon_g tau_i for k measured pairs; residuals per relation.
+
+    A correct relation leaves the PD idle: the arm stays at g(q_i) and measures Upsilon tau_i.
+    A control row with a wrong sign pattern (joint 1's sign flipped) shows the check can fail.
+    """
+    idx = np.linspace(0, len(q) - 1, min(k, len(q))).round().astype(int)
+    orb, inside = orbit_in_range(q[idx], group, lower + 0.01, upper - 0.01)
+    rows, ffs, which = [], [], []
+    for a, i in enumerate(idx):
+        for g in range(1, len(group)):
+            if inside[a, g]:
+                rows.append(orb[a, g])
+                ffs.append(np.asarray(group[g].upsilon, float) * tau[i])
+                which.append((g, 'relation'))
+        wrong = np.asarray(group[0].upsilon, float).copy()
+        wrong[0] = -wrong[0]
+        if abs(tau[i][0]) > 0.5:                            # a control only where the flip matters
+            rows.append(q[i])
+            ffs.append(wrong * tau[i])
+            which.append((0, 'control'))
+    out = {'pairs': int(len(idx)), 'relations': []}
+    if not rows:
+        return out
+    qs, ts, st, _ = client.hold(np.array(rows), np.array(ffs))
+    dq = np.abs(qs - np.array(rows)).max(axis=1)
+    dt = np.abs(ts - np.array(ffs)).max(axis=1)
+    for g in range(1, len(group)):
+        m = np.array([w == (g, 'relation') for w in which])
+        if m.any():
+            out['relations'].append({'index': g, 'upsilon': list(group[g].upsilon),
+                                     'A_diag': np.diag(group[g].A).tolist(), 'd': group[g].d.tolist(),
+                                     'checks': int(m.sum()), 'max_dq_rad': float(dq[m].max()),
+                                     'max_dtau_nm': float(dt[m].max())})
+    c = np.array([w[1] == 'control' for w in which])
+    rel = ~c
+    out['max_dq_rad'] = float(dq[rel].max()) if rel.any() else None
+    out['max_dtau_nm'] = float(dt[rel].max()) if rel.any() else None
+    out['control_wrong_upsilon_min_dtau_nm'] = float(dt[c].min()) if c.any() else None
+    out['control_wrong_upsilon_min_dq_rad'] = float(dq[c].min()) if c.any() else None
+    out['ok'] = bool(rel.any() and dt[rel].max() < 0.05)
+    return out
+
+
+def make(kind, n, seed, hyper):
+    from isl_ros.learners import make_learner
+    h = {'mlp': {'seed': seed, 'n_init': 2}, 'gp': {'seed': seed}}.get(kind, {})
+    h.update(hyper.get(kind, {}))
+    return make_learner(kind, n, **h)
+
+
+def fit_batch(kind, X, Y, n, seed, hyper):
+    """A learner of ``kind`` fitted in batch on (X, Y): peers refit once, trig/llm fold all rows in."""
+    model = make(kind, n, seed, hyper)
+    t = time.perf_counter()
+    if hasattr(model, 'fit'):
+        model.fit(X, Y)
+    else:
+        model.partial_fit(X, Y)
+    return model, time.perf_counter() - t
+
+
+def grid_targets(lower, upper, k):
+    """k^n cell centres of a regular grid over the joint box."""
+    lines = [lo + (np.arange(k) + 0.5) * (hi - lo) / k for lo, hi in zip(lower, upper)]
+    return np.stack([m.ravel() for m in np.meshgrid(*lines, indexing='ij')], axis=1)
+
+
+def run(args):
+    from isl_ros.metrics import rmse
+    from isl_ros.sim.ground_truth import GroundTruth
+    from isl_ros.sim.robots import load_spec
+
+    hyper = {}
+    for item in args.hyper:
+        import yaml
+        key, _, value = item.partition('=')
+        kind, _, name = key.partition('.')
+        if kind not in KINDS or not name:
+            raise SystemExit(f'--hyper {item!r}: expected KIND.NAME=VALUE')
+        hyper.setdefault(kind, {})[name] = yaml.safe_load(value)
+    say = (lambda *a: None) if args.quiet else (lambda *a: print('[batch]', *a, flush=True))
+    os.makedirs(args.out, exist_ok=True)
+    spec = load_spec(args.robot)
+    n = spec.n
+    lower, upper = spec.lower.astype(float), spec.upper.astype(float)
+    lo, hi = lower + args.margin, upper - args.margin
+    rng = np.random.default_rng(args.seed)
+    group = analytic_group(args.robot) if args.symmetries else None
+    t0 = time.perf_counter()
+    if group is not None:
+        contains = range_domain(group, lower, upper, reference=spec.home)
+        Q_lat = lattice_configurations(args.lattice, lo, hi, contains, rng)
+        frac = float(np.mean(contains(grid_targets(lower, upper, 30 if n <= 2 else 16))))
+    else:
+        Q_lat = lattice_configurations(args.lattice, lo, hi, None, rng)
+        frac = 1.0
+    say(f'{len(Q_lat)} lattice configurations ({"BCTS in the joint range, " + str(round(100 * frac, 1)) + "% of it" if group else "whole joint range"})')
+
+    session = ArmSession(args.robot, args.separate_process, args.batch_rows)
+    try:
+        t_hold = time.perf_counter()
+        q, tau, status, clamped = session.client.hold(
+            Q_lat, progress=None if args.quiet else (lambda k, m: say(f'held {k}/{m}') if k % 640 == 0 or k == m else None))
+        hold_s = time.perf_counter() - t_hold
+        ok = status == 0
+        say(f'{ok.sum()} settled, {(status == 1).sum()} joint limit, {(status == 2).sum()} timeout '
+            f'({hold_s:.1f} s, {session.client.messages} messages)')
+        q, tau = q[ok], tau[ok]
+        check = None
+        if group is not None and not args.no_check:
+            check = check_relations(session.client, group, q, tau, lower, upper)
+            say(f"relation check: max |dtau| {check.get('max_dtau_nm')} Nm, max |dq| {check.get('max_dq_rad')} rad; "
+                f"control (wrong Upsilon) min |dtau| {check.get('control_wrong_upsilon_min_dtau_nm')} Nm")
+        noise = rng.normal(0.0, args.noise, size=tau.shape) if args.noise > 0 else np.zeros_like(tau)
+        tau_noisy = tau + noise
+        if group is not None:
+            X, Y, src = augment_rows(q, tau_noisy, group, lower, upper)
+            _, Y_clean, _ = augment_rows(q, tau, group, lower, upper)
+        else:
+            X, Y, Y_clean, src = q, tau_noisy, tau, np.arange(len(q))
+
+        gt = GroundTruth(spec)
+        Q_test = grid_targets(lower, upper, args.grid)
+        G_test = gt.gravity_torque(Q_test)
+        results, models = {}, {}
+        for kind in args.kinds:
+            model, fit_s = fit_batch(kind, X, Y, n, args.seed, hyper)
+            models[kind] = model
+            P = model.predict(Q_test)
+            results[kind] = {
+                'train_rmse_nm': rmse(model.predict(X), Y), 'train_rmse_vs_measured_nm': rmse(model.predict(X), Y_clean),
+                'test_rmse_nm': rmse(P, G_test), 'test_max_nm': float(np.linalg.norm(P - G_test, axis=1).max()),
+                'fit_s': fit_s}
+            # the same, per torque component (RMSE over all joints' scalar errors) = row RMSE / sqrt(n)
+            results[kind]['train_rmse_component_nm'] = results[kind]['train_rmse_nm'] / math.sqrt(n)
+            results[kind]['test_rmse_component_nm'] = results[kind]['test_rmse_nm'] / math.sqrt(n)
+            say(f"{kind}: training RMSE {results[kind]['train_rmse_nm']:.4f} Nm, "
+                f"testing RMSE {results[kind]['test_rmse_nm']:.4f} Nm ({fit_s:.1f} s fit)")
+        # Fig. 11: hold every test target with the learned feed-forward; the PD closes the rest.
+        reached = {}
+        for kind in args.kinds:
+            qr, _, st, _ = session.client.hold(Q_test, models[kind].predict(Q_test))
+            reached[kind] = (qr, st)
+            results[kind]['hold_offset_rms_rad'] = float(np.sqrt(np.mean(np.sum((qr - Q_test) ** 2, axis=1))))
+        measured_rmse = rmse(tau, gt.gravity_torque(q))
+        gt.close()
+    finally:
+        session.close()
+    meta = {'robot': spec.name, 'joint_names': list(spec.joint_names), 'n_joints': n,
+            'samples_applied': int(len(X)), 'last_seq': None, 'sst': None, 'relations': [],
+            'source': 'batch', 'lattice': int(args.lattice), 'held_samples': int(len(q)),
+            'symmetries': 'analytic' if group is not None else None, 'noise_nm': args.noise, 'seed': args.seed}
+    for i, kind in enumerate(args.kinds):
+        models[kind].save(os.path.join(args.out, 'model.npz' if i == 0 else f'model_{kind}.npz'),
+                          meta=dict(meta, learner=kind))
+    metrics = {
+        'robot': spec.name, 'lattice_n': int(args.lattice), 'symmetries': bool(group is not None),
+        'relations': 'analytic (symmetry.analytic_primary_relations_%s)' % (
+            '3r_hanging' if args.robot == '3r' else '2r') if group is not None else None,
+        'group_order': len(group) if group is not None else 1,
+        'bcts_fraction_of_range': frac, 'lattice_configurations': int(len(Q_lat)),
+        'held_samples': int(len(q)), 'dropped': {'joint_limit': int((status == 1).sum()),
+                                                 'timeout': int((status == 2).sum())},
+        'training_samples': int(len(X)), 'noise_nm': args.noise, 'seed': args.seed,
+        'measured_torque_rmse_vs_exact_nm': measured_rmse,
+        'test_targets': int(len(Q_test)), 'test_grid': f'{args.grid}^{n} cell centres over the joint range',
+        'relation_check': check, 'learners': results, 'model': 'model.npz', 'main_learner': args.kinds[0],
+        'hold_wall_s': hold_s, 'wall_s': time.perf_counter() - t0,
+        'arm': 'separate process' if args.separate_process else 'in-process (EventsExecutor)',
+        'paper': {'3r_bcts_700': {'train_nm': 0.04, 'test_nm': 0.0034},
+                  '3r_whole_11250': {'train_nm': 0.041, 'test_nm': 0.005}},
+    }
+    with open(os.path.join(args.out, 'metrics.json'), 'w') as f:
+        json.dump(metrics, f, indent=2, default=float)
+    with open(os.path.join(args.out, 'samples.csv'), 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow([f'q{j + 1}' for j in range(n)] + [f'tau{j + 1}' for j in range(n)]
+                   + [f'tau_noisy{j + 1}' for j in range(n)])
+        w.writerows(np.column_stack([q, tau, tau_noisy]).round(9).tolist())
+    with open(os.path.join(args.out, 'test_targets.csv'), 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(['i'] + [f'q{j + 1}' for j in range(n)] + [f'G{j + 1}' for j in range(n)]
+                   + [f'err_{k}_nm' for k in args.kinds])
+        for i in range(len(Q_test)):
+            w.writerow([i, *Q_test[i].round(6), *G_test[i].round(6),
+                        *[f'{np.linalg.norm(models[k].predict(Q_test[i]) - G_test[i]):.3e}' for k in args.kinds]])
+    table = format_table(metrics)
+    with open(os.path.join(args.out, 'table.md'), 'w') as f:
+        f.write(table + '\n')
+    plot(os.path.join(args.out, 'batch.png'), spec, Q_test, G_test, models, reached, metrics)
+    return metrics
+
+
+def format_table(m):
+    lines = [f"| {m['robot']} batch, {'BCTS + analytic symmetries' if m['symmetries'] else 'whole range'} "
+             f"| held samples | training samples | training RMSE [Nm] | testing RMSE ({m['test_targets']} targets) [Nm] |",
+             '|---|---|---|---|---|']
+    for k, r in m['learners'].items():
+        lines.append(f"| {k} | {m['held_samples']} | {m['training_samples']} | {r['train_rmse_nm']:.4f} "
+                     f"| {r['test_rmse_nm']:.4f} |")
+    return '\n'.join(lines)
+
+
+def plot(path, spec, Q_test, G_test, models, reached, metrics):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    n = spec.n
+    pairs = [(0, 1)] if n == 2 else [(0, 1), (0, 2)]
+    fig, axes = plt.subplots(1, len(pairs) + 1, figsize=(5.2 * (len(pairs) + 1), 4.6))
+    marks = ['o', 's', '^', 'D', 'v']
+    for ax, (a, b) in zip(axes, pairs):
+        ax.scatter(Q_test[:, a], Q_test[:, b], marker='x', c='red', s=50, label='testing targets q*')
+        for (k, (qr, _)), mk in zip(reached.items(), marks):
+            ax.scatter(qr[:, a], qr[:, b], marker=mk, facecolors='none', edgecolors='blue' if mk == 'o' else 'green',
+                       s=45, label=f'reached with Ĝ_{k} feed-forward (PD hold)')
+        ax.set_xlabel(f'q{a + 1} [rad]')
+        ax.set_ylabel(f'q{b + 1} [rad]')
+        ax.legend(fontsize=7)
+    ax = axes[-1]
+    idx = np.arange(len(Q_test))
+    w = 0.8 / max(1, len(models))
+    for j, (k, m) in enumerate(models.items()):
+        e = np.linalg.norm(m.predict(Q_test) - G_test, axis=1)
+        ax.bar(idx + j * w, e, width=w, label=f"{k} (RMSE {metrics['learners'][k]['test_rmse_nm']:.4f} Nm)")
+    ax.set_yscale('log')
+    ax.set_xlabel('testing target')
+    ax.set_ylabel('|Ĝ(q*) − G(q*)| [Nm]')
+    ax.legend(fontsize=7)
+    fig.suptitle(f"{spec.name} batch learning: {metrics['held_samples']} held samples "
+                 f"{'in the BCTS (+ analytic symmetries)' if metrics['symmetries'] else 'over the joint range'}, "
+                 f"{metrics['training_samples']} training samples, noise {metrics['noise_nm']} Nm")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    try:
+        metrics = run(args)
+    except RuntimeError as exc:
+        print(f'batch: {exc}', file=sys.stderr)
+        return 1
+    print(format_table(metrics))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

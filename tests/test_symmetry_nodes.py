@@ -1,0 +1,197 @@
+"""Symmetry discovery through the nodes: relation rows, the arm's step request, the learner's
+augmentation, the discovery node on the 2R, bad relation messages, ``learn --symmetries``."""
+import math
+
+import numpy as np
+import pytest
+from std_msgs.msg import Float64MultiArray
+
+from isl_ros import symmetry as sym
+from isl_ros.nodes.common import decode_rows, encode_rows
+from isl_ros.nodes.learner import LATCHED, RELIABLE, LearnerNode
+
+from test_learning_nodes import Client
+
+LIM = (np.full(2, -math.pi), np.full(2, math.pi))
+
+
+def gravity(Q):
+    return sym.gravity_2r(Q, a=9.81, b=1.962)
+
+
+# ---------------------------------------------------------------------------- rows
+def test_relation_rows_round_trip_2r_and_3r():
+    for rels, n in ((sym.analytic_primary_relations_2r(False), 2),
+                    (sym.analytic_primary_relations_3r_hanging(False), 3)):
+        lo, hi = -np.arange(1, n + 1, dtype=float), np.arange(1, n + 1, dtype=float)
+        rows = sym.relations_to_rows(rels, lo, hi)
+        assert rows.shape == (len(rels), (n + 2) ** 2)
+        back, lo2, hi2 = sym.relations_from_rows(rows)
+        assert np.array_equal(lo, lo2) and np.array_equal(hi, hi2)
+        assert all(a.same_map(b, 1e-12) and b.exact and b.source == 'analytic' for a, b in zip(rels, back))
+    assert sym.relations_from_rows(np.zeros((0, 16))) == ([], None, None)
+
+
+@pytest.mark.parametrize('mutate, reason', [
+    (lambda r: r.__setitem__((0, 0), 0.5), 'Upsilon'),                 # sign entry not +-1
+    (lambda r: r.__setitem__((0, slice(2, 6)), [1, 1, 1, 1]), 'singular'),
+    (lambda r: r.__setitem__((0, slice(0, 8)), [-1, -1, 1, 0, 0, 1, 0, 0]), 'identity map'),
+    (lambda r: r.__setitem__((1, 0), -r[1, 0]) or r.__setitem__((1, 1), -r[1, 1])
+     or r.__setitem__((1, slice(2, 8)), r[0, 2:8]), 'same map'),         # contradicting pair
+    (lambda r: r.__setitem__((1, 8), -3.0), 'differ'),                 # limits differ between rows
+])
+def test_bad_relation_rows_are_refused_with_a_reason(mutate, reason):
+    rows = sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM)
+    mutate(rows)
+    with pytest.raises(ValueError, match=reason):
+        sym.relations_from_rows(rows)
+    with pytest.raises(ValueError, match='columns'):
+        sym.relations_from_rows(np.zeros((1, 15)))
+
+
+def test_augment_batch_gives_exact_partners():
+    rng = np.random.default_rng(1)
+    Q = rng.uniform(-3, 3, (20, 2))
+    Qa, Ta, Wa = sym.augment_batch(Q, gravity(Q), np.full(20, 0.3), sym.analytic_primary_relations_2r(), *LIM)
+    assert len(Qa) == 20 * 7 and np.allclose(Wa, 0.3)
+    assert np.abs(gravity(Qa) - Ta).max() < 1e-9
+
+
+# ---------------------------------------------------------------------------- learner
+def publish_relations(graph, rows, schema=sym.RELATIONS_SCHEMA):
+    node = graph.node('relations_pub')
+    pub = node.create_publisher(Float64MultiArray, '/isl/primary_relations', LATCHED)
+    pub.publish(encode_rows(schema, rows))
+    return pub
+
+
+def test_live_learner_teaches_partner_configurations(ros_graph):
+    learner = ros_graph.add(LearnerNode, parameters={'learner': 'llm', 'n_joints': 2, 'checkpoint_period': 0.0,
+                                                     'radius': 0.3, 'learning_rate': 1.0})
+    c = Client(ros_graph)
+    c.wait_connected()
+    pub = publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
+    assert ros_graph.spin_until(lambda: len(learner.relations_obj) == 7, 10)
+    q = np.array([[-1.2, 0.4]])
+    tau = gravity(q)
+    for _ in range(5):                       # the same sample a few times: the LLM converges to it
+        c.send(q, tau)
+    partners = sym.augment(q[0], tau[0], sym.analytic_primary_relations_2r(False))[0][1:]
+    pred = c.predict(partners, rid=3)
+    assert learner.augmented_samples == 5 * 7
+    ups_tau = np.array([np.asarray(r.upsilon) * tau[0] for r in sym.analytic_primary_relations_2r(False)])
+    assert np.abs(pred - ups_tau).max() < 0.05 * np.abs(tau).max()
+    del pub
+
+
+def test_trig_learner_with_relations_learns_from_fewer_samples(ros_graph):
+    """Two samples + the 8 relations give the trig learner the whole 2R (it needs ~9 without)."""
+    learner = ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
+    c = Client(ros_graph)
+    c.wait_connected()
+    publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
+    assert ros_graph.spin_until(lambda: len(learner.relations_obj) == 7, 10)
+    Q = np.array([[-1.2, 0.4], [-0.5, -1.9]])
+    c.send(Q, gravity(Q))
+    grid = np.random.default_rng(0).uniform(-3, 3, (50, 2))
+    err = np.abs(c.predict(grid, rid=4) - gravity(grid)).max()
+    assert err < 1e-3, err
+
+
+def test_bad_relation_messages_are_rejected_counted_and_learning_goes_on(ros_graph):
+    learner = ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
+    c = Client(ros_graph)
+    c.wait_connected()
+    node = ros_graph.node('bad_pub')
+    pub = node.create_publisher(Float64MultiArray, '/isl/primary_relations', LATCHED)
+    assert ros_graph.spin_until(lambda: pub.get_subscription_count() > 0, 10)
+    good = sym.relations_to_rows(sym.analytic_primary_relations_2r(False)[6:], *LIM)   # (pi - q1, -q2), -I
+    singular = good.copy()
+    singular[0, 2:6] = [1, 1, 1, 1]
+    nan = good.copy()
+    nan[0, 3] = float('nan')
+    pub.publish(encode_rows(sym.RELATIONS_SCHEMA, good))
+    assert ros_graph.spin_until(lambda: len(learner.relations_obj) == 1, 10)
+    bads = (encode_rows('isl_ros/wrong/v1', good), encode_rows(sym.RELATIONS_SCHEMA, singular),
+            encode_rows(sym.RELATIONS_SCHEMA, good[:, :15]), encode_rows(sym.RELATIONS_SCHEMA, nan))
+    for k, bad in enumerate(bads, 1):       # latched, depth 1: one at a time
+        pub.publish(bad)
+        assert ros_graph.spin_until(lambda: learner.rejects.counts.get('/isl/primary_relations', 0) == k, 10)
+    assert len(learner.relations_obj) == 1, 'the last good relation set is kept'
+    Q = np.array([[-1.0, 0.2]])
+    c.send(Q, gravity(Q))
+    c.predict(Q, rid=5)
+    assert learner.samples_applied == 1 and learner.augmented_samples == 1
+
+
+# ---------------------------------------------------------------------------- arm + discovery
+def test_arm_step_request_applies_a_profile_and_reports_each_row(ros_graph):
+    from isl_ros.nodes.arm import ArmNode, STEP_REQUEST
+    arm = ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    node = ros_graph.node('stepper')
+    replies = []
+    pub = node.create_publisher(Float64MultiArray, '/arm/step_request', RELIABLE)
+    node.create_subscription(Float64MultiArray, '/arm/settled',
+                             lambda m: replies.append(decode_rows(m, 'isl_ros/settled/v1')), RELIABLE)
+    assert ros_graph.spin_until(lambda: pub.get_subscription_count() > 0, 10)
+    t0 = arm.sim.time
+    rows = np.array([[7, 0.2, 3.0, 0.5], [8, 0.2, 3.0, 0.0], [9, 0.4, 0.0, 0.0]])
+    pub.publish(encode_rows(STEP_REQUEST, rows))
+    assert ros_graph.spin_until(lambda: replies, 10)
+    r = replies[0]
+    assert r[:, 0].tolist() == [7, 8, 9] and set(r[:, 1]) == {3}
+    assert np.allclose(r[:, 3] - t0, [0.2, 0.4, 0.8], atol=1e-6)
+    assert abs(r[0, 4] - (-math.pi / 2)) > 1e-3, 'the arm moved'
+    pub.publish(encode_rows(STEP_REQUEST, np.array([[1, -1.0, 0.0, 0.0]])))      # negative duration
+    assert ros_graph.spin_until(lambda: arm.rejects.counts.get('/arm/step_request', 0) == 1, 10)
+    # a torque that throws the arm against a limit: status 1, the rest not executed
+    pub.publish(encode_rows(STEP_REQUEST, np.array([[20, 5.0, 30.0, 10.0], [21, 5.0, 30.0, 10.0]])))
+    assert ros_graph.spin_until(lambda: len(replies) == 2, 10)
+    assert replies[1][:, 1].tolist() == [1, 1]
+
+
+def test_discovery_node_finds_the_physically_discoverable_2r_relation(ros_graph):
+    from isl_ros.nodes.arm import ArmNode
+    from isl_ros.nodes.symmetry_discovery import SymmetryDiscoveryNode
+    ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    sd = ros_graph.add(SymmetryDiscoveryNode, parameters={'n_targets': 12, 'sst_samples': 60,
+                                                          'sst_torque_box': [12.0, 2.0]})
+    assert ros_graph.spin_until(lambda: sd.state == 'done', 60), (sd.state, sd.counts)
+    # a late subscriber still gets the latched set
+    late = ros_graph.node('late')
+    got, sst = [], []
+    late.create_subscription(Float64MultiArray, '/isl/primary_relations',
+                             lambda m: got.append(decode_rows(m, sym.RELATIONS_SCHEMA)), LATCHED)
+    late.create_subscription(Float64MultiArray, '/isl/sst', lambda m: sst.append(m), LATCHED)
+    assert ros_graph.spin_until(lambda: got and sst, 10)
+    rels, lo, hi = sym.relations_from_rows(got[0])
+    assert len(rels) == 1
+    r = rels[0]
+    assert r.upsilon == (-1, -1) and r.exact
+    assert np.array_equal(r.A, -np.eye(2)) and np.allclose(r.d, [math.pi, 0])
+    assert r.rms < 1e-3 and r.support >= 6
+    assert sd.counts['settled'] > 20
+
+
+def test_discovery_with_profiles_that_always_hit_limits_reports_and_publishes_nothing(ros_graph):
+    from isl_ros.nodes.arm import ArmNode
+    from isl_ros.nodes.symmetry_discovery import SymmetryDiscoveryNode
+    ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    sd = ros_graph.add(SymmetryDiscoveryNode, parameters={
+        'n_targets': 4, 'sst_samples': 20, 'sst_torque_box': [12.0, 2.0], 'via_scale': 50.0,
+        'p_n_min': 30, 'p_n_max': 30, 'step_duration': 0.5})
+    assert ros_graph.spin_until(lambda: sd.state == 'done', 60), (sd.state, sd.counts)
+    assert sd.published == [] and sd.reason
+    assert sd.counts['joint_limit'] > 0
+
+
+def test_learn_symmetries_in_process_smoke(tmp_path):
+    import json
+    from isl_ros.tools import learn
+    out = tmp_path / 'run'
+    learn.main(['--robot', '2r', '--symmetries', '--in-process', '--max-samples', '40', '--mode',
+                'direction_sampling', '--learner', 'trig', '--out', str(out), '--quiet', '--sst-samples', '30'])
+    m = json.loads((out / 'metrics.json').read_text())
+    info = m['run']['symmetries']
+    assert info['source'].startswith('discovered') and info['count'] == 1
+    assert int(m['run']['learner_status']['augmented_samples']) > 0
