@@ -193,3 +193,41 @@ def test_live_graph_learns_the_2r_with_trig(ros_graph):
     gt = GroundTruth(spec)
     err = np.abs(learner.model.predict(goals) - gt.gravity_torque(goals)).max()
     assert err < 1e-3, f'trig should be (nearly) exact after 60 samples, error {err} Nm'
+
+
+def test_learner_process_killed_with_sigkill_resumes_from_checkpoint(ros_graph, tmp_path):
+    """A real learner process, SIGKILLed mid-run, restarts from its last atomic checkpoint."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from diagnostic_msgs.msg import DiagnosticArray
+    path = str(tmp_path / 'model.npz')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_graph.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    cmd = [sys.executable, '-m', 'isl_ros.nodes.learner', '--ros-args', '-p', 'learner:=trig',
+           '-p', 'n_joints:=2', '-p', f'model_path:={path}', '-p', 'checkpoint_period:=0.2', '-p', 'robot:=2r']
+    status = {}
+    c = Client(ros_graph)
+    c.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: status.update(
+        {k.key: k.value for s in m.status if s.name == 'isl_ros/learner' for k in s.values}), 10)
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        c.wait_connected()
+        Q = np.random.default_rng(4).uniform(-1, 1, (30, 2))
+        c.send(Q, closed_form_2r(Q))
+        ref = c.predict(Q[:3], rid=1)
+        assert ros_graph.spin_until(lambda: os.path.exists(path), 10)
+        ros_graph.spin_for(0.5)                      # let a checkpoint with all 30 samples land
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+        status.clear()
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        assert ros_graph.spin_until(lambda: status.get('samples_applied') == '30', 30), status
+        c.replies.clear()
+        assert np.allclose(c.predict(Q[:3], rid=2), ref)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()

@@ -1,0 +1,58 @@
+"""The learn and evaluate tools end to end (small budgets)."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+REQUIRED = ('task_rmse_m', 'torque_rmse_nm', 'samples', 'test_task_rmse_m', 'torque_rmse_full_range_nm')
+
+
+def _run(args, **kw):
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    return subprocess.run([sys.executable, '-m'] + args, capture_output=True, text=True, env=env,
+                          timeout=240, **kw)
+
+
+@pytest.mark.parametrize('in_process', [True, False], ids=['in-process', 'processes'])
+def test_learn_writes_model_metrics_tables_and_plots(tmp_path, in_process):
+    out = tmp_path / 'run'
+    args = ['isl_ros.tools.learn', '--robot', '2r', '--learner', 'trig', '--max-samples', '120',
+            '--sst-samples', '40', '--out', str(out), '--eval-every', '40']
+    if in_process:
+        args.append('--in-process')
+    r = _run(args)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    m = json.loads((out / 'metrics.json').read_text())
+    for k in REQUIRED:
+        assert k in m, k
+    assert m['samples'] == 120
+    assert m['task_rmse_m'] < 1e-4, 'trig is exact for the 2R after ~100 samples'
+    for f in ('model.npz', 'samples.csv', 'learning_curve.csv', 'targets_train.csv', 'targets_test.csv',
+              'table.md', 'targets.png', 'learning_curve.png', 'sst.png'):
+        assert (out / f).stat().st_size > 0, f
+    curve = (out / 'learning_curve.csv').read_text().splitlines()
+    assert len(curve) >= 3, 'progress was recorded along the way'
+    assert '| samples | 120 |' in r.stdout, 'the table is printed'
+    assert '[learn' in r.stdout, 'progress lines are shown'
+
+    ev = tmp_path / 'eval'
+    r2 = _run(['isl_ros.tools.evaluate', '--model', str(out / 'model.npz'), '--out', str(ev)])
+    assert r2.returncode == 0, r2.stderr[-2000:]
+    m2 = json.loads((ev / 'metrics.json').read_text())
+    assert m2['task'] == m['task'] and m2['robot'] == '2r'
+    assert abs(m2['task_rmse_m'] - m['task_rmse_m']) < 1e-9, 'same model, same judge'
+    assert (ev / 'targets.png').exists()
+
+
+def test_evaluate_rejects_an_unreadable_model(tmp_path):
+    bad = tmp_path / 'model.npz'
+    bad.write_bytes(b'nonsense')
+    r = _run(['isl_ros.tools.evaluate', '--model', str(bad), '--out', str(tmp_path / 'e')])
+    assert r.returncode != 0 and '--model' in r.stderr
+
+
+def test_learn_rejects_a_task_of_another_robot(tmp_path):
+    r = _run(['isl_ros.tools.learn', '--robot', '2r', '--task', '3r_17x11', '--out', str(tmp_path)])
+    assert r.returncode != 0 and "is for robot '3r'" in r.stderr
