@@ -13,6 +13,12 @@ arguments:
   seed:
     default: 0
     description: random seed of the babbler
+  learner:
+    default: llm
+    description: regressor of the learner node (llm or trig)
+  max_samples:
+    default: 0
+    description: samples the babbler sends before it stops (0 = never)
 nodes:
   - executable: arm
     name: arm
@@ -24,8 +30,12 @@ nodes:
     name: learner
     parameters:
       robot: $(arg robot)
+      learner: $(arg learner)
+  # Direction Sampling needs no predefined goals; for Goal Babbling on the
+  # paper's Table 1 targets use `ros2 run isl_ros learn` (it computes the goals).
   - executable: babbler
     name: babbler
     parameters:
-      robot: $(arg robot)
+      mode: direction_sampling
       seed: $(arg seed)
+      max_samples: $(arg max_samples)

@@ -1,0 +1,46 @@
+"""Run every benchmark and write BENCHMARKS.md from their result files.
+
+    make bench            # or: python bench/run_all.py [--quick]
+"""
+import os
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+RESULTS = os.path.join(HERE, 'results')
+
+BENCHES = [
+    ('bench_arm.py', 'arm.md', []),
+    ('bench_learning.py', 'learning.md', []),
+]
+
+INTRO = """# Benchmarks
+
+Every figure below comes from `make bench` (`python bench/run_all.py`), which
+runs the scripts in `bench/` and collects their result files from
+`bench/results/`.  Each table names the machine it ran on.  Ratios are measured
+side by side in one run; absolute rates on this shared 2-core machine are noisy.
+"""
+
+
+def main():
+    quick = '--quick' in sys.argv
+    os.makedirs(RESULTS, exist_ok=True)
+    for script, _, args in BENCHES:
+        cmd = [sys.executable, os.path.join(HERE, script)] + args + (['--quick'] if quick and script == 'bench_arm.py' else [])
+        print('[bench]', ' '.join(cmd), flush=True)
+        subprocess.run(cmd, check=True, cwd=ROOT)
+    parts = [INTRO]
+    for _, result, _ in BENCHES:
+        with open(os.path.join(RESULTS, result)) as f:
+            text = f.read()
+        # each result file starts with a '# Title'; nest it and its sections under this page
+        parts.append('\n'.join('#' + line if line.startswith('#') else line for line in text.splitlines()))
+    with open(os.path.join(ROOT, 'BENCHMARKS.md'), 'w') as f:
+        f.write('\n\n'.join(p.strip() for p in parts) + '\n')
+    print('wrote BENCHMARKS.md')
+
+
+if __name__ == '__main__':
+    main()
