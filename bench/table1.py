@@ -23,14 +23,14 @@ from isl_ros.targets import TABLE1  # noqa: E402
 # Sample budgets and LLM radius per row (the LLM's radius is the one
 # hyper-parameter that must follow the task's size; see EXPERIMENTS.md).
 LLM = {
-    '2r_6x3': dict(samples=10000, radius=0.05),
+    '2r_6x3': dict(samples=15000, radius=0.05),
     '2r_15x12': dict(samples=20000, radius=0.05),
-    '3r_17x11': dict(samples=50000, radius=0.08),
-    '3r_6x5x1.8': dict(samples=50000, radius=0.08),
-    '3r_17x4x11': dict(samples=50000, radius=0.08),
+    '3r_17x11': dict(samples=40000, radius=0.08),
+    '3r_6x5x1.8': dict(samples=40000, radius=0.08),
+    '3r_17x4x11': dict(samples=40000, radius=0.08),
     '4r_16x16x2.5': dict(samples=50000, radius=0.1),
 }
-TRIG = {name: dict(samples={'2r': 300, '3r': 600, '4r': 1500}[t.robot]) for name, t in TABLE1.items()}
+TRIG = {name: dict(samples={'2r': 300, '3r': 600, '4r': 1500}[t.robot], sst=200) for name, t in TABLE1.items()}
 
 
 def run_row(name, learner, samples, extra, out_root, in_process=True):
@@ -40,6 +40,9 @@ def run_row(name, learner, samples, extra, out_root, in_process=True):
            '--learner', learner, '--max-samples', str(samples), '--out', out, '--quiet']
     if in_process:
         cmd.append('--in-process')
+    extra = dict(extra)
+    if 'sst' in extra:
+        cmd += ['--sst-samples', str(extra.pop('sst'))]
     for k, v in extra.items():
         cmd += ['--param', f'learner.{k}:={v}']
     t0 = time.monotonic()

@@ -24,6 +24,11 @@ import numpy as np
 from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME
 
 EVAL_ID_BASE = 1_000_000_000
+# Valid torques collected to estimate the SST.  The SST is explored before
+# bootstrapping and never grows afterwards (a τ+ outside it goes to its nearest
+# vertex), so a hull from too few points starves targets whose torque lies
+# outside it (measured on the 3R: 200 points -> 3.8 mm, 1000 points -> 0.4 mm).
+SST_SAMPLES = {'2r': 200, '3r': 1000, '4r': 1000}
 
 
 def parse_args(argv=None):
@@ -40,7 +45,8 @@ def parse_args(argv=None):
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--eval-every', type=int, default=0,
                     help='samples between learning-curve points (default: budget/20)')
-    ap.add_argument('--sst-samples', type=int, default=200, help='valid torques for the SST estimate')
+    ap.add_argument('--sst-samples', type=int, default=0,
+                    help='valid torques for the SST estimate (default per robot: 2r 200, 3r/4r 1000)')
     ap.add_argument('--param', action='append', default=[], metavar='NODE.NAME:=VALUE',
                     help='extra node parameter, e.g. learner.radius:=0.2 (YAML value)')
     ap.add_argument('--quiet', action='store_true', help='no progress lines')
@@ -73,7 +79,7 @@ def build_params(args, spec, targets):
                     'lower': spec.lower.tolist(), 'upper': spec.upper.tolist()},
     }
     if getattr(args, 'symmetries', False):
-        params['symmetry_discovery'] = {'tau_home': list(map(float, tau_home)), 'sst_torque_box': box,
+        params['symmetry_discovery'] = {'tau_home': list(map(float, tau_home)), 'sst_torque_box': list(box),
                                         'seed': args.seed}
     for item in args.param:
         key, _, value = item.partition(':=')
@@ -275,6 +281,8 @@ def run(args):
     if os.path.exists(model_path):
         os.replace(model_path, model_path + '.previous')   # a fresh run, but keep the old model
     args.task_name = task_name
+    if not args.sst_samples:
+        args.sst_samples = SST_SAMPLES.get(spec.name, 1000)
     params = build_params(args, spec, targets)
     eval_every = args.eval_every or max(1, args.max_samples // 20)
 

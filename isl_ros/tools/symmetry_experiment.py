@@ -43,6 +43,7 @@ from isl_ros.sst_exploration import SSTExploration
 # -pi <= q1 <= 0, -pi <= q1 + q2 <= -pi/2 -- the paper's parallelogram (0<=q1<=pi, 0<=q1+q2<=pi/2)
 # moved by the relation (q1 + pi, q2) into the region that is stable under a constant torque.
 BCTS_REFERENCE_2R = (-math.pi / 2, -math.pi / 4)
+TRIG_THRESHOLD = 1e-3     # Nm: trig reaches ~1e-5 (settling noise floor); compare at a fixed level
 TAU_HOME = {'2r': [0.0, 0.0], '3r': [0.0, 0.0, 0.6]}
 ANALYTIC = {'2r': lambda: sym.analytic_primary_relations_2r(False),
             '3r': lambda: sym.analytic_primary_relations_3r_hanging(False)}
@@ -401,14 +402,16 @@ def main(argv=None):
                 table.append((learner, label, bb, final, r['curve'][-1][1], None, None, None, r['augmented'],
                               bcts.fraction_discovered(r['visited'][:b]), r['wall_s']))
                 continue
-            n_sym = samples_to_reach(curve_b, final)
-            n_none = samples_to_reach(none_curve, final)
+            E = final if learner == 'llm' else TRIG_THRESHOLD     # trig: its errors end at the settling noise floor
+            n_sym = samples_to_reach(curve_b, E)
+            n_none = samples_to_reach(none_curve, E)
             red = (n_none / n_sym) if n_none else None
             table.append((learner, label, b, final, None, n_sym, n_none, red, r['augmented'],
                           bcts.fraction_discovered(r['visited']), r['wall_s']))
     lines += ['## 2. Reduction factor, 2R Direction Sampling', '',
               'Error = torque RMSE of Ĝ over a 41x41 grid of the whole joint range (ground truth, judge only). '
-              'For each run with symmetries: E = its error after the budget; reduction = real samples the run '
+              'For each run with symmetries: E = its error after the budget (llm) or 1e-3 Nm (trig, whose errors end '
+              'at the ~1e-5 Nm settling noise floor); reduction = real samples the run '
               'WITHOUT symmetries (DS over the whole space, 4x the budget for llm) needs to reach E, divided by '
               'the samples the run with symmetries needed to reach E (learning-curve checkpoints: every sample '
               'for trig, 28 log-spaced for llm). Real samples include the settled SST-exploration samples.', '',
