@@ -82,10 +82,14 @@ def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_sampl
         tau_plus, _ = scheme.command(model.predict(q_star))
         status, q_plus, tau_applied = settle(tau_plus)
         sample = scheme.observe(q_plus, status)
-        if status != 'settled':
+        if status == 'joint_limit':
             stats['joint_limit'] += 1
             sim.reset(q_home)
             scheme.reset(q_home)
+            continue
+        if status != 'settled':          # timeout: dropped, babbling goes on from here (as the babbler)
+            stats['timeouts'] = stats.get('timeouts', 0) + 1
+            scheme.reset(q_plus)
             continue
         if sample is not None:
             emit(tau_applied, q_plus, sample[2])

@@ -21,7 +21,7 @@ from .robots import RobotSpec, load_spec
 GRAVITY = 9.81
 DEFAULT_VEL_TOL = 5e-5         # rad/s
 DEFAULT_HOLD_TIME = 0.2        # s (sim)
-DEFAULT_MAX_TIME = 10.0        # s (sim)
+DEFAULT_MAX_TIME = 30.0        # s (sim): the slowest modes decay at ~1/s (sim/README.md)
 LIMIT_MARGIN = 1e-3            # rad: closer than this to a limit counts as "at the limit"
 
 STATUS_CODES = {'settled': 0, 'joint_limit': 1, 'timeout': 2}

@@ -373,9 +373,14 @@ class BabblerNode(Node):
 
     def _on_outcome(self, status, q_plus, tau_applied, clamped):
         sample = self.scheme.observe(q_plus, status)
-        if status != 'settled':
-            self.counts['joint_limit' if status == 'joint_limit' else 'timeouts'] += 1
+        if status == 'joint_limit':
+            self.counts['joint_limit'] += 1
             self._reset_home(self._after_home)
+            return
+        if status != 'settled':
+            # not still within settle_max_time: the sample is dropped, babbling goes on from here
+            self.counts['timeouts'] += 1
+            self.scheme.reset(q_plus)
             return
         if sample is not None:
             tau_plus, q, w = sample
