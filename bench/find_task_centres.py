@@ -1,6 +1,11 @@
 """Search a centre configuration per Table 1 task so that the whole grid is
-reachable by IK and every target is open-loop stable (used once to choose
-``isl_ros.targets.TABLE1`` centres; rerun to check them)."""
+reachable by IK, every target is open-loop stable, and no target needs a
+torque near the edge of the set of static torques (|G_j| <= 80 % of its
+maximum over the joint range): the SST is estimated as the convex hull of
+explored torques, which always lies inside the true set, so a target on its
+edge could never be commanded.  Used once to choose ``isl_ros.targets.TABLE1``
+centres; rerun to check them."""
+import os
 import sys
 import numpy as np
 from dataclasses import replace
@@ -9,9 +14,11 @@ from isl_ros.sim.ground_truth import GroundTruth
 from isl_ros.targets import TABLE1, task_targets
 
 
-def score(task, g, s):
+def score(task, g, s, g_max):
     ts = task_targets(task, g, s.lower, s.upper)
-    unstable = sum(not g.is_stable(q) for q in np.vstack([ts.train_q, ts.test_q]))
+    Q = np.vstack([ts.train_q, ts.test_q])
+    unstable = sum(not g.is_stable(q) for q in Q)
+    unstable += int(np.sum(np.any(np.abs(g.gravity_torque(Q)) > 0.8 * g_max, axis=1)))
     margin = min(np.min(ts.train_q - s.lower), np.min(s.upper - ts.train_q))
     return ts.ik_residual_m, unstable, margin
 
@@ -22,13 +29,15 @@ def main(names):
         task = TABLE1[name]
         s = load_spec(task.robot)
         g = GroundTruth(s)
+        box = rng.uniform(s.lower, s.upper, (4000, s.n))
+        g_max = np.abs(g.gravity_torque(box)).max(axis=0)
         best = None
-        cands = [np.array(task.centre_q)] + [rng.uniform(s.lower + 0.2, s.upper - 0.2) for _ in range(300)]
+        cands = [np.array(task.centre_q)] + [rng.uniform(s.lower + 0.2, s.upper - 0.2) for _ in range(int(os.environ.get('CANDIDATES', 300)))]
         for q in cands:
             if not g.is_stable(q):
                 continue
             t = replace(task, centre_q=tuple(np.round(q, 3)))
-            res, uns, margin = score(t, g, s)
+            res, uns, margin = score(t, g, s, g_max)
             key = (res > 1e-6, uns, -margin)
             if best is None or key < best[0]:
                 best = (key, t.centre_q, res, uns, margin)

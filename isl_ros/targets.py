@@ -38,13 +38,14 @@ class Task:
 
 # Table 1 of the paper.  The centre configurations are our choice (the paper's
 # Fig. 4 is not reproducible from the text); `python bench/find_task_centres.py`
-# found them so that every grid point is reachable and open-loop stable.
+# found them so that every grid point is reachable, open-loop stable and needs
+# no torque near the edge of the SST.
 TABLE1 = {
     '2r_6x3': Task('2r_6x3', '2r', (6, 3), (5, 5), 'xz', (-2.2, 1.3), 1e-4, 1e-4, 60_000),
     '2r_15x12': Task('2r_15x12', '2r', (15, 12), (5, 5), 'xz', (-2.2, 1.3), 8e-4, 5e-4, 80_000),
-    '3r_17x11': Task('3r_17x11', '3r', (17, 11), (5, 5), 'xz', (-0.364, 0.364, 1.398), 4e-4, 3e-4, 300_000),
-    '3r_6x5x1.8': Task('3r_6x5x1.8', '3r', (6, 5, 1.8), (5, 4, 3), 'xyz', (0.5, 0.15, 0.9), 5e-4, 5e-4, 300_000),
-    '3r_17x4x11': Task('3r_17x4x11', '3r', (17, 4, 11), (5, 2, 5), 'xyz', (0.0, 0.03, 1.405), 5e-4, 6e-4, 300_000),
+    '3r_17x11': Task('3r_17x11', '3r', (17, 11), (5, 5), 'xz', (-0.589, 0.192, 1.172), 4e-4, 3e-4, 300_000),
+    '3r_6x5x1.8': Task('3r_6x5x1.8', '3r', (6, 5, 1.8), (5, 4, 3), 'xyz', (-0.044, 0.174, 0.623), 5e-4, 5e-4, 300_000),
+    '3r_17x4x11': Task('3r_17x4x11', '3r', (17, 4, 11), (5, 2, 5), 'xyz', (-0.502, 0.037, 1.111), 5e-4, 6e-4, 300_000),
     '4r_16x16x2.5': Task('4r_16x16x2.5', '4r', (16, 16, 2.5), (4, 4, 2), 'xyz', (-0.961, -0.093, -0.174, 1.351),
                          6e-3, 4e-3, 200_000),
 }
