@@ -11,6 +11,7 @@ against the exact G.  Writes a markdown table to stdout (runs in runs/batch_expe
     python bench/batch_experiment.py [--quick] [--seed 0]
 """
 import argparse
+import json
 import os
 import sys
 
@@ -25,6 +26,8 @@ def main(argv=None):
     ap.add_argument('--quick', action='store_true', help='N/10 (smoke run)')
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--out', default='runs/batch_experiment')
+    ap.add_argument('--reuse', action='store_true',
+                    help="reuse a row's metrics.json if its run directory already has one (same arguments)")
     a = ap.parse_args(argv)
     res = []
     for tag, N, sym in ROWS:
@@ -32,6 +35,12 @@ def main(argv=None):
         argv_b = ['--robot', '3r', '--lattice', str(N), '--learner', 'mlp', '--compare', 'trig',
                   '--seed', str(a.seed), '--out', os.path.join(a.out, f'{tag}_{N}_{"bcts" if sym else "whole"}'),
                   '--quiet'] + (['--symmetries'] if sym else [])
+        out = argv_b[argv_b.index('--out') + 1]
+        if a.reuse and os.path.exists(os.path.join(out, 'metrics.json')):
+            with open(os.path.join(out, 'metrics.json')) as fh:
+                res.append((tag, N, sym, json.load(fh)))
+            print(f'[batch_experiment] row {tag}: reusing {out}/metrics.json', file=sys.stderr, flush=True)
+            continue
         print(f'[batch_experiment] row {tag}: {" ".join(argv_b)}', file=sys.stderr, flush=True)
         res.append((tag, N, sym, batch.run(batch.parse_args(argv_b))))
     print('| row | sampling | held samples (arm) | training samples | learner | training RMSE [Nm] '

@@ -40,7 +40,7 @@ from isl_ros.targets import DEFAULT_TASK, TABLE1, task_targets  # noqa: E402
 from isl_ros.tools.learn import TAU_HOME  # noqa: E402
 
 LEARNERS = ('llm', 'trig', 'knn', 'gp', 'mlp')
-HYPER = {'llm': {}, 'trig': {}, 'knn': {'n_neighbors': 3}, 'gp': {'max_train': 250}, 'mlp': {'n_init': 1, 'max_iter': 500}}
+HYPER = {'llm': {}, 'trig': {}, 'knn': {'n_neighbors': 3}, 'gp': {'max_train': 200}, 'mlp': {'n_init': 1, 'max_iter': 500}}
 
 
 def prefixes(max_samples, start=25):

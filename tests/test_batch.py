@@ -12,10 +12,9 @@ import shutil
 import numpy as np
 import pytest
 
-pytest.importorskip('sklearn')
 
-from isl_ros.learners import load_learner, make_learner  # noqa: E402
-from isl_ros.tools import batch  # noqa: E402
+from isl_ros.learners import load_learner, make_learner
+from isl_ros.tools import batch
 
 
 @pytest.fixture(scope='module')
@@ -124,3 +123,17 @@ def test_separate_process_arm(tmp_path):
     m = batch.run(args)
     assert m['held_samples'] >= 14 and m['arm'] == 'separate process'
     assert m['learners']['trig']['test_rmse_nm'] < 1e-3, 'noise-free held pairs: trig is exact for the 2R'
+
+
+@pytest.mark.parametrize('robot', ['2r', '3r'])
+def test_bcts_in_the_joint_range_has_one_representative_per_orbit(robot):
+    from isl_ros.sim.robots import load_spec
+    spec = load_spec(robot)
+    group = batch.analytic_group(robot)
+    contains = batch.domain_for(spec, group)
+    Q = np.random.default_rng(0).uniform(spec.lower, spec.upper, (400, spec.n))
+    orb, inside = batch.orbit_in_range(Q, group, spec.lower, spec.upper)
+    counts = [int(contains(orb[i][inside[i]]).sum()) for i in range(len(Q))]
+    assert set(counts) == {1}
+    X, T, src = batch.augment_rows(Q[:5], np.ones((5, spec.n)), group, spec.lower, spec.upper)
+    assert np.all((X >= spec.lower - 1e-9) & (X <= spec.upper + 1e-9)) and set(src) == set(range(5))

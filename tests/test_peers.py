@@ -5,10 +5,9 @@ import zipfile
 import numpy as np
 import pytest
 
-pytest.importorskip('sklearn')
 
-from isl_ros.learners import LEARNERS, load_learner, make_learner  # noqa: E402
-from isl_ros.learners import _persist  # noqa: E402
+from isl_ros.learners import LEARNERS, load_learner, make_learner
+from isl_ros.learners import _persist
 
 PEERS = ('knn', 'gp', 'mlp')
 SMALL = {'knn': {}, 'gp': {'max_train': 40}, 'mlp': {'max_iter': 100}}

@@ -111,6 +111,9 @@ def range_domain(group, lower, upper, reference):
     one representative, so augmenting it reaches the whole range.
     """
     ref = np.asarray(reference, dtype=float)
+    orb, inside = orbit_in_range(ref[None], group, lower, upper)
+    if np.sum(np.all(np.abs(orb[0][inside[0]] - ref) < 1e-9, axis=1)) > 1:
+        raise ValueError('reference is fixed by a non-identity relation; choose another')
 
     def contains(Q):
         Q = np.atleast_2d(Q)
@@ -119,6 +122,17 @@ def range_domain(group, lower, upper, reference):
         d2[~inside] = np.inf
         return inside[:, 0] & (d2[:, 0] <= np.min(d2, axis=1) + 1e-12)
     return contains
+
+
+def domain_for(spec, group):
+    """:func:`range_domain` with the robot's home as reference, or a generic point near it if the
+    home is fixed by a relation (the 2R's hanging home is: it would give ties)."""
+    lower, upper = spec.lower.astype(float), spec.upper.astype(float)
+    try:
+        return range_domain(group, lower, upper, reference=spec.home)
+    except ValueError:
+        ref = np.clip(spec.home + 0.05 + 0.03 * np.arange(spec.n), lower, upper)
+        return range_domain(group, lower, upper, reference=ref)
 
 
 def augment_rows(Q, T, group, lower, upper):
@@ -166,15 +180,21 @@ class HoldClient:
         self.node, self.spin_once, self.rows = node, spin_once, int(rows)
         self.pub = node.create_publisher(Float64MultiArray, '/arm/hold_request', QOS_SETTLE)
         self.replies = {}
+        self.n = None
         node.create_subscription(Float64MultiArray, '/arm/settled', self._on_settled, QOS_SETTLE)
-        self.next_id = 1
+        # request ids from a random base: replies to anyone else's requests (other clients of the
+        # same arm, or another graph on the same domain id) are never mistaken for ours
+        self.next_id = int(np.random.default_rng().integers(1, 2 ** 40)) * 1024
         self.messages = 0
+        self.ignored = 0
+        self.resent = 0
 
     def _on_settled(self, msg):
         from isl_ros.nodes.common import BadMessage, decode_rows
         try:
-            rows = decode_rows(msg, SETTLED)
+            rows = decode_rows(msg, SETTLED, columns=None if self.n is None else 4 + 3 * self.n)
         except BadMessage:
+            self.ignored += 1
             return
         for r in rows:
             self.replies[int(r[0])] = r
@@ -191,20 +211,28 @@ class HoldClient:
         """Hold every row of Q; returns (q settled, tau applied, status codes, clamped flags)."""
         from isl_ros.nodes.common import encode_rows
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        n = Q.shape[1]
+        n = self.n = Q.shape[1]
         ff = np.zeros_like(Q) if tau_ff is None else np.atleast_2d(np.asarray(tau_ff, dtype=float))
         ids = np.arange(self.next_id, self.next_id + len(Q))
         self.next_id += len(Q)
         for s in range(0, len(Q), self.rows):
             sl = slice(s, s + self.rows)
             rows = np.column_stack([ids[sl], np.full(len(ids[sl]), 1.0 if teleport else 0.0), Q[sl], ff[sl]])
-            self.pub.publish(encode_rows(HOLD_REQUEST, rows))
+            msg = encode_rows(HOLD_REQUEST, rows)
+            self.pub.publish(msg)
             self.messages += 1
-            end = time.monotonic() + timeout_per_row * len(rows)
+            t0 = time.monotonic()
+            end = t0 + timeout_per_row * len(rows)
+            resend = t0 + 5.0 + 0.5 * len(rows)
             last = int(ids[sl][-1])
             while last not in self.replies:
-                if time.monotonic() > end:
+                now = time.monotonic()
+                if now > end:
                     raise RuntimeError(f'no reply from the arm node for hold rows {int(ids[sl][0])}..{last}')
+                if now > resend:          # a lost message (e.g. sent just before discovery matched): the
+                    self.pub.publish(msg)  # request is idempotent (teleport), duplicate replies are harmless
+                    self.resent += 1
+                    resend = now + 5.0 + 0.5 * len(rows)
                 self.spin_once(0.01)
             if progress:
                 progress(min(s + self.rows, len(Q)), len(Q))
@@ -219,7 +247,8 @@ class ArmSession:
         import rclpy
         from rclpy.experimental import EventsExecutor
         from rclpy.parameter import Parameter
-        self.domain_id = 1 + (os.getpid() * 11 + int(time.time() * 1000)) % 100
+        env_id = os.environ.get('ROS_DOMAIN_ID', '')
+        self.domain_id = int(env_id) if env_id.isdigit() else int(np.random.default_rng().integers(1, 101))
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=self.domain_id)
         self.executor = EventsExecutor(context=self.ctx)
@@ -233,7 +262,9 @@ class ArmSession:
             cmd = [sys.executable, '-m', 'isl_ros.nodes.arm', '--ros-args', '-r', '__node:=arm']
             for k, v in params.items():
                 cmd += ['-p', f'{k}:={v}']
-            self.proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            import tempfile
+            self.log = tempfile.TemporaryFile()       # not a pipe: a chatty arm must never block on it
+            self.proc = subprocess.Popen(cmd, env=env, stdout=self.log, stderr=subprocess.STDOUT)
         else:
             from isl_ros.nodes.arm import ArmNode
             self.arm = ArmNode(context=self.ctx, parameter_overrides=[Parameter(k, value=v)
@@ -243,7 +274,8 @@ class ArmSession:
         if not self.client.wait_for_arm(30.0):
             err = ''
             if self.proc is not None and self.proc.poll() is not None:
-                err = self.proc.stderr.read().decode(errors='replace')[-500:]
+                self.log.seek(0)
+                err = self.log.read().decode(errors='replace')[-500:]
             self.close()
             raise RuntimeError(f'the arm node did not come up {err}')
 
@@ -359,7 +391,7 @@ def run(args):
     group = analytic_group(args.robot) if args.symmetries else None
     t0 = time.perf_counter()
     if group is not None:
-        contains = range_domain(group, lower, upper, reference=spec.home)
+        contains = domain_for(spec, group)
         Q_lat = lattice_configurations(args.lattice, lo, hi, contains, rng)
         frac = float(np.mean(contains(grid_targets(lower, upper, 30 if n <= 2 else 16))))
     else:
@@ -415,6 +447,8 @@ def run(args):
             results[kind]['hold_offset_rms_rad'] = float(np.sqrt(np.mean(np.sum((qr - Q_test) ** 2, axis=1))))
         measured_rmse = rmse(tau, gt.gravity_torque(q))
         gt.close()
+        c = session.client
+        hold_stats = (c.messages, c.resent, c.ignored)
     finally:
         session.close()
     meta = {'robot': spec.name, 'joint_names': list(spec.joint_names), 'n_joints': n,
@@ -436,7 +470,8 @@ def run(args):
         'measured_torque_rmse_vs_exact_nm': measured_rmse,
         'test_targets': int(len(Q_test)), 'test_grid': f'{args.grid}^{n} cell centres over the joint range',
         'relation_check': check, 'learners': results, 'model': 'model.npz', 'main_learner': args.kinds[0],
-        'hold_wall_s': hold_s, 'wall_s': time.perf_counter() - t0,
+        'hold_wall_s': hold_s, 'hold_messages': hold_stats[0], 'resent_messages': hold_stats[1],
+        'ignored_replies': hold_stats[2], 'wall_s': time.perf_counter() - t0,
         'arm': 'separate process' if args.separate_process else 'in-process (EventsExecutor)',
         'paper': {'3r_bcts_700': {'train_nm': 0.04, 'test_nm': 0.0034},
                   '3r_whole_11250': {'train_nm': 0.041, 'test_nm': 0.005}},
@@ -458,7 +493,8 @@ def run(args):
     table = format_table(metrics)
     with open(os.path.join(args.out, 'table.md'), 'w') as f:
         f.write(table + '\n')
-    plot(os.path.join(args.out, 'batch.png'), spec, Q_test, G_test, models, reached, metrics)
+    plot(os.path.join(args.out, 'batch.png'), spec, Q_test, G_test, models, reached, metrics, q_held=q,
+         X_aug=X[np.r_[False, src[1:] == src[:-1]]] if group is not None else None)
     return metrics
 
 
@@ -472,7 +508,7 @@ def format_table(m):
     return '\n'.join(lines)
 
 
-def plot(path, spec, Q_test, G_test, models, reached, metrics):
+def plot(path, spec, Q_test, G_test, models, reached, metrics, q_held=None, X_aug=None):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -480,14 +516,21 @@ def plot(path, spec, Q_test, G_test, models, reached, metrics):
     pairs = [(0, 1)] if n == 2 else [(0, 1), (0, 2)]
     fig, axes = plt.subplots(1, len(pairs) + 1, figsize=(5.2 * (len(pairs) + 1), 4.6))
     marks = ['o', 's', '^', 'D', 'v']
+    main = next(iter(reached))
+    qr, _ = reached[main]
+    off = qr - Q_test
+    gain = 0.3 / max(np.abs(off).max(), 1e-9)           # arrows scaled to be visible
     for ax, (a, b) in zip(axes, pairs):
+        if X_aug is not None:
+            ax.scatter(X_aug[:, a], X_aug[:, b], s=3, c='lightsteelblue', label='augmented (relations)')
+        ax.scatter(q_held[:, a], q_held[:, b], s=4, c='dimgray', label='held lattice samples')
         ax.scatter(Q_test[:, a], Q_test[:, b], marker='x', c='red', s=50, label='testing targets q*')
-        for (k, (qr, _)), mk in zip(reached.items(), marks):
-            ax.scatter(qr[:, a], qr[:, b], marker=mk, facecolors='none', edgecolors='blue' if mk == 'o' else 'green',
-                       s=45, label=f'reached with Ĝ_{k} feed-forward (PD hold)')
+        ax.quiver(Q_test[:, a], Q_test[:, b], gain * off[:, a], gain * off[:, b], angles='xy', scale_units='xy',
+                  scale=1, color='blue', width=0.004,
+                  label=f'reached − q* with Ĝ_{main} feed-forward (PD hold), ×{gain:.0f}')
         ax.set_xlabel(f'q{a + 1} [rad]')
         ax.set_ylabel(f'q{b + 1} [rad]')
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=6, loc='upper right')
     ax = axes[-1]
     idx = np.arange(len(Q_test))
     w = 0.8 / max(1, len(models))
