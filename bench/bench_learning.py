@@ -42,7 +42,6 @@ def machine():
 
 
 def plain(task_name, learner, samples, seed):
-    import numpy as np  # noqa: F401
     from isl_ros import plain_loop
     from isl_ros.evaluation import Evaluator
     from isl_ros.sim.arm_sim import ArmSim

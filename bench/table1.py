@@ -63,8 +63,8 @@ def fmt(v, digits=1):
 
 
 def table(rows, learner):
-    lines = [f'| row | targets (train/test) | training error [m] (paper) | testing error [m] (paper) | '
-             f'samples (paper) | torque RMSE on targets [Nm] | not holdable open loop | wall [s] |',
+    lines = ['| row | targets (train/test) | training error [m] (paper) | testing error [m] (paper) | '
+             'samples (paper) | torque RMSE on targets [Nm] | not holdable open loop | wall [s] |',
              '|---|---|---|---|---|---|---|---|']
     for m in rows:
         if 'error' in m:

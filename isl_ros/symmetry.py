@@ -663,7 +663,7 @@ def learn_primary_relations(level_sets, inlier_tol=0.1, max_rms=None, min_suppor
             if any(rel.same_map(c[0], tol=1e-3) for c in cands):
                 continue
             if _lstsq_affine(X, Y) is None:
-                res.rejected.append((rel, f'degenerate regression (rank-deficient design)'))
+                res.rejected.append((rel, 'degenerate regression (rank-deficient design)'))
                 continue
             if rel.support < need:
                 res.rejected.append((rel, f'support {rel.support} < {need} tau*'))

@@ -200,7 +200,6 @@ def test_learner_process_killed_with_sigkill_resumes_from_checkpoint(ros_graph, 
     import signal
     import subprocess
     import sys
-    import time
     from diagnostic_msgs.msg import DiagnosticArray
     path = str(tmp_path / 'model.npz')
     env = dict(os.environ, ROS_DOMAIN_ID=str(ros_graph.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')

@@ -1,6 +1,5 @@
 """Simulator (no ROS): URDF statics, settling, limits, friction, errors."""
 import math
-import os
 
 import numpy as np
 import pytest

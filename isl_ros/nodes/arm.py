@@ -243,15 +243,16 @@ class ArmNode(Node):
                                 max_time=self.max_time)
             if r.status == 'joint_limit':
                 self.limit_hits += 1
-            out[i, :4] = (row[0], r.code, float(self._last_clamped.any()), self.sim.time)
-            out[i, 4:4 + n] = r.q
-            out[i, 4 + n:4 + 2 * n] = r.qd
-            out[i, 4 + 2 * n:] = r.tau_applied
+            out[i] = self._reply_row(row[0], r.code, self._last_clamped.any(), r.q, r.qd, r.tau_applied)
             self._publish_state()
         self.settle_rows += len(rows)
         if len(rows):
             self.pub_settled.publish(encode_rows(SETTLED, out))
         self._rebase()
+
+    def _reply_row(self, rid, code, clamped, q, qd, tau):
+        """One row of 'isl_ros/settled/v1': [id, status, clamped, sim_time, q, qd, tau_applied]."""
+        return np.concatenate([[rid, code, float(clamped), self.sim.time], q, qd, tau])
 
     def _on_hold(self, msg):
         """Rows [id, teleport, q*(n), tau_ff(n)]: PD hold of q* (+ feed-forward) until still.
@@ -278,10 +279,7 @@ class ArmNode(Node):
                               hold_time=self.hold_time, max_time=self.max_time)
             if r.status == 'joint_limit':
                 self.limit_hits += 1
-            out[i, :4] = (row[0], r.code, float(r.clamped.any()), self.sim.time)
-            out[i, 4:4 + n] = r.q
-            out[i, 4 + n:4 + 2 * n] = r.qd
-            out[i, 4 + 2 * n:] = r.tau_applied
+            out[i] = self._reply_row(row[0], r.code, r.clamped.any(), r.q, r.qd, r.tau_applied)
         self.sim.set_torque(self.sim.tau)      # keep applying the last torque, PD off
         self.pub_settled.publish(encode_rows(SETTLED, out))
         self._publish_state()
@@ -319,10 +317,7 @@ class ArmNode(Node):
                         self.limit_hits += 1
                         break
             q, qd = sim.state()
-            out[i, :4] = (row[0], 1 if hit else STATUS_MOVING, float(self._last_clamped.any()), sim.time)
-            out[i, 4:4 + n] = q
-            out[i, 4 + n:4 + 2 * n] = qd
-            out[i, 4 + 2 * n:] = sim.tau
+            out[i] = self._reply_row(row[0], 1 if hit else STATUS_MOVING, self._last_clamped.any(), q, qd, sim.tau)
         self.step_requests = getattr(self, 'step_requests', 0) + 1
         if len(rows):
             self.pub_settled.publish(encode_rows(SETTLED, out))

@@ -515,7 +515,6 @@ def plot(path, spec, Q_test, G_test, models, reached, metrics, q_held=None, X_au
     n = spec.n
     pairs = [(0, 1)] if n == 2 else [(0, 1), (0, 2)]
     fig, axes = plt.subplots(1, len(pairs) + 1, figsize=(5.2 * (len(pairs) + 1), 4.6))
-    marks = ['o', 's', '^', 'D', 'v']
     main = next(iter(reached))
     qr, _ = reached[main]
     off = qr - Q_test

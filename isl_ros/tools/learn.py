@@ -11,12 +11,10 @@ The monitor in this process is the evaluation side: it may use ground truth
 (to score the learner's answers for the learning curve), the nodes never do.
 """
 import argparse
-import json
 import os
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 
 import numpy as np
@@ -97,7 +95,6 @@ class Monitor:
         from diagnostic_msgs.msg import DiagnosticArray
         from std_msgs.msg import Float64MultiArray
         from isl_ros.nodes.learner import LATCHED, RELIABLE
-        from isl_ros.nodes.babbler import SETTLE_REQUEST_SCHEMA  # noqa: F401
         from isl_ros.nodes.common import encode_rows
         self.node, self.ev, self.targets, self.n = node, evaluator, targets, n
         self.eval_every, self.budget, self.quiet = eval_every, budget, quiet

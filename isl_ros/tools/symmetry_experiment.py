@@ -379,7 +379,6 @@ def main(argv=None):
     d0 = next((d for d in disc if d['robot'] == '2r' and d['friction'] == 0), None)
     discovered = [sym.PrimaryRelation.from_dict(r) for r in (d0['exact'] if d0 else [])]
     bcts_disc = sym.BCTS(discovered, reference=BCTS_REFERENCE_2R) if discovered else None
-    checkpoints = sorted(set(int(x) for x in np.unique(np.geomspace(5, budget, 16).astype(int))))
     conds = [('none (whole space)', [], None),
              (f'discovered ({len(discovered)} rel., DS in its fundamental domain)', discovered,
               None if bcts_disc is None else bcts_disc.contains),
