@@ -61,6 +61,9 @@ def write_report(out, spec, task, targets, ev, model_path, samples, curve, sst_p
     """Evaluate the model saved at ``model_path`` and write everything into ``out``."""
     from isl_ros import plots
     os.makedirs(out, exist_ok=True)
+    if not os.path.exists(model_path):
+        raise SystemExit(f'no model was saved at {model_path}: did the learner receive samples? '
+                         f'(see the node logs in {out})')
     model = load_learner(model_path)
     metrics, res_train, res_test = evaluate_model(out, spec, task, targets, ev, model, samples)
     metrics['model'] = os.path.basename(model_path)

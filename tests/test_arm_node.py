@@ -82,7 +82,7 @@ def test_settle_batch_limit_and_clamp(ros_graph):
     # go home
     pubs['/arm/reset'].publish(Float64MultiArray(data=[]))
     assert ros_graph.spin_until(
-        lambda: np.abs(np.array(got['js'][-1].position) - ROBOTS['2r'].home).max() < 1e-9, 5)
+        lambda: got['js'] and np.abs(np.array(got['js'][-1].position) - ROBOTS['2r'].home).max() < 1e-9, 5)
     # bad settle request is rejected (wrong columns)
     pubs['/arm/settle_request'].publish(encode_rows('isl_ros/settle_request/v1', [[1.0, 2.0]]))
     assert ros_graph.spin_until(lambda: arm.rejects.total == 1, 5)

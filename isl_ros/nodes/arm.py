@@ -139,6 +139,7 @@ class ArmNode(Node):
         self.settle_rows = 0
         self.limit_hits = 0
         self._next_pub = 0.0
+        self._last_state_wall = 0.0
         self._last_clamped = np.zeros(n, dtype=bool)
 
         self.pub_js = self.create_publisher(JointState, '/joint_states', QOS)
@@ -205,6 +206,7 @@ class ArmNode(Node):
         self.pub_js.publish(js)
         self.pub_clock.publish(Clock(clock=stamp))
         self._next_pub = self.sim.time + self.pub_period
+        self._last_state_wall = time.monotonic()
 
     # -- inputs ----------------------------------------------------------
     def _apply(self, tau):
@@ -244,8 +246,11 @@ class ArmNode(Node):
             if r.status == 'joint_limit':
                 self.limit_hits += 1
             out[i] = self._reply_row(row[0], r.code, self._last_clamped.any(), r.q, r.qd, r.tau_applied)
-            self._publish_state()
         self.settle_rows += len(rows)
+        # /joint_states + /clock for the settled state, at most publish_rate per wall second: a
+        # skipped state goes out on the physics timer's next tick (its sim time is already due).
+        if time.monotonic() - self._last_state_wall >= self.pub_period:
+            self._publish_state()
         if len(rows):
             self.pub_settled.publish(encode_rows(SETTLED, out))
         self._rebase()

@@ -69,6 +69,12 @@ class BabblerNode(Node):
         p['sst_wait'] = d('sst_wait', 0.5, 'Seconds to wait for a latched SST before exploring')
         p['reply_timeout'] = d('reply_timeout', 2.0, 'Seconds before an unanswered request is sent again')
         p['seed'] = d('seed', 0, 'Random seed (noise, goal order, exploration)')
+        p['learner_node'] = d('learner_node', 'learner', 'Name of the learner node: babbling starts only once it '
+                              'subscribes /isl/samples and /isl/predict_request (so no sample is lost at start)')
+        p['sample_subscribers'] = d('sample_subscribers', [''], 'Further nodes that must subscribe /isl/samples '
+                                    "before babbling starts (e.g. a recorder); [''] = none")
+        p['arm_node'] = d('arm_node', 'arm', 'Name of the arm node: babbling starts only once it subscribes '
+                          '/arm/settle_request')
         self._validate()
 
         self.rng = np.random.default_rng(p['seed'])
@@ -224,8 +230,10 @@ class BabblerNode(Node):
                 {'settle': self.pub_settle, 'predict': self.pub_predict, 'reset': self.pub_reset}[kind].publish(msg)
             return
         if self.state == 'wait_graph':
-            if self.n and self.pub_settle.get_subscription_count() \
-                    and self.pub_predict.get_subscription_count() and self.pub_samples.get_subscription_count():
+            if self.n and self._matched('/arm/settle_request', self.p['arm_node']) \
+                    and self._matched('/isl/predict_request', self.p['learner_node']) \
+                    and all(self._matched('/isl/samples', name)
+                            for name in [self.p['learner_node']] + [x for x in self.p['sample_subscribers'] if x]):
                 self.state = 'home'
                 self.tau_home = self._per_joint('tau_home', self.n)
                 self._go_home(self._after_first_home)
@@ -240,6 +248,10 @@ class BabblerNode(Node):
             self._sst_step()
         elif self.state == 'babble':
             self._babble_step()
+
+    def _matched(self, topic, node_name):
+        """True once node ``node_name`` subscribes ``topic`` (discovery across processes takes seconds)."""
+        return any(i.node_name == node_name for i in self.get_subscriptions_info_by_topic(topic))
 
     def _on_joint_states(self, msg):
         if self.n is None and len(msg.position):

@@ -74,7 +74,8 @@ def build_params(args, spec, targets):
         'babbler': {'mode': args.mode, 'goals': targets.train_q.ravel().tolist(), 'n_joints': spec.n,
                     'tau_home': list(map(float, tau_home)), 'max_samples': args.max_samples,
                     'sst_samples': args.sst_samples, 'sst_torque_box': box, 'seed': args.seed,
-                    'lower': spec.lower.tolist(), 'upper': spec.upper.tolist()},
+                    'lower': spec.lower.tolist(), 'upper': spec.upper.tolist(),
+                    'sample_subscribers': ['learn_monitor']},
     }
     if getattr(args, 'symmetries', False):
         params['symmetry_discovery'] = {'tau_home': list(map(float, tau_home)), 'sst_torque_box': list(box),
@@ -153,12 +154,17 @@ class Monitor:
                 self.learner = kv
 
     def _request_eval(self):
+        if not any(i.node_name == 'learner' for i in
+                   self.node.get_subscriptions_info_by_topic('/isl/predict_request')):
+            return                       # not discovered yet: _progress asks again
         Q = np.vstack([self.targets.train_q, self.targets.test_q])
         rid = EVAL_ID_BASE + len(self.curve)
         seq = self.samples[-1][0] if self.samples else -1
         rows = np.column_stack([np.full(len(Q), rid), np.full(len(Q), seq), Q])
         self.pending_eval = (rid, len(self.samples))
-        self.pub_req.publish(self.encode_rows('isl_ros/predict_request/v1', rows))
+        self._eval_msg = self.encode_rows('isl_ros/predict_request/v1', rows)
+        self._eval_sent = time.monotonic()
+        self.pub_req.publish(self._eval_msg)
 
     def _on_reply(self, msg):
         from isl_ros.nodes.common import BadMessage, decode_rows
@@ -192,6 +198,11 @@ class Monitor:
         return not self.curve or self.curve[-1][0] < len(self.samples)
 
     def _progress(self):
+        if self.pending_eval is not None and time.monotonic() - self._eval_sent > 3.0:
+            self._eval_sent = time.monotonic()          # a request lost during discovery: send again
+            self.pub_req.publish(self._eval_msg)
+        elif self.pending_eval is None and len(self.samples) >= self.next_eval:
+            self._request_eval()
         if self.quiet:
             return
         s = len(self.samples)
@@ -333,6 +344,17 @@ def run(args):
                                   'wall_s': time.monotonic() - t_sym})
             if not args.quiet:
                 print(f"[learn] relations ({relation_info['source']}): {relation_info['count']} published", flush=True)
+        # the monitor must hear the learner before babbling starts, or the first
+        # learning-curve points are lost to discovery (seconds across processes)
+        t_wait = time.monotonic()
+        while not (any(i.node_name == 'learner' for i in
+                       monitor_node.get_subscriptions_info_by_topic('/isl/predict_request'))
+                   and any(i.node_name == 'learner' for i in
+                           monitor_node.get_publishers_info_by_topic('/isl/predict_reply'))
+                   and monitor.pub_req.get_subscription_count() > 0):
+            executor.spin_once(timeout_sec=0.05)
+            if time.monotonic() - t_wait > 30:
+                raise SystemExit(f'the learner node did not appear within 30 s; see {args.out}/learner.log')
         start(later)
         learner_node = next((nd for nd in nodes if nd.get_name() == 'learner'), None)
         while not monitor.done:
@@ -341,8 +363,10 @@ def run(args):
             if dead:
                 raise SystemExit(f'node(s) {dead} exited early; see {args.out}/<node>.log')
         if monitor.final_eval_needed():
-            monitor._request_eval()
-            while monitor.pending_eval is not None:
+            monitor.next_eval = len(monitor.samples)
+            while monitor.final_eval_needed() or monitor.pending_eval is not None:
+                if monitor.pending_eval is None:
+                    monitor._request_eval()
                 executor.spin_once(timeout_sec=0.05)
         wall = time.monotonic() - t_start
         if args.in_process:
