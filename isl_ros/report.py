@@ -84,7 +84,9 @@ def write_report(out, spec, task, targets, ev, model_path, samples, curve, sst_p
     plots.plot_learning_curve(os.path.join(out, 'learning_curve.png'), curve, title=title,
                               paper=(task.paper_train_m, task.paper_test_m, task.paper_samples))
     if sst_points is not None and len(sst_points) > n:
-        applied = np.asarray(samples)[:, 2:2 + n] if samples is not None and len(samples) else None
+        # babbling samples only: the SST exploration's own samples come first
+        skip = int((run_info or {}).get('babbler', {}).get('sst_valid', 0) or 0)
+        applied = np.asarray(samples)[skip:, 2:2 + n] if samples is not None and len(samples) > skip else None
         moved = None
         if applied is not None:
             from isl_ros.sst import SST

@@ -474,7 +474,8 @@ def test_shipped_graphs():
     assert r.returncode == 0, r.stderr
     labels = [line.split(':')[0] for line in r.stdout.splitlines()]
     assert labels == ['arm-1', 'learner-1', 'babbler-1']
-    assert r.stdout.count('-p robot:=3r') == 3
+    assert r.stdout.count('-p robot:=3r') == 2          # arm and learner; the babbler has no robot
+    assert '-p mode:=direction_sampling' in r.stdout      # the graph babbles without predefined goals
     r = subprocess.run([LAUNCH_GRAPH, 'arm.yaml', '--print'], env=env, capture_output=True,
                        text=True, timeout=30)
     assert r.returncode == 0 and r.stdout.count('\n') == 1 and '__node:=arm' in r.stdout
