@@ -16,6 +16,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..', 'tests'))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
+from isl_ros.procutil import die_with_parent  # noqa: E402
 from isl_ros.sim.arm_sim import ArmSim  # noqa: E402
 from isl_ros.sim.ground_truth import GroundTruth  # noqa: E402
 from isl_ros.sim.robots import ROBOTS  # noqa: E402
@@ -98,7 +99,8 @@ def cross_process(name, T, G, batch):
     dom = 150 + os.getpid() % 50
     env = dict(os.environ, ROS_DOMAIN_ID=str(dom), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     proc = subprocess.Popen([sys.executable, '-m', 'isl_ros.nodes.arm', '--ros-args', '-p', f'robot:={name}',
-                             '--log-level', 'warn'], env=env, stdout=subprocess.DEVNULL)
+                             '--log-level', 'warn'], env=env, stdout=subprocess.DEVNULL,
+                            preexec_fn=die_with_parent)
     g = RosGraph(dom)
     try:
         return ros_client(g, ROBOTS[name].n, T, G, batch)

@@ -33,6 +33,8 @@ import time
 
 import numpy as np
 
+from isl_ros.procutil import die_with_parent
+
 ROBOTS = ('2r', '3r')
 KINDS = ('mlp', 'trig', 'llm', 'knn', 'gp')
 HOLD_REQUEST = 'isl_ros/hold_request/v1'
@@ -264,7 +266,8 @@ class ArmSession:
                 cmd += ['-p', f'{k}:={v}']
             import tempfile
             self.log = tempfile.TemporaryFile()       # not a pipe: a chatty arm must never block on it
-            self.proc = subprocess.Popen(cmd, env=env, stdout=self.log, stderr=subprocess.STDOUT)
+            self.proc = subprocess.Popen(cmd, env=env, stdout=self.log, stderr=subprocess.STDOUT,
+                                         preexec_fn=die_with_parent)
         else:
             from isl_ros.nodes.arm import ArmNode
             self.arm = ArmNode(context=self.ctx, parameter_overrides=[Parameter(k, value=v)

@@ -19,7 +19,6 @@ entry point ``<exe> = isl_ros.nodes.<x>:main`` and the module attribute
 ``NODE_CLASS``; every node is built as ``NODE_CLASS(cli_args=[the same --ros-args])``.
 """
 import argparse
-import ctypes
 import importlib
 import os
 import re
@@ -31,6 +30,8 @@ import threading
 import time
 
 import yaml
+
+from isl_ros.procutil import die_with_parent
 
 DEFAULT_PACKAGE = 'isl_ros'
 _SUBST = re.compile(r'\$\((\w[\w-]*)((?:\s+[^)\s]+)*)\s*\)')
@@ -291,15 +292,6 @@ def _pump(pipe, label, stream):
             pass
 
 
-def _die_with_parent():
-    """preexec_fn: the child gets SIGTERM if launch_graph dies without cleaning up."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except Exception:
-        pass
-
-
 class _Child:
     def __init__(self, spec, cmd):
         self.spec = spec
@@ -312,7 +304,7 @@ class _Child:
         env = dict(env, **self.spec.env)
         self.proc = subprocess.Popen(
             self.cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-            env=env, process_group=0, preexec_fn=_die_with_parent)
+            env=env, process_group=0, preexec_fn=die_with_parent)
         for pipe, stream in ((self.proc.stdout, sys.stdout), (self.proc.stderr, sys.stderr)):
             t = threading.Thread(target=_pump, args=(pipe, self.spec.label, stream), daemon=True)
             t.start()

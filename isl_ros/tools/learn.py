@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from isl_ros.procutil import die_with_parent
 from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME
 
 EVAL_ID_BASE = 1_000_000_000
@@ -233,7 +234,7 @@ def _start_processes(params, domain_id, out, nodes=('arm', 'learner', 'babbler')
         log = open(os.path.join(out, f'{node}.log'), 'w')
         procs[node] = subprocess.Popen(
             [sys.executable, '-m', f'isl_ros.nodes.{node}', '--ros-args', '-r', f'__node:={node}',
-             '--params-file', pfile], env=env, stdout=log, stderr=subprocess.STDOUT)
+             '--params-file', pfile], env=env, stdout=log, stderr=subprocess.STDOUT, preexec_fn=die_with_parent)
     return procs
 
 
