@@ -123,3 +123,32 @@ def require_arrays(path, arrays, shapes):
             raise ValueError(f'{path}: corrupt learner file ({name!r} has shape {a.shape})')
         if a.dtype.kind == 'f' and not np.all(np.isfinite(a)):
             raise ValueError(f'{path}: corrupt learner file ({name!r} has NaN/inf)')
+
+
+class Persistent:
+    """Explicit save/load shared by the learners (``kind``, ``get_params``,
+    ``_arrays`` and ``_restore`` are the learner's own)."""
+
+    kind = None
+    meta = {}
+
+    def save(self, path, meta=None):
+        """Write the model atomically to ``path`` (npz + JSON header with ``meta``)."""
+        save_npz(path, self.kind, self.get_params(), meta, self._arrays())
+        self.meta = dict(meta or {})
+
+    @classmethod
+    def load(cls, path):
+        """Read a model written by :meth:`save`; ``.meta`` holds the stored meta dict."""
+        header, arrays = read_npz(path, cls.kind)
+        return cls._from_parts(path, header, arrays)
+
+    @classmethod
+    def _from_parts(cls, path, header, arrays):
+        try:
+            model = cls(**header['hyper'])
+        except (TypeError, ValueError, KeyError) as exc:
+            raise ValueError(f'{path}: corrupt hyper-parameters ({exc})') from None
+        model._restore(path, arrays)
+        model.meta = header.get('meta', {})
+        return model

@@ -24,7 +24,7 @@ from . import _persist
 KIND = 'llm'
 
 
-class LocalLinearMap:
+class LocalLinearMap(_persist.Persistent):
     """Online LLM regressor: rows of X are configurations q [rad], rows of y torques tau [Nm].
 
     Parameters: ``n_joints`` input dimension; ``n_outputs`` (default n_joints);
@@ -167,38 +167,22 @@ class LocalLinearMap:
                 'tau_home': self.tau_home.tolist(), 'max_prototypes': self.max_prototypes,
                 'matrix_rate': self.matrix_rate, 'rate_decay': self.rate_decay, 'min_rate': self.min_rate}
 
-    def save(self, path, meta=None):
-        """Write the model atomically to ``path`` (npz + JSON header with ``meta``)."""
-        _persist.save_npz(path, KIND, self.get_params(), meta, {
-            'centers': self.centers_, 'offsets': self.offsets_, 'matrices': self.matrices_,
-            'activity': self.activity_,
-            'n_samples_seen': np.array(self.n_samples_seen_)})
-        self.meta = dict(meta or {})
+    def _arrays(self):
+        return {'centers': self.centers_, 'offsets': self.offsets_, 'matrices': self.matrices_,
+                'activity': self.activity_, 'n_samples_seen': np.array(self.n_samples_seen_)}
 
-    @classmethod
-    def load(cls, path):
-        """Read a model written by :meth:`save`; ``.meta`` holds the stored meta dict."""
-        header, arrays = _persist.read_npz(path, KIND)
-        return cls._from_parts(path, header, arrays)
-
-    @classmethod
-    def _from_parts(cls, path, header, arrays):
-        try:
-            model = cls(**header['hyper'])
-        except (TypeError, ValueError, KeyError) as exc:
-            raise ValueError(f'{path}: corrupt hyper-parameters ({exc})') from None
-        n, m = model.n_joints, model.n_outputs
+    def _restore(self, path, arrays):
+        """Fill the fitted state from a file's arrays (checked)."""
+        n, m = self.n_joints, self.n_outputs
         _persist.require_arrays(path, arrays, {'centers': (None, n), 'offsets': (None, m),
                                                'matrices': (None, m, n), 'n_samples_seen': ()})
         K = arrays['centers'].shape[0]
         if arrays['offsets'].shape[0] != K or arrays['matrices'].shape[0] != K:
             raise ValueError(f'{path}: corrupt learner file (inconsistent prototype counts)')
-        model.centers_ = arrays['centers'].astype(float)
-        model.offsets_ = arrays['offsets'].astype(float)
-        model.matrices_ = arrays['matrices'].astype(float)
-        model.n_samples_seen_ = int(arrays['n_samples_seen'])
+        self.centers_ = arrays['centers'].astype(float)
+        self.offsets_ = arrays['offsets'].astype(float)
+        self.matrices_ = arrays['matrices'].astype(float)
+        self.n_samples_seen_ = int(arrays['n_samples_seen'])
         act = arrays.get('activity') if hasattr(arrays, 'get') else None
-        model.activity_ = (np.asarray(act, dtype=float) if act is not None and np.shape(act) == (K,)
+        self.activity_ = (np.asarray(act, dtype=float) if act is not None and np.shape(act) == (K,)
                            else np.zeros(K))
-        model.meta = header.get('meta', {})
-        return model

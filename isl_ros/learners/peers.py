@@ -34,7 +34,7 @@ def _sklearn():
                           "(pip install -r requirements.txt)") from None
 
 
-class _Peer:
+class _Peer(_persist.Persistent):
     """Common part: accumulated data, validation, persistence."""
 
     kind = None
@@ -98,37 +98,23 @@ class _Peer:
         return {'n_joints': self.n_joints, 'n_outputs': self.n_outputs, 'tau_home': self.tau_home.tolist(),
                 **self._hyper()}
 
-    def save(self, path, meta=None):
-        """Write the model atomically to ``path`` (npz + JSON header with ``meta``)."""
+    def _arrays(self):
         arrays = {'X': self.X_, 'y': self.y_, 'w': self.w_, 'n_samples_seen': np.array(self.n_samples_seen_)}
         arrays.update(self._state_arrays())
-        _persist.save_npz(path, self.kind, self.get_params(), meta, arrays)
-        self.meta = dict(meta or {})
+        return arrays
 
-    @classmethod
-    def load(cls, path):
-        """Read a model written by :meth:`save`; ``.meta`` holds the stored meta dict."""
-        header, arrays = _persist.read_npz(path, cls.kind)
-        return cls._from_parts(path, header, arrays)
-
-    @classmethod
-    def _from_parts(cls, path, header, arrays):
-        try:
-            model = cls(**header['hyper'])
-        except (TypeError, ValueError, KeyError) as exc:
-            raise ValueError(f'{path}: corrupt hyper-parameters ({exc})') from None
-        n, m = model.n_joints, model.n_outputs
+    def _restore(self, path, arrays):
+        """Fill the training data and the kind's fitted state from a file's arrays (checked)."""
+        n, m = self.n_joints, self.n_outputs
         _persist.require_arrays(path, arrays, {'X': (None, n), 'y': (None, m), 'w': (None,),
                                                'n_samples_seen': ()})
         if not (len(arrays['X']) == len(arrays['y']) == len(arrays['w'])):
             raise ValueError(f'{path}: corrupt learner file (X, y, w differ in length)')
-        model.X_ = arrays['X'].astype(float)
-        model.y_ = arrays['y'].astype(float)
-        model.w_ = arrays['w'].astype(float)
-        model.n_samples_seen_ = int(arrays['n_samples_seen'])
-        model._restore(path, arrays)
-        model.meta = header.get('meta', {})
-        return model
+        self.X_ = arrays['X'].astype(float)
+        self.y_ = arrays['y'].astype(float)
+        self.w_ = arrays['w'].astype(float)
+        self.n_samples_seen_ = int(arrays['n_samples_seen'])
+        self._restore_state(path, arrays)
 
     # -- per kind ------------------------------------------------------------------
     def _hyper(self):
@@ -137,7 +123,7 @@ class _Peer:
     def _state_arrays(self):
         return {}
 
-    def _restore(self, path, arrays):
+    def _restore_state(self, path, arrays):
         if self.n_train:
             _sklearn()
             self._refit()
@@ -241,7 +227,7 @@ class GPRegressor(_Peer):
         th = [] if self.kernel_theta is None or not self._fitted() else self.kernel_theta
         return {'kernel_theta': np.asarray(th, dtype=float)}
 
-    def _restore(self, path, arrays):
+    def _restore_state(self, path, arrays):
         if not self.n_train:
             return
         _persist.require_arrays(path, arrays, {'kernel_theta': (None,)})
@@ -341,7 +327,7 @@ class MLPRegressorPeer(_Peer):
         return {'W1': self.W1_, 'b1': self.b1_, 'W2': self.W2_, 'b2': self.b2_, 'x_mean': self.x_mean_,
                 'x_scale': self.x_scale_, 'y_mean': self.y_mean_, 'y_scale': self.y_scale_}
 
-    def _restore(self, path, arrays):
+    def _restore_state(self, path, arrays):
         if 'W1' not in arrays:
             if self.n_train:
                 raise ValueError(f'{path}: corrupt learner file (training data but no network weights)')

@@ -41,7 +41,7 @@ def trig_features(X, features):
     return np.prod(B[:, np.arange(n)[None, :], idx], axis=2)             # (N, p)
 
 
-class TrigRLS:
+class TrigRLS(_persist.Persistent):
     """Online weighted RLS on the {1, cos, sin}-product basis (rows of X: q [rad], y: tau [Nm]).
 
     Parameters: ``n_joints``; ``n_outputs`` (default n_joints); ``tau_home``
@@ -146,31 +146,16 @@ class TrigRLS:
                 'tau_home': self.tau_home.tolist(), 'forgetting': self.forgetting,
                 'prior': self.prior, 'features': [list(f) for f in self.features]}
 
-    def save(self, path, meta=None):
-        """Write the model atomically to ``path`` (npz + JSON header with ``meta``)."""
-        _persist.save_npz(path, KIND, self.get_params(), meta, {
-            'R': self.R_, 'Z': self.Z_, 'n_samples_seen': np.array(self.n_samples_seen_)})
-        self.meta = dict(meta or {})
+    def _arrays(self):
+        return {'R': self.R_, 'Z': self.Z_, 'n_samples_seen': np.array(self.n_samples_seen_)}
 
-    @classmethod
-    def load(cls, path):
-        """Read a model written by :meth:`save`; ``.meta`` holds the stored meta dict."""
-        header, arrays = _persist.read_npz(path, KIND)
-        return cls._from_parts(path, header, arrays)
-
-    @classmethod
-    def _from_parts(cls, path, header, arrays):
-        try:
-            model = cls(**header['hyper'])
-        except (TypeError, ValueError, KeyError) as exc:
-            raise ValueError(f'{path}: corrupt hyper-parameters ({exc})') from None
-        p, m = model.n_features, model.n_outputs
+    def _restore(self, path, arrays):
+        """Fill the fitted state from a file's arrays (checked)."""
+        p, m = self.n_features, self.n_outputs
         _persist.require_arrays(path, arrays, {'R': (p, p), 'Z': (p, m), 'n_samples_seen': ()})
         R = arrays['R'].astype(float)
         if np.any(np.tril(R, -1) != 0) or np.any(np.diag(R) == 0):
             raise ValueError(f'{path}: corrupt learner file (R is not a regular upper-triangular factor)')
-        model.R_, model.Z_ = R, arrays['Z'].astype(float)
-        model.coef_ = _back_substitute(model.R_, model.Z_)
-        model.n_samples_seen_ = int(arrays['n_samples_seen'])
-        model.meta = header.get('meta', {})
-        return model
+        self.R_, self.Z_ = R, arrays['Z'].astype(float)
+        self.coef_ = _back_substitute(self.R_, self.Z_)
+        self.n_samples_seen_ = int(arrays['n_samples_seen'])
