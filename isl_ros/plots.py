@@ -49,7 +49,7 @@ def plot_learning_curve(path, curve, title='', paper=None):
         ax2.loglog(s, curve[:, 3], 'b:', label='torque RMSE on targets [Nm]')
         ax2.set_ylabel('torque RMSE [Nm]', color='b')
         ax2.legend(loc='lower left', fontsize=7)
-    if paper is not None:
+    if paper is not None and paper[0] is not None:
         ax1.axhline(paper[0], color='r', ls='--', lw=0.8, label='paper, training')
         ax1.axhline(paper[1], color='g', ls='--', lw=0.8, label='paper, testing')
         if paper[2]:

@@ -103,9 +103,9 @@ def format_table(m):
     lines = [
         f"| {m['robot']} {m['task']} | this run | paper |",
         '|---|---|---|',
-        f"| samples | {m['samples']} | {p['samples']} |",
-        f"| training error (task RMSE, {m['n_train_targets']} targets) [m] | {m['task_rmse_m']:.2e} | {p['train_m']:.0e} |",
-        f"| testing error (task RMSE, {m['n_test_targets']} targets) [m] | {m['test_task_rmse_m']:.2e} | {p['test_m']:.0e} |",
+        f"| samples | {m['samples']} | {p['samples'] or '-'} |",
+        f"| training error (task RMSE, {m['n_train_targets']} targets) [m] | {m['task_rmse_m']:.2e} | {_p(p['train_m'])} |",
+        f"| testing error (task RMSE, {m['n_test_targets']} targets) [m] | {m['test_task_rmse_m']:.2e} | {_p(p['test_m'])} |",
         f"| torque RMSE on training targets [Nm] | {m['torque_rmse_targets_nm']:.2e} | - |",
         f"| torque RMSE, visited region [Nm] | {_f(m.get('torque_rmse_visited_nm'))} | - |",
         f"| torque RMSE, whole joint range [Nm] | {m['torque_rmse_full_range_nm']:.2e} | - |",
@@ -114,6 +114,10 @@ def format_table(m):
     if uns:
         lines.append(f"| targets not holdable open loop (named in metrics.json) | {uns} | - |")
     return '\n'.join(lines)
+
+
+def _p(v):
+    return '-' if v is None else f'{v:.0e}'
 
 
 def _f(v):

@@ -125,6 +125,27 @@ class TargetSet:
     ik_residual_m: float
 
 
+def random_stable_task(spec, gt, n_train=25, n_test=16, seed=0, max_tries=20000):
+    """Targets for a robot without a Table 1 row (e.g. any URDF): random configurations
+    in the joint box that are stable open loop (∂G/∂q positive definite, judged by the
+    evaluation's ground truth ``gt``).  Returns (Task, TargetSet)."""
+    rng = np.random.default_rng(seed)
+    lo, hi = spec.lower + 0.1, spec.upper - 0.1
+    Q = []
+    for _ in range(max_tries):
+        q = rng.uniform(lo, hi)
+        if gt.is_stable(q):
+            Q.append(q)
+            if len(Q) == n_train + n_test:
+                break
+    if len(Q) < 2:
+        raise ValueError(f'no configuration of {spec.name} is stable open loop in {max_tries} tries')
+    Q = np.array(Q)
+    k = max(1, min(n_train, len(Q) - 1))
+    task = Task('random_stable', spec.name, (), (), 'xz', tuple(Q[0]), None, None, None)
+    return task, TargetSet(task, Q[:k], gt.ee_position(Q[:k]), Q[k:], gt.ee_position(Q[k:]), 0.0)
+
+
 def task_targets(task, kinematics, lower, upper):
     """Training and testing configurations for ``task``.
 

@@ -56,3 +56,20 @@ def test_evaluate_rejects_an_unreadable_model(tmp_path):
 def test_learn_rejects_a_task_of_another_robot(tmp_path):
     r = _run(['isl_ros.tools.learn', '--robot', '2r', '--task', '3r_17x11', '--out', str(tmp_path)])
     assert r.returncode != 0 and "is for robot '3r'" in r.stderr
+
+
+def test_learn_any_urdf_uses_random_stable_targets(tmp_path):
+    """--urdf: a robot without a Table 1 row learns on random open-loop-stable goals."""
+    src = os.path.join(os.path.dirname(__file__), '..', 'sim', 'urdf', '2r.urdf')
+    text = open(src).read()
+    import re
+    urdf = tmp_path / 'my_arm.urdf'
+    urdf.write_text(re.sub(r'<robot name="[^"]*"', '<robot name="my_arm"', text, count=1))
+    out = tmp_path / 'run'
+    r = _run(['isl_ros.tools.learn', '--urdf', str(urdf), '--learner', 'trig', '--max-samples', '100',
+              '--sst-samples', '40', '--out', str(out), '--in-process', '--quiet'])
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    m = json.loads((out / 'metrics.json').read_text())
+    assert m['robot'] == 'my_arm' and m['task'] == 'random_stable'
+    assert m['n_train_targets'] == 25 and m['unstable_targets'] == {'train': [], 'test': []}
+    assert m['task_rmse_m'] < 1e-3

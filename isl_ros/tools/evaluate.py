@@ -28,7 +28,7 @@ def main(argv=None):
     from isl_ros.learners import load_learner
     from isl_ros.report import evaluate_model, format_table
     from isl_ros.sim.robots import load_spec
-    from isl_ros.targets import task_targets
+    from isl_ros.targets import random_stable_task, task_targets
 
     try:
         model = load_learner(args.model)
@@ -43,13 +43,16 @@ def main(argv=None):
     names = meta.get('joint_names')
     if names and list(names) != list(spec.joint_names):
         raise SystemExit(f'the model is for joints {names}, robot {spec.name} has {list(spec.joint_names)}')
-    task_name = args.task or meta.get('task') or DEFAULT_TASK.get(spec.name)
-    if task_name not in TABLE1 or TABLE1[task_name].robot != spec.name:
-        raise SystemExit(f"--task: '{task_name}' is not a task for robot {spec.name}")
-    task = TABLE1[task_name]
+    task_name = args.task or meta.get('task') or DEFAULT_TASK.get(spec.name) or 'random_stable'
     os.makedirs(args.out, exist_ok=True)
     ev = Evaluator(spec)
-    targets = task_targets(task, ev.gt, spec.lower, spec.upper)
+    if task_name == 'random_stable':      # as `learn --urdf` makes them (seed 0)
+        task, targets = random_stable_task(spec, ev.gt, seed=0)
+    else:
+        if task_name not in TABLE1 or TABLE1[task_name].robot != spec.name:
+            raise SystemExit(f"--task: '{task_name}' is not a task for robot {spec.name}")
+        task = TABLE1[task_name]
+        targets = task_targets(task, ev.gt, spec.lower, spec.upper)
     metrics, r_train, r_test = evaluate_model(args.out, spec, task, targets, ev, model)
     metrics['model'] = os.path.abspath(args.model)
     metrics['samples'] = meta.get('samples_applied')

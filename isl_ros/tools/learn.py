@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from isl_ros.procutil import die_with_parent
-from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME
+from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME, random_stable_task
 
 EVAL_ID_BASE = 1_000_000_000
 # Valid torques collected to estimate the SST.  The SST is explored before
@@ -34,7 +34,8 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog='ros2 run isl_ros learn', description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--robot', default='2r', help='2r, 3r or 4r (default 2r)')
-    ap.add_argument('--urdf', default='', help='any other URDF (then --goals-from must name a task or a file)')
+    ap.add_argument('--urdf', default='', help='any other URDF (goals and test targets: random open-loop-stable '
+                    'configurations, task random_stable)')
     ap.add_argument('--task', default='', help=f'Table 1 row: {", ".join(TABLE1)} (default per robot)')
     ap.add_argument('--out', required=True, help='output directory')
     ap.add_argument('--max-samples', type=int, default=5000, help='sample budget (default 5000)')
@@ -278,14 +279,20 @@ def run(args):
 
     os.makedirs(args.out, exist_ok=True)
     spec = load_spec(robot=None if args.urdf else args.robot, urdf=args.urdf or None)
-    task_name = args.task or DEFAULT_TASK.get(spec.name)
-    if task_name not in TABLE1:
-        raise SystemExit(f"--task: unknown task '{task_name}'; known: {', '.join(TABLE1)}")
-    task = TABLE1[task_name]
-    if task.robot != spec.name:
-        raise SystemExit(f"--task {task_name} is for robot '{task.robot}', not '{spec.name}'")
+    task_name = args.task or DEFAULT_TASK.get(spec.name) or 'random_stable'
     ev = Evaluator(spec)
-    targets = task_targets(task, ev.gt, spec.lower, spec.upper)
+    if task_name == 'random_stable':     # any URDF: random open-loop-stable goals and test targets
+        try:
+            task, targets = random_stable_task(spec, ev.gt, seed=args.seed)
+        except ValueError as exc:
+            raise SystemExit(f'--urdf: {exc}')
+    else:
+        if task_name not in TABLE1:
+            raise SystemExit(f"--task: unknown task '{task_name}'; known: {', '.join(TABLE1)}, random_stable")
+        task = TABLE1[task_name]
+        if task.robot != spec.name:
+            raise SystemExit(f"--task {task_name} is for robot '{task.robot}', not '{spec.name}'")
+        targets = task_targets(task, ev.gt, spec.lower, spec.upper)
     model_path = os.path.join(os.path.abspath(args.out), 'model.npz')
     if os.path.exists(model_path):
         os.replace(model_path, model_path + '.previous')   # a fresh run, but keep the old model
