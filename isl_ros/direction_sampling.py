@@ -20,7 +20,7 @@ the next target is the last settled configuration and a new direction is drawn.
 """
 import numpy as np
 
-from .goal_babbling import SETTLED, ExploratoryNoise, Sample, _vec, direction_weight
+from .goal_babbling import SETTLED, ExploratoryNoise, Sample, _vec, direction_weight, explore_torque
 
 
 class DirectionSampling:
@@ -109,13 +109,8 @@ class DirectionSampling:
         """Eq. 1 plus Alg. 1 l. 15-17 (see GoalBabbling.command); returns (tau_plus, moved_to_sst)."""
         if self.q_star is None:
             raise RuntimeError('command() needs a target: call next_target() first')
-        tau_plus = _vec(tau_hat, self.n_joints, 'tau_hat') + self.noise(self.q_star)
-        self.noise.step()
-        moved = False
-        if self.sst is not None:
-            tau_plus, moved = self.sst.project(tau_plus)
-            if moved:
-                self.counters['moved_to_sst'] += 1
+        tau_plus, moved = explore_torque(_vec(tau_hat, self.n_joints, 'tau_hat'), self.q_star, self.noise,
+                                         self.sst, self.counters)
         self.tau_plus = tau_plus
         return tau_plus.copy(), moved
 

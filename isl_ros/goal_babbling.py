@@ -137,6 +137,20 @@ class GoalSelector:
         return goal, False
 
 
+def explore_torque(tau_hat, q_star, noise, sst, counters):
+    """Eq. 1 plus Alg. 1 l. 15-17: tau+ = tau_hat + sigma(q*, t), replaced by the nearest
+    SST vertex if outside the SST; advances the noise and counts ``moved_to_sst``.
+    Returns (tau_plus, moved_to_sst)."""
+    tau_plus = tau_hat + noise(q_star)
+    noise.step()
+    moved = False
+    if sst is not None:
+        tau_plus, moved = sst.project(tau_plus)
+        if moved:
+            counters['moved_to_sst'] += 1
+    return tau_plus, moved
+
+
 class GoalBabbling:
     """Ask/tell state machine of modified online Goal Babbling (Alg. 1).
 
@@ -209,14 +223,8 @@ class GoalBabbling:
         SST vertex if outside; returns (tau_plus, moved_to_sst).  ``tau_hat`` = G_hat(q*_t)."""
         if self.q_star is None:
             raise RuntimeError('command() needs a target: call next_target() first')
-        tau_hat = _vec(tau_hat, self.n_joints, 'tau_hat')
-        tau_plus = tau_hat + self.noise(self.q_star)
-        self.noise.step()
-        moved = False
-        if self.sst is not None:
-            tau_plus, moved = self.sst.project(tau_plus)
-            if moved:
-                self.counters['moved_to_sst'] += 1
+        tau_plus, moved = explore_torque(_vec(tau_hat, self.n_joints, 'tau_hat'), self.q_star, self.noise,
+                                         self.sst, self.counters)
         self.tau_plus = tau_plus
         return tau_plus.copy(), moved
 

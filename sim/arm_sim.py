@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
+from ._client import OwnsClient
 from .robots import RobotSpec, load_spec
 
 GRAVITY = 9.81
@@ -55,7 +56,7 @@ def _vector(value, n, name, default):
     return v
 
 
-class ArmSim:
+class ArmSim(OwnsClient):
     """One arm in its own pybullet DIRECT client; several instances coexist.
 
     ``physics_rate`` defaults to the robot's (spec.physics_rate); ``damping``
@@ -123,18 +124,6 @@ class ArmSim:
         self._extra_time = 0.0     # sim time spent in fine-step PD holds
         self.steps = 0
         self.reset()
-
-    # -- lifecycle -------------------------------------------------------
-    def close(self):
-        if self._cid is not None and pb.isConnected(self._cid):
-            pb.disconnect(self._cid)
-        self._cid = None
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
 
     # -- state -----------------------------------------------------------
     def _read(self):

@@ -6,10 +6,12 @@ private pybullet DIRECT client, so it never disturbs a running simulation.
 import numpy as np
 import pybullet as pb
 
+from ._client import OwnsClient
+
 GRAVITY = 9.81
 
 
-class GroundTruth:
+class GroundTruth(OwnsClient):
     """Gravity torques G(q), forward kinematics and their derivatives for one robot."""
 
     def __init__(self, spec):
@@ -28,17 +30,6 @@ class GroundTruth:
                 self._ee = j
         if self._ee is None:
             raise ValueError(f'ee link {spec.ee_link!r} not in {spec.urdf}')
-
-    def close(self):
-        if self._cid is not None and pb.isConnected(self._cid):
-            pb.disconnect(self._cid)
-        self._cid = None
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
 
     def _rows(self, Q):
         Q = np.asarray(Q, dtype=float)
