@@ -57,6 +57,18 @@ def evaluate_model(out, spec, task, targets, ev, model, samples=None):
     return metrics, res_train, res_test
 
 
+def write_summary(out, metrics, res_train, res_test, task, title):
+    """metrics.json, table.md and the targets plot (Fig. 4); returns the table text."""
+    from isl_ros import plots
+    with open(os.path.join(out, 'metrics.json'), 'w') as f:
+        json.dump(metrics, f, indent=2, default=float)
+    table = format_table(metrics)
+    with open(os.path.join(out, 'table.md'), 'w') as f:
+        f.write(table + '\n')
+    plots.plot_targets(os.path.join(out, 'targets.png'), [res_train, res_test], axes=task.axes, title=title)
+    return table
+
+
 def write_report(out, spec, task, targets, ev, model_path, samples, curve, sst_points, run_info=None):
     """Evaluate the model saved at ``model_path`` and write everything into ``out``."""
     from isl_ros import plots
@@ -75,12 +87,8 @@ def write_report(out, spec, task, targets, ev, model_path, samples, curve, sst_p
              np.asarray(samples).tolist())
     _csv(os.path.join(out, 'learning_curve.csv'),
          ['samples', 'task_rmse_train_m', 'task_rmse_test_m', 'torque_rmse_targets_nm', 'wall_s'], curve)
-    with open(os.path.join(out, 'metrics.json'), 'w') as f:
-        json.dump(metrics, f, indent=2, default=float)
-    with open(os.path.join(out, 'table.md'), 'w') as f:
-        f.write(format_table(metrics) + '\n')
     title = f'{spec.name} {task.name}: {metrics["samples"]} samples'
-    plots.plot_targets(os.path.join(out, 'targets.png'), [res_train, res_test], axes=task.axes, title=title)
+    write_summary(out, metrics, res_train, res_test, task, title)
     plots.plot_learning_curve(os.path.join(out, 'learning_curve.png'), curve, title=title,
                               paper=(task.paper_train_m, task.paper_test_m, task.paper_samples))
     if sst_points is not None and len(sst_points) > n:

@@ -57,23 +57,24 @@ TAU_HOME = {'2r': [0.0, 0.0], '3r': [0.0, 0.0, 0.6], '4r': [0.0, 0.0, 0.0, 0.6]}
 DEFAULT_TASK = {'2r': '2r_6x3', '3r': '3r_17x11', '4r': '4r_16x16x2.5'}
 
 
+def _points(centre, axes, lines):
+    """The tensor grid of per-axis offsets ``lines`` around ``centre`` (rows are points)."""
+    mesh = np.meshgrid(*lines, indexing='ij')
+    P = np.tile(np.asarray(centre, dtype=float), (mesh[0].size, 1))
+    for k, a in enumerate(axes):
+        P[:, AXES[a]] += mesh[k].ravel()
+    return P
+
+
 def grid_points(centre, size, counts, axes):
     """Regular grid (training) in task space: ``prod(counts)`` points around ``centre``."""
-    centre = np.asarray(centre, dtype=float)
-    axes_i = [AXES[a] for a in axes]
     lines = [np.linspace(-s / 200.0, s / 200.0, c) if c > 1 else np.zeros(1)
              for s, c in zip(size, counts)]
-    mesh = np.meshgrid(*lines, indexing='ij')
-    P = np.tile(centre, (mesh[0].size, 1))
-    for k, a in enumerate(axes_i):
-        P[:, a] += mesh[k].ravel()
-    return P
+    return _points(centre, axes, lines)
 
 
 def interleaved_points(centre, size, counts, axes):
     """Testing grid: the centres of the training grid's cells (one fewer per axis, at least 1)."""
-    centre = np.asarray(centre, dtype=float)
-    axes_i = [AXES[a] for a in axes]
     lines = []
     for s, c in zip(size, counts):
         h = s / 200.0
@@ -82,11 +83,7 @@ def interleaved_points(centre, size, counts, axes):
             lines.append(np.linspace(-h + step / 2, h - step / 2, c - 1))
         else:
             lines.append(np.zeros(1))
-    mesh = np.meshgrid(*lines, indexing='ij')
-    P = np.tile(centre, (mesh[0].size, 1))
-    for k, a in enumerate(axes_i):
-        P[:, a] += mesh[k].ravel()
-    return P
+    return _points(centre, axes, lines)
 
 
 def inverse_kinematics(fk, jac, x_target, q0, lower, upper, *, axes='xyz', q_rest=None,

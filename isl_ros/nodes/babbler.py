@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros.nodes.common import (BadMessage, RejectCounter, declare, decode_rows,
-                                  encode_rows, require, run_node)
+                                  encode_rows, require, run_node, subscribed_by)
 from isl_ros.nodes.learner import (LATCHED, RELIABLE, REPLY_SCHEMA, REQUEST_SCHEMA,
                                    SAMPLE_SCHEMA, SST_SCHEMA)
 
@@ -230,9 +230,9 @@ class BabblerNode(Node):
                 {'settle': self.pub_settle, 'predict': self.pub_predict, 'reset': self.pub_reset}[kind].publish(msg)
             return
         if self.state == 'wait_graph':
-            if self.n and self._matched('/arm/settle_request', self.p['arm_node']) \
-                    and self._matched('/isl/predict_request', self.p['learner_node']) \
-                    and all(self._matched('/isl/samples', name)
+            if self.n and subscribed_by(self, '/arm/settle_request', self.p['arm_node']) \
+                    and subscribed_by(self, '/isl/predict_request', self.p['learner_node']) \
+                    and all(subscribed_by(self, '/isl/samples', name)
                             for name in [self.p['learner_node']] + [x for x in self.p['sample_subscribers'] if x]):
                 self.state = 'home'
                 self.tau_home = self._per_joint('tau_home', self.n)
@@ -248,10 +248,6 @@ class BabblerNode(Node):
             self._sst_step()
         elif self.state == 'babble':
             self._babble_step()
-
-    def _matched(self, topic, node_name):
-        """True once node ``node_name`` subscribes ``topic`` (discovery across processes takes seconds)."""
-        return any(i.node_name == node_name for i in self.get_subscriptions_info_by_topic(topic))
 
     def _on_joint_states(self, msg):
         if self.n is None and len(msg.position):

@@ -47,6 +47,17 @@ def encode_rows(schema, rows):
     return msg
 
 
+def subscribed_by(node, topic, node_name):
+    """True once a node named ``node_name`` subscribes ``topic`` as seen from ``node``
+    (discovery across processes takes seconds; a VOLATILE message sent before is lost)."""
+    return any(i.node_name == node_name for i in node.get_subscriptions_info_by_topic(topic))
+
+
+def published_by(node, topic, node_name):
+    """True once a node named ``node_name`` publishes ``topic`` as seen from ``node``."""
+    return any(i.node_name == node_name for i in node.get_publishers_info_by_topic(topic))
+
+
 class BadMessage(ValueError):
     """A message that does not follow its documented contract."""
 

@@ -7,7 +7,6 @@ the open-loop task-space error on the task's training and testing targets, and
 the torque RMSE against the exact G over the whole joint range.
 """
 import argparse
-import json
 import os
 
 from isl_ros.targets import DEFAULT_TASK, TABLE1
@@ -23,10 +22,9 @@ def main(argv=None):
     ap.add_argument('--task', default='', help=f'one of {", ".join(TABLE1)}; default: per robot')
     args = ap.parse_args(argv)
 
-    from isl_ros import plots
     from isl_ros.evaluation import Evaluator
     from isl_ros.learners import load_learner
-    from isl_ros.report import evaluate_model, format_table
+    from isl_ros.report import evaluate_model, write_summary
     from isl_ros.sim.robots import load_spec
     from isl_ros.targets import random_stable_task, task_targets
 
@@ -56,13 +54,8 @@ def main(argv=None):
     metrics, r_train, r_test = evaluate_model(args.out, spec, task, targets, ev, model)
     metrics['model'] = os.path.abspath(args.model)
     metrics['samples'] = meta.get('samples_applied')
-    with open(os.path.join(args.out, 'metrics.json'), 'w') as f:
-        json.dump(metrics, f, indent=2, default=float)
-    table = format_table(metrics)
-    with open(os.path.join(args.out, 'table.md'), 'w') as f:
-        f.write(table + '\n')
-    plots.plot_targets(os.path.join(args.out, 'targets.png'), [r_train, r_test], axes=task.axes,
-                       title=f'{spec.name} {task.name}: {os.path.basename(args.model)}')
+    table = write_summary(args.out, metrics, r_train, r_test, task,
+                          f'{spec.name} {task.name}: {os.path.basename(args.model)}')
     ev.close()
     print(table)
     return 0

@@ -156,8 +156,8 @@ class Monitor:
                 self.learner = kv
 
     def _request_eval(self):
-        if not any(i.node_name == 'learner' for i in
-                   self.node.get_subscriptions_info_by_topic('/isl/predict_request')):
+        from isl_ros.nodes.common import subscribed_by
+        if not subscribed_by(self.node, '/isl/predict_request', 'learner'):
             return                       # not discovered yet: _progress asks again
         Q = np.vstack([self.targets.train_q, self.targets.test_q])
         rid = EVAL_ID_BASE + len(self.curve)
@@ -354,11 +354,10 @@ def run(args):
                 print(f"[learn] relations ({relation_info['source']}): {relation_info['count']} published", flush=True)
         # the monitor must hear the learner before babbling starts, or the first
         # learning-curve points are lost to discovery (seconds across processes)
+        from isl_ros.nodes.common import published_by, subscribed_by
         t_wait = time.monotonic()
-        while not (any(i.node_name == 'learner' for i in
-                       monitor_node.get_subscriptions_info_by_topic('/isl/predict_request'))
-                   and any(i.node_name == 'learner' for i in
-                           monitor_node.get_publishers_info_by_topic('/isl/predict_reply'))
+        while not (subscribed_by(monitor_node, '/isl/predict_request', 'learner')
+                   and published_by(monitor_node, '/isl/predict_reply', 'learner')
                    and monitor.pub_req.get_subscription_count() > 0):
             executor.spin_once(timeout_sec=0.05)
             if time.monotonic() - t_wait > 30:
