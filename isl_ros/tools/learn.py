@@ -375,6 +375,12 @@ def run(args):
                 if monitor.pending_eval is None:
                     monitor._request_eval()
                 executor.spin_once(timeout_sec=0.05)
+        # the learner reports at 1 Hz: wait for a status that has seen every sample, so
+        # metrics.json does not carry a stale snapshot
+        t_status = time.monotonic()
+        while int(monitor.learner.get('samples_applied', -1)) < len(monitor.samples) \
+                and time.monotonic() - t_status < 3.0:
+            executor.spin_once(timeout_sec=0.05)
         wall = time.monotonic() - t_start
         if args.in_process:
             learner_node.checkpoint()
