@@ -28,11 +28,13 @@ def main(argv=None):
     ap.add_argument('--out', default='runs/batch_experiment')
     ap.add_argument('--reuse', action='store_true',
                     help="reuse a row's metrics.json if its run directory already has one (same arguments)")
+    ap.add_argument('--rows', nargs='*', default=[r[0] for r in ROWS], help='subset of the rows (a b c)')
     a = ap.parse_args(argv)
     res = []
-    for tag, N, sym in ROWS:
+    for tag, N, sym in [r for r in ROWS if r[0] in a.rows]:
         N = max(20, N // 10) if a.quick else N
-        argv_b = ['--robot', '3r', '--lattice', str(N), '--learner', 'mlp', '--compare', 'trig',
+        argv_b = ['--robot', '3r', '--lattice', str(N), '--learner', 'mlp',
+                  '--compare', 'trig,trig_basis' if sym else 'trig',
                   '--seed', str(a.seed), '--out', os.path.join(a.out, f'{tag}_{N}_{"bcts" if sym else "whole"}'),
                   '--quiet'] + (['--symmetries'] if sym else [])
         out = argv_b[argv_b.index('--out') + 1]
@@ -65,6 +67,17 @@ def main(argv=None):
           f"~{m0['training_samples'] / max(1, m0['held_samples']):.1f}, not 16.  "
           f"Relation check (arm): max |dtau| {m0['relation_check']['max_dtau_nm']:.2e} Nm, "
           f"control with a wrong sign pattern {m0['relation_check']['control_wrong_upsilon_min_dtau_nm']:.2f} Nm.")
+    print()
+    print('Statistical floor: with N held samples of independent noise sigma, no estimator with even one '
+          'free parameter per joint has an expected error below sigma/sqrt(N) per component (a least-squares '
+          'fit with k free coefficients: about sigma*sqrt(k/N)):')
+    print()
+    print('| row | held samples N | floor sigma/sqrt(N), per component [Nm] | as row norm (x sqrt 3) [Nm] | '
+          'paper testing RMSE [Nm] |')
+    print('|---|---|---|---|---|')
+    for tag, N, sym, m in res:
+        f = m['noise_nm'] / m['held_samples'] ** 0.5
+        print(f"| {tag} | {m['held_samples']} | {f:.4f} | {f * 3 ** 0.5:.4f} | {PAPER[tag][1] or '-'} |")
     return 0
 
 

@@ -10,9 +10,12 @@ is done three ways, one after the other in this one run:
 * processes: ``learn`` -- the three nodes as separate processes (Fast DDS).
 
 samples/s counts the babbling phase (after SST exploration, which is the same
-in all three).  The ROS overhead is the plain loop's rate divided by the live
+in all three), measured in a live run that evaluates only at the end (as the
+plain loop does); the learner hyper-parameters are the node's defaults in all
+three (``learners.llm.ONLINE_DEFAULTS``).  The ROS overhead is the plain loop's rate divided by the live
 graph's.  Also: wall-clock time until the learning curve first reaches the
-paper's Table 1 error.  Writes bench/results/learning.md.
+paper's Table 1 error (a second live run, with a learning curve every
+samples/20).  Writes bench/results/learning.md.
 
     python bench/bench_learning.py [--samples 5000] [--learners trig llm]
 """
@@ -51,8 +54,10 @@ def plain(task_name, learner, samples, seed):
     spec = load_spec(task.robot)
     ev = Evaluator(spec)
     ts = task_targets(task, ev.gt, spec.lower, spec.upper)
+    from isl_ros.learners.llm import ONLINE_DEFAULTS
+    hyper = dict(ONLINE_DEFAULTS) if learner == 'llm' else None      # the learner node's defaults
     model, S, st = plain_loop.run(spec, ArmSim(spec), ts.train_q, learner=learner, max_samples=samples,
-                                  sst_samples=200, seed=seed)
+                                  sst_samples=200, seed=seed, hyper=hyper)
     n_babble = len(S) - 200          # the first 200 samples come from the SST exploration
     res = ev.evaluate_targets(model.predict, ts.train_q, 'train')
     ev.close()
@@ -60,10 +65,10 @@ def plain(task_name, learner, samples, seed):
             'train_m': res['task_rmse_m']}
 
 
-def live(task_name, learner, samples, seed, in_process, out):
+def _learn(task_name, learner, samples, seed, in_process, out, eval_every):
     cmd = [sys.executable, '-m', 'isl_ros.tools.learn', '--task', task_name,
            '--robot', task_name.split('_')[0], '--learner', learner, '--max-samples', str(samples),
-           '--seed', str(seed), '--out', out, '--quiet', '--sst-samples', '200']
+           '--seed', str(seed), '--out', out, '--quiet', '--sst-samples', '200', '--eval-every', str(eval_every)]
     if in_process:
         cmd.append('--in-process')
     t0 = time.monotonic()
@@ -72,12 +77,19 @@ def live(task_name, learner, samples, seed, in_process, out):
     with open(os.path.join(out, 'metrics.json')) as f:
         m = json.load(f)
     rows = list(csv.DictReader(open(os.path.join(out, 'learning_curve.csv'))))
-    b = m['run']['babbler']
+    return m, rows, wall
+
+
+def live(task_name, learner, samples, seed, in_process, out):
+    """Two runs: one for the rate (no learning-curve evaluation while babbling, as in the
+    plain loop), one with a learning curve for the time to the paper's error."""
+    m, _, wall = _learn(task_name, learner, samples, seed, in_process, out, samples)
     # babbling-phase rate: samples after the SST phase over the babbling wall time
-    rate = float(b.get('samples_per_s', 'nan'))
+    rate = float(m['run']['babbler'].get('samples_per_s', 'nan'))
+    mc, rows, _ = _learn(task_name, learner, samples, seed, in_process, out + '-curve', max(1, samples // 20))
     reach = None
     for r in rows:
-        if float(r['task_rmse_train_m']) <= m['paper']['train_m']:
+        if float(r['task_rmse_train_m']) <= mc['paper']['train_m']:
             reach = float(r['wall_s'])
             break
     return {'samples_per_s': rate, 'wall_s': wall, 'train_m': m['task_rmse_m'], 'reach_paper_s': reach,

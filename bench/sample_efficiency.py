@@ -1,11 +1,24 @@
-"""Samples the live node graph needs to reach the paper's Table 1 errors.
+"""Samples the live node graph needs to reach the paper's Table 1 errors, with and without symmetries.
 
-For each Table 1 row, ``learn --in-process`` runs with a small SST
-exploration and a learning-curve point every ``--every`` samples; the first
-point where BOTH the training and the testing task-space RMSE are at or below
-the paper's gives the samples needed (counting every sample the learner
-received, the SST exploration's included).  Writes a markdown table and a PNG
-plot into ``runs/sample_efficiency/<learner>/`` and prints the table.
+For each Table 1 row and each variant, ``learn --in-process`` runs with a
+small SST exploration and a learning-curve point every ``--every`` samples;
+the first point where BOTH the training and the testing task-space RMSE are
+at or below the paper's gives the samples needed (counting every sample the
+learner received, the SST exploration's included).
+
+Variants (``--variants``):
+
+- ``none``: no symmetries;
+- ``discovered/augment``, ``discovered/basis``: ``learn --symmetries`` (Alg. 3
+  on the arm first; its settles are not learning samples and are reported
+  separately), the learner exploiting the relations by augmenting samples
+  (n_sym per sample) or by confining the trig basis (``relation_mode:=basis``);
+- ``analytic/augment``, ``analytic/basis``: the robot's analytic primary set
+  (2R: 8, 3R: 16) published instead of discovery -- an upper bound, not
+  something the arm found (2R and 3R only).
+
+Writes ``sample_efficiency.md``, ``sample_efficiency.csv`` and a PNG into
+``runs/sample_efficiency/<learner>/`` and prints the table.
 
     python bench/sample_efficiency.py --learner trig
 """
@@ -26,29 +39,57 @@ GOAL = {'2r': 100, '3r': 300, '4r': 1000}       # the issue's goal: fewer sample
 # Valid torques of the SST exploration (they count as samples).  Too few make a
 # small SST whose vertices then absorb most commands: trig needs spread samples.
 SST = {'2r': 20, '3r': 60, '4r': 150}
+EVERY = {'2r': 1, '3r': 2, '4r': 5}             # learning-curve spacing: the counts' resolution
+VARIANTS = {
+    'none': [],   # (every variant also gets COMMON)
+    'discovered/augment': ['--symmetries', '--param', 'learner.relation_mode:=augment'],
+    'discovered/basis': ['--symmetries', '--param', 'learner.relation_mode:=basis'],
+    'analytic/augment': ['--symmetries', '--relations', 'analytic', '--param', 'learner.relation_mode:=augment'],
+    'analytic/basis': ['--symmetries', '--relations', 'analytic', '--param', 'learner.relation_mode:=basis'],
+}
+ANALYTIC = ('2r', '3r')
+# The babbler explores the SST itself in every variant, so every learner gets the same spread
+# SST samples (with --symmetries the discovery node's SST would otherwise be reused, unlearned).
+COMMON = ['--param', 'babbler.use_latched_sst:=false']
 
 
-def run(name, learner, budget, every, sst, out, extra=()):
+def samples_needed(rows, task):
+    for r in rows:
+        if r['task_rmse_train_m'] <= task.paper_train_m and r['task_rmse_test_m'] <= task.paper_test_m:
+            return int(r['samples'])
+    return None
+
+
+def run(name, learner, budget, every, sst, out, extra=(), seed=0):
     task = TABLE1[name]
     cmd = [sys.executable, '-m', 'isl_ros.tools.learn', '--robot', task.robot, '--task', name,
            '--learner', learner, '--max-samples', str(budget), '--sst-samples', str(sst),
-           '--eval-every', str(every), '--out', out, '--quiet', '--in-process', *extra]
+           '--eval-every', str(every), '--seed', str(seed), '--out', out, '--quiet', '--in-process',
+           *COMMON, *extra]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(open(os.path.join(out, 'learning_curve.csv')))]
     m = json.load(open(os.path.join(out, 'metrics.json')))
-    need = None
-    for r in rows:
-        if r['task_rmse_train_m'] <= task.paper_train_m and r['task_rmse_test_m'] <= task.paper_test_m:
-            need = int(r['samples'])
-            break
-    return rows, m, need, ' '.join(['ros2 run isl_ros learn'] + cmd[3:])
+    return rows, m, samples_needed(rows, task), ' '.join(['ros2 run isl_ros learn'] + cmd[3:])
+
+
+def describe_relations(m):
+    """'k rel. (free coefficients)' from a run's metrics."""
+    st = m.get('run', {}).get('learner_status', {}) or {}
+    sym = m.get('run', {}).get('symmetries') or {}
+    n_rel = sym.get('count', 0)
+    free = st.get('free_coefficients', '')
+    return f"{n_rel} rel." + (f", free coef. {free}" if free not in ('', None) and st.get('relation_mode') == 'basis'
+                              else '')
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--learner', default='trig')
     ap.add_argument('--rows', nargs='*', default=list(TABLE1))
-    ap.add_argument('--every', type=int, default=5)
+    ap.add_argument('--variants', nargs='*', default=list(VARIANTS), choices=list(VARIANTS))
+    ap.add_argument('--every', type=int, default=0, help='learning-curve spacing; 0 = per robot (EVERY above)')
+    ap.add_argument('--seeds', type=int, nargs='*', default=[0, 1, 2],
+                    help='one run per seed; the table gives the median and the range')
     ap.add_argument('--sst-samples', type=int, default=0, help='0 = per robot (SST above)')
     ap.add_argument('--out', default='runs/sample_efficiency')
     args = ap.parse_args(argv)
@@ -57,33 +98,78 @@ def main(argv=None):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    lines = ['| row | samples needed (live nodes) | goal | paper | final training / testing error [m] |',
-             '|---|---|---|---|---|']
-    cmds = []
+    import numpy as np
+
+    head = ['row', 'goal', 'paper'] + args.variants
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    detail = ['| row | variant | seed | samples needed | final training / testing error [m] | relations | '
+              'discovery settles | wall [s] |', '|---|---|---|---|---|---|---|---|']
+    cmds, table = [], []
     for name in args.rows:
         task = TABLE1[name]
         budget = BUDGET.get(args.learner, {}).get(task.robot, GOAL[task.robot])
-        rows, m, need, cmd = run(name, args.learner, budget, args.every, args.sst_samples or SST[task.robot],
-                                 os.path.join(out_root, name))
-        cmds.append(cmd)
-        ok = need is not None and need < GOAL[task.robot]
-        lines.append(f"| {name} | {need if need is not None else f'> {budget}'}{' ✓' if ok else ''} | "
-                     f"< {GOAL[task.robot]} | {task.paper_samples:.0e} | "
-                     f"{m['task_rmse_m']:.1e} / {m['test_task_rmse_m']:.1e} |")
-        s = [r['samples'] for r in rows]
-        e = [max(r['task_rmse_train_m'] / task.paper_train_m, r['task_rmse_test_m'] / task.paper_test_m)
-             for r in rows]
-        ax.semilogy(s, e, '.-', label=name)
-        print(lines[-1], flush=True)
-    ax.axhline(1.0, color='k', ls='--', lw=0.8, label="paper's error")
-    ax.set_xlabel('samples received by the learner')
-    ax.set_ylabel('task RMSE / paper error (max of training, testing)')
-    ax.set_title(f'learner {args.learner}: samples to the paper\'s Table 1 errors (live nodes)')
+        cells = {}
+        for var in args.variants:
+            if var.startswith('analytic') and task.robot not in ANALYTIC:
+                cells[var] = None
+                continue
+            needs = []
+            for seed in args.seeds:
+                out = os.path.join(out_root, name, f"{var.replace('/', '_')}_s{seed}")
+                rows, m, need, cmd = run(name, args.learner, budget, args.every or EVERY[task.robot],
+                                         args.sst_samples or SST[task.robot], out, VARIANTS[var], seed)
+                if seed == args.seeds[0]:
+                    cmds.append(cmd)
+                needs.append(need if need is not None else 10 * budget)   # 'not reached' sorts last
+                disc = ((m.get('run', {}).get('symmetries') or {}).get('discovery') or {})
+                settles = disc.get('settled', '') if var.startswith('discovered') else ''
+                detail.append(f"| {name} | {var} | {seed} | {need if need is not None else f'> {budget}'} | "
+                              f"{m['task_rmse_m']:.1e} / {m['test_task_rmse_m']:.1e} | "
+                              f"{describe_relations(m) if var != 'none' else '-'} | {settles} | "
+                              f"{m['run']['wall_s']:.0f} |")
+                table.append({'row': name, 'variant': var, 'seed': seed, 'samples_needed': need,
+                              'budget': budget, 'train_m': m['task_rmse_m'], 'test_m': m['test_task_rmse_m']})
+                print(detail[-1], flush=True)
+            cells[var] = sorted(needs)
+
+        def cell(v, goal=GOAL[task.robot], budget=budget):
+            if v is None:
+                return 'n/a'
+            med = v[len(v) // 2]
+            show = lambda x: f'> {budget}' if x > budget else str(x)      # noqa: E731
+            rng = f' ({show(v[0])}–{show(v[-1])})' if len(v) > 1 else ''
+            return f"{show(med)}{rng}{' ✓' if med < goal else ''}"
+        lines.append(f"| {name} | < {GOAL[task.robot]} | {task.paper_samples:.0e} | "
+                     + ' | '.join(cell(cells[v]) for v in args.variants) + ' |')
+
+    with open(os.path.join(out_root, 'sample_efficiency.csv'), 'w', newline='') as f:
+        w = csv.DictWriter(f, fieldnames=list(table[0]))
+        w.writeheader()
+        w.writerows(table)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    width = 0.8 / len(args.variants)
+    for j, var in enumerate(args.variants):
+        xs, ys, lo, hi = [], [], [], []
+        for i, name in enumerate(args.rows):
+            got = sorted(t['samples_needed'] for t in table if t['row'] == name and t['variant'] == var
+                         and t['samples_needed'] is not None)
+            if got:
+                xs.append(i + (j - (len(args.variants) - 1) / 2) * width)
+                ys.append(got[len(got) // 2])
+                lo.append(ys[-1] - got[0])
+                hi.append(got[-1] - ys[-1])
+        ax.bar(xs, ys, width=width, label=var, yerr=[lo, hi], capsize=2)
+    ax.set_xticks(np.arange(len(args.rows)))
+    ax.set_xticklabels(args.rows, fontsize=8)
+    ax.set_yscale('log')
+    ax.set_ylabel('samples to the paper\'s training and testing error')
+    ax.set_title(f'learner {args.learner}, live nodes: samples needed, with and without symmetries')
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(os.path.join(out_root, 'sample_efficiency.png'), dpi=110)
-    text = '\n'.join(lines + ['', 'Commands:'] + [f'- `{c}`' for c in cmds])
+    lines.append('')
+    lines.append(f'Median over seeds {args.seeds} (range in brackets); ✓ = median below the goal.')
+    text = '\n'.join(lines + ['', *detail, '', 'Commands:'] + [f'- `{c}`' for c in cmds])
     with open(os.path.join(out_root, 'sample_efficiency.md'), 'w') as f:
         f.write(text + '\n')
     print(text)

@@ -23,9 +23,9 @@ from isl_ros.targets import TABLE1  # noqa: E402
 # Sample budgets and LLM radius per row (the LLM's radius is the one
 # hyper-parameter that must follow the task's size; see EXPERIMENTS.md).
 LLM = {
-    '2r_6x3': dict(samples=20000, radius=0.05),
+    '2r_6x3': dict(samples=40000, radius=0.05),
     '2r_15x12': dict(samples=20000, radius=0.05),
-    '3r_17x11': dict(samples=40000, radius=0.08),
+    '3r_17x11': dict(samples=80000, radius=0.08),
     '3r_6x5x1.8': dict(samples=40000, radius=0.08),
     '3r_17x4x11': dict(samples=40000, radius=0.08),
     '4r_16x16x2.5': dict(samples=50000, radius=0.1),

@@ -27,7 +27,7 @@ class DirectionSampling:
     """Ask/tell state machine of Alg. 2: ``next_target()``, ``command(tau_hat)``, ``observe(q_plus, status)``."""
 
     def __init__(self, q_home, tau_home, lower, upper, epsilon=0.05, weights=None, p_home=1e-4,
-                 noise=None, sst=None, rng=None, max_samples=None):
+                 noise=None, sst=None, rng=None, max_samples=None, region=None, project=None):
         self.q_home = np.asarray(q_home, dtype=float)
         n = self.q_home.shape[0] if self.q_home.ndim == 1 else -1
         self.q_home = _vec(q_home, n, 'q_home')
@@ -50,8 +50,9 @@ class DirectionSampling:
         self.noise = noise if noise is not None else ExploratoryNoise(n, scale_A=0.0, scale_b=0.0, rng=self.rng)
         self.sst = sst
         self.max_samples = None if max_samples is None else int(max_samples)
+        self.set_region(region, project)
         self.counters = {'targets': 0, 'samples': 0, 'dropped_limit': 0, 'moved_to_sst': 0,
-                         'returns': 0, 'directions': 0}
+                         'returns': 0, 'directions': 0, 'projected': 0}
         self.going_home = False
         self.finished = False
         self.reset(self.q_home)
@@ -65,6 +66,20 @@ class DirectionSampling:
         self._return_to = None
         self.new_direction()
 
+    def set_region(self, region=None, project=None):
+        """Keep the targets inside a region (Sec. V-B-1: exploration restricted to the BCTS).
+
+        ``region(Q) -> bool array`` (e.g. :meth:`isl_ros.symmetry.BCTS.contains`):
+        a step that would leave it draws a new direction instead.  ``project(q)``
+        (e.g. ``BCTS.canonical``) maps a target outside the region to its
+        representative inside; used when the walk finds itself outside (after
+        homing, or when the region is set late).  None = no restriction.
+        """
+        self.region, self.project = region, project
+
+    def _inside(self, q):
+        return self.region is None or bool(self.region(q[None, :])[0])
+
     def new_direction(self):
         """Draw a random unit direction Delta q (Alg. 2 l. 3 / l. 9)."""
         d = self.rng.standard_normal(self.n_joints)
@@ -72,14 +87,23 @@ class DirectionSampling:
         self.counters['directions'] += 1
 
     def _step_target(self):
-        """Eq. 5 from q*_{t-1}, clipped to the limits; a fresh direction if clipping stalls it."""
-        for _ in range(100):
+        """Eq. 5 from q*_{t-1}, clipped to the limits; a fresh direction if clipping stalls it
+        or the step would leave the region."""
+        start = self.q_star_prev
+        if not self._inside(start) and self.project is not None:
+            q = np.clip(self.project(start), self.lower, self.upper)
+            if self._inside(q):
+                self.counters['projected'] += 1
+                self.new_direction()
+                return q
+        inside = self._inside(start)
+        for _ in range(200):
             step = self.epsilon / np.linalg.norm(self.weights * self.direction) * self.direction
-            q = np.clip(self.q_star_prev + step, self.lower, self.upper)
-            if np.linalg.norm(q - self.q_star_prev) > 1e-3 * self.epsilon:
+            q = np.clip(start + step, self.lower, self.upper)
+            if np.linalg.norm(q - start) > 1e-3 * self.epsilon and (not inside or self._inside(q)):
                 return q
             self.new_direction()
-        return q
+        return start.copy() if inside else q
 
     def next_target(self):
         """The next target q*_t, or None after ``max_samples`` samples."""
@@ -94,6 +118,9 @@ class DirectionSampling:
             q = np.clip(self._return_to, self.lower, self.upper)
             self._return_to = None
             self.new_direction()                      # l. 9
+            if not self._inside(q) and self.project is not None:   # stay in the region
+                q = np.clip(self.project(q), self.lower, self.upper)
+                self.counters['projected'] += 1
         elif self.p_home > 0 and self.rng.random() < self.p_home:
             q = self.q_home.copy()
             self.going_home = True

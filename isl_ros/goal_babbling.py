@@ -124,6 +124,16 @@ class GoalSelector:
         self.iteration = 0              # completed iterations over Q*
         self._order = []
 
+    def set_goals(self, goals):
+        """Replace Q* (same joints); the current iteration restarts with the new set."""
+        goals = np.asarray(goals, dtype=float)
+        if goals.ndim != 2 or goals.shape[0] < 1 or goals.shape[1] != self.goals.shape[1]:
+            raise ValueError(f'goals must have shape (n_goals, {self.goals.shape[1]}), got {goals.shape}')
+        if not np.all(np.isfinite(goals)):
+            raise ValueError('goals contain NaN or infinite values')
+        self.goals = goals.copy()
+        self._order = []
+
     def next_goal(self):
         if self.n_iterations is not None and self.iteration >= self.n_iterations and not self._order:
             return None, False
@@ -186,6 +196,14 @@ class GoalBabbling:
         self.going_home = False
         self.finished = False
         self.reset(self.q_home)
+
+    @property
+    def goals(self):
+        return self.selector.goals
+
+    def set_goals(self, goals):
+        """Replace Q* (e.g. by their BCTS representatives); paths to the old goals are finished first."""
+        self.selector.set_goals(goals)
 
     def reset(self, q_plus):
         """Restart from the observed configuration q_plus (no pending target, empty path)."""

@@ -256,3 +256,41 @@ def test_ds_drives_toy_loop():
     learner, ds, curve = toy_loop(1000, seed=5, babbler=ds)
     assert ds.counters['samples'] == 1000 and ds.counters['returns'] > 0
     assert curve[-1][1] < curve[0][1]
+
+
+def test_ds_region_keeps_targets_in_the_bcts_and_projects_into_it():
+    from isl_ros import symmetry as sym
+    bcts = sym.BCTS(sym.analytic_primary_relations_2r(False), reference=(-np.pi / 2, -np.pi / 4))
+    start = np.array([2.0, 1.0])                  # outside the BCTS
+    assert not bcts.contains(start[None])[0]
+    ds = DirectionSampling(start, [0.0, 0.0], [-np.pi] * 2, [np.pi] * 2, epsilon=0.1, p_home=0.0, rng=3,
+                           region=bcts.contains, project=bcts.canonical)
+    Q = []
+    for _ in range(300):
+        q = ds.next_target()
+        ds.command([0.0, 0.0])
+        ds.observe(q)
+        Q.append(q)
+    Q = np.array(Q)
+    np.testing.assert_allclose(Q[0], bcts.canonical(start))     # projected: the symmetric partner
+    assert ds.counters['projected'] == 1
+    assert bcts.contains(Q).all()
+    assert np.ptp(Q, axis=0).min() > 0.5, 'it still explores'
+    free = DirectionSampling(start, [0.0, 0.0], [-np.pi] * 2, [np.pi] * 2, epsilon=0.1, p_home=0.0, rng=3)
+    assert not bcts.contains(np.array([free.next_target()]))[0]
+
+
+def test_goal_babbling_set_goals_replaces_q_star():
+    gb = GoalBabbling(GOALS, Q_HOME, G(Q_HOME)[0], L=2, p_home=0.0, rng=0)
+    new = GOALS[:2] + 0.01
+    gb.set_goals(new)
+    np.testing.assert_array_equal(gb.goals, new)
+    seen = set()
+    for _ in range(20):
+        q = gb.next_target()
+        gb.command(G(q[None])[0])
+        gb.observe(q)
+        seen.add(tuple(np.round(q, 6)))
+    assert {tuple(np.round(g, 6)) for g in new} <= seen
+    with pytest.raises(ValueError):
+        gb.set_goals(np.zeros((1, 3)))

@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from isl_ros.learners import LocalLinearMap, TrigRLS, load_learner, make_learner
-from isl_ros.learners.trig import full_basis, trig_features
+from isl_ros.learners.trig import full_basis, relation_subspaces, trig_features
+from isl_ros import symmetry as sym
 
 g, m1, m2, l1, c1, c2 = 9.81, 1.0, 0.8, 0.5, 0.25, 0.2
 
@@ -152,6 +153,88 @@ def test_trig_forgetting_tracks_a_change():
     assert errs[0.9] < 1e-6 and errs[1.0] > 0.1
     with pytest.raises(ValueError):
         TrigRLS(2, forgetting=0.0)
+
+
+def test_relation_subspaces_shrink_the_2r_basis_and_contain_its_gravity():
+    """The 8 analytic 2R relations leave 2 of 9 coefficients per joint; G itself satisfies them."""
+    B = relation_subspaces(full_basis(2), sym.analytic_primary_relations_2r(False), 2)
+    assert [b.shape[0] for b in B] == [2, 2]
+    for b in B:
+        np.testing.assert_allclose(b @ b.T, np.eye(len(b)), atol=1e-12)
+    # the exact coefficients of G2R (fitted without constraints) lie in the subspaces
+    X = np.random.default_rng(0).uniform(-np.pi, np.pi, (30, 2))
+    coef = TrigRLS(2, prior=1e-20).partial_fit(X, G2R(X)).coef_
+    for i, b in enumerate(B):
+        assert np.linalg.norm(coef[:, i] - b.T @ (b @ coef[:, i])) < 1e-9
+    # one relation alone (pi - q1, -q2), Upsilon = -I: 4 of 9 remain
+    one = sym.PrimaryRelation((-1, -1), -np.eye(2), [np.pi, 0.0], exact=True)
+    assert [b.shape[0] for b in relation_subspaces(full_basis(2), [one], 2)] == [4, 4]
+
+
+def test_restricted_trig_is_exact_from_fewer_samples():
+    B = relation_subspaces(full_basis(2), sym.analytic_primary_relations_2r(False), 2)
+    rng = np.random.default_rng(1)
+    X, Xt = rng.uniform(-np.pi, np.pi, (2, 2)), rng.uniform(-np.pi, np.pi, (500, 2))
+    full = TrigRLS(2, prior=1e-20).partial_fit(X, G2R(X))
+    small = TrigRLS(2, prior=1e-20)
+    small.restrict(B)
+    assert small.n_free == [2, 2] and small.restricted
+    small.partial_fit(X, G2R(X))
+    assert np.abs(small.predict(Xt) - G2R(Xt)).max() < 1e-9
+    assert np.abs(full.predict(Xt) - G2R(Xt)).max() > 0.1, 'two samples are not enough for 9 coefficients'
+
+
+def test_restrict_after_learning_keeps_the_samples_and_flags_wrong_relations():
+    rng = np.random.default_rng(2)
+    X = rng.uniform(-np.pi, np.pi, (12, 2))
+    Y = G2R(X) + 0.01 * rng.normal(size=(12, 2))
+    B = relation_subspaces(full_basis(2), sym.analytic_primary_relations_2r(False), 2)
+    late = TrigRLS(2).partial_fit(X, Y)
+    info = late.restrict(B)
+    assert [i['k'] for i in info] == [2, 2]
+    assert all(0 < i['rms_increase'] < 0.02 for i in info), 'noise only: a small increase'
+    early = TrigRLS(2)
+    early.restrict(B)
+    early.partial_fit(X, Y)
+    # restricted before or after the samples: the same least-squares fit
+    assert np.abs(early.coef_ - late.coef_).max() < 1e-10
+    # restricting again with the same relations changes nothing
+    late.restrict(B)
+    assert np.abs(early.coef_ - late.coef_).max() < 1e-10 and late.n_free == [2, 2]
+    # a wrong sign pattern contradicts the data: large residual increase (dry run changes nothing)
+    model = TrigRLS(2).partial_fit(X, G2R(X))
+    wrong = sym.PrimaryRelation((1, -1), -np.eye(2), [np.pi, 0.0], exact=True)
+    before = model.coef_.copy()
+    info = model.restrict(relation_subspaces(model.features, [wrong], 2), dry_run=True)
+    assert max(i['rms_increase'] for i in info) > 0.5
+    assert np.array_equal(model.coef_, before) and not model.restricted
+    with pytest.raises(ValueError, match='no coefficient'):
+        model.restrict([np.zeros((0, 9)), np.eye(9)])
+    with pytest.raises(ValueError, match='shape'):
+        model.restrict([np.eye(4), np.eye(9)])
+
+
+def test_restricted_trig_save_load_round_trip(tmp_path):
+    B = relation_subspaces(full_basis(2), sym.analytic_primary_relations_2r(False), 2)
+    X = np.random.default_rng(3).uniform(-np.pi, np.pi, (3, 2))
+    model = TrigRLS(2, tau_home=[0.5, -0.5])
+    model.restrict(B)
+    model.partial_fit(X, G2R(X))
+    path = str(tmp_path / 'r.npz')
+    model.save(path)
+    back = load_learner(path)
+    assert back.restricted and back.n_free == [2, 2]
+    Xt = np.random.default_rng(4).uniform(-3, 3, (20, 2))
+    np.testing.assert_array_equal(back.predict(Xt), model.predict(Xt))
+    back.partial_fit(X[:1], G2R(X[:1]))      # and it keeps learning in the restricted basis
+    with np.load(path) as data:               # a corrupt restricted factor is refused
+        arrays = {k: data[k] for k in data.files}
+    arrays['R0'] = arrays['R0'].copy()
+    arrays['R0'][1, 0] = 1.0
+    bad = str(tmp_path / 'bad.npz')
+    np.savez(bad, **arrays)
+    with pytest.raises(ValueError, match='R0'):
+        load_learner(bad)
 
 
 # --- shared API ------------------------------------------------------------------------------

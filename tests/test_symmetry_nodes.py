@@ -124,6 +124,47 @@ def test_bad_relation_messages_are_rejected_counted_and_learning_goes_on(ros_gra
     assert learner.samples_applied == 1 and learner.augmented_samples == 1
 
 
+def test_trig_basis_mode_confines_the_coefficients_and_rejects_bad_relations(ros_graph, tmp_path):
+    """relation_mode 'basis': exact relations shrink the trig basis (2 of 9 coefficients per joint on
+    the 2R); a relation that is not exact, and one that contradicts the learned samples, are rejected,
+    counted, and learning goes on with the rest.  The restricted model survives a restart."""
+    path = str(tmp_path / 'model.npz')
+    params = {'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0, 'relation_mode': 'basis',
+              'model_path': path}
+    learner = ros_graph.add(LearnerNode, parameters=params)
+    c = Client(ros_graph)
+    c.wait_connected()
+    Q = np.array([[-1.2, 0.4], [-0.5, -1.9], [0.7, 2.2]])
+    c.send(Q, gravity(Q))                                   # learned before any relation is known
+    c.predict(Q[:1], rid=1)
+    good = sym.analytic_primary_relations_2r(False)
+    wrong = sym.PrimaryRelation((1, -1), -np.eye(2), [math.pi, 0.0], exact=True)     # Upsilon flipped
+    fuzzy = sym.PrimaryRelation((1, 1), [[0.9, 0.1], [0.0, 1.1]], [0.3, 0.0], exact=False)
+    rows = sym.relations_to_rows(good[:6] + [wrong, fuzzy], *LIM)
+    publish_relations(ros_graph, rows)
+    assert ros_graph.spin_until(lambda: learner.relations_rejected == 2, 10)
+    assert len(learner.basis_relations) == 6 and learner.model.n_free == [2, 2]
+    assert learner.augmented_samples == 0, "'basis' does not augment"
+    grid = np.random.default_rng(0).uniform(-3, 3, (50, 2))
+    err = np.abs(c.predict(grid, rid=2) - gravity(grid)).max()
+    assert err < 1e-6, f'three samples and the confined basis give the whole 2R: {err} Nm'
+    assert learner.checkpoint()
+    ros_graph.executor.remove_node(learner)
+    ros_graph.nodes.remove(learner)
+    learner.destroy_node()
+    again = ros_graph.add(LearnerNode, parameters=params)
+    assert again.model.restricted and again.model.n_free == [2, 2]
+    assert np.abs(again.model.predict(grid) - gravity(grid)).max() < 1e-6
+
+
+def test_basis_mode_needs_the_trig_learner(ros_graph):
+    from isl_ros.nodes.common import ParameterError
+    with pytest.raises(ParameterError, match="'relation_mode'"):
+        ros_graph.add(LearnerNode, parameters={'learner': 'llm', 'relation_mode': 'basis'})
+    with pytest.raises(ParameterError, match="'relation_mode'"):
+        ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'relation_mode': 'shrink'})
+
+
 # ---------------------------------------------------------------------------- arm + discovery
 def test_arm_step_request_applies_a_profile_and_reports_each_row(ros_graph):
     from isl_ros.nodes.arm import ArmNode, STEP_REQUEST
@@ -195,3 +236,50 @@ def test_learn_symmetries_in_process_smoke(tmp_path):
     info = m['run']['symmetries']
     assert info['source'].startswith('discovered') and info['count'] == 1
     assert int(m['run']['learner_status']['augmented_samples']) > 0
+
+
+@pytest.mark.parametrize('bcts', [True, False])
+def test_babbler_explores_only_the_bcts_when_asked(ros_graph, bcts):
+    """Direction Sampling with babbler.bcts: every target the babbler asks Ĝ for lies in the BCTS of
+    the relations it received (without: the walk leaves it)."""
+    from isl_ros.nodes.arm import ArmNode
+    from isl_ros.nodes.babbler import BabblerNode
+    ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
+    spy = ros_graph.node('spy')
+    targets = []
+    spy.create_subscription(Float64MultiArray, '/isl/predict_request',
+                            lambda m: targets.append(decode_rows(m, 'isl_ros/predict_request/v1')[0, 2:]), RELIABLE)
+    ref = [-1.4, -0.5]
+    publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
+    babbler = ros_graph.add(BabblerNode, parameters={
+        'mode': 'direction_sampling', 'n_joints': 2, 'max_samples': 200, 'sst_samples': 20,
+        'sst_torque_box': [20.0, 8.0], 'seed': 2, 'epsilon': 0.2, 'bcts': bcts, 'bcts_reference': ref})
+    assert ros_graph.spin_until(lambda: babbler.state == 'done', 120), babbler.counts
+    region = sym.BCTS(sym.analytic_primary_relations_2r(False), reference=ref)
+    T = np.array(targets[-150:])                       # babbling-phase targets
+    inside = region.contains(T).mean()
+    if bcts:
+        assert babbler.bcts is not None and babbler.bcts.order == 8
+        assert inside == 1.0, inside
+    else:
+        assert inside < 0.9, inside
+
+
+def test_goal_babbling_with_bcts_babbles_towards_the_goals_representatives(ros_graph):
+    from isl_ros.nodes.arm import ArmNode
+    from isl_ros.nodes.babbler import BabblerNode
+    ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
+    ref = [-1.4, -0.5]
+    region = sym.BCTS(sym.analytic_primary_relations_2r(False), reference=ref)
+    goals = np.array([[-1.5, -0.5], [-1.0, -1.0], [1.6, -0.3], [-1.6 + math.pi, -0.3]])   # two outside
+    assert region.contains(goals).tolist() == [True, True, False, False]
+    publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
+    babbler = ros_graph.add(BabblerNode, parameters={
+        'goals': goals.ravel().tolist(), 'n_joints': 2, 'max_samples': 30, 'sst_samples': 10,
+        'sst_torque_box': [20.0, 8.0], 'seed': 1, 'bcts': True, 'bcts_reference': ref})
+    assert ros_graph.spin_until(lambda: babbler.state == 'done', 120), babbler.counts
+    G = babbler.scheme.goals
+    assert region.contains(G).all()
+    np.testing.assert_allclose(np.sort(G, axis=0), np.sort(region.canonical(goals), axis=0), atol=1e-9)

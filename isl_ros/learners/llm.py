@@ -24,6 +24,12 @@ from . import _persist
 KIND = 'llm'
 
 
+# The hyper-parameters the learner node uses by default for online Goal Babbling
+# (tuned for Table 1, EXPERIMENTS.md 1a); the plain-loop reference uses the same.
+ONLINE_DEFAULTS = {'radius': 0.05, 'sigma': 0.025, 'learning_rate': 0.8, 'matrix_rate': 1.0,
+                   'rate_decay': 300.0, 'max_prototypes': 5000}
+
+
 class LocalLinearMap(_persist.Persistent):
     """Online LLM regressor: rows of X are configurations q [rad], rows of y torques tau [Nm].
 

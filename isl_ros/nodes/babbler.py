@@ -73,6 +73,12 @@ class BabblerNode(Node):
                               'subscribes /isl/samples and /isl/predict_request (so no sample is lost at start)')
         p['sample_subscribers'] = d('sample_subscribers', [''], 'Further nodes that must subscribe /isl/samples '
                                     "before babbling starts (e.g. a recorder); [''] = none")
+        p['bcts'] = d('bcts', False, 'Restrict exploration to the BCTS (Sec. V-B-1) of the primary relations '
+                      'received on /isl/primary_relations: direction_sampling keeps its targets inside it, '
+                      'goal_babbling replaces each goal by its representative inside it')
+        p['bcts_reference'] = d('bcts_reference', [0.0], 'BCTS = the configurations nearer (in the relations\' '
+                                'invariant metric) to this point than any related one (rad); [0] = q_home, '
+                                'moved off any fixed point of the relations')
         p['arm_node'] = d('arm_node', 'arm', 'Name of the arm node: babbling starts only once it subscribes '
                           '/arm/settle_request')
         self._validate()
@@ -89,6 +95,10 @@ class BabblerNode(Node):
         self.create_subscription(Float64MultiArray, '/isl/predict_reply', self._on_reply, RELIABLE)
         self.create_subscription(Float64MultiArray, '/isl/sst', self._on_sst, LATCHED)
         self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10)
+        self.bcts = None
+        self._relations = None
+        if p['bcts']:
+            self.create_subscription(Float64MultiArray, '/isl/primary_relations', self._on_relations, LATCHED)
 
         self.state = 'wait_graph'
         self.n = p['n_joints'] or None
@@ -217,6 +227,53 @@ class BabblerNode(Node):
             self.get_logger().info('using the SST received on /isl/sst')
         except (BadMessage, ValueError) as exc:
             self.rejects.reject('/isl/sst', str(exc))
+
+    def _on_relations(self, msg):
+        from isl_ros import symmetry as sym
+        try:
+            rels, _, _ = sym.relations_from_rows(decode_rows(msg, sym.RELATIONS_SCHEMA))
+        except (BadMessage, ValueError) as exc:
+            self.rejects.reject('/isl/primary_relations', str(exc))
+            return
+        self._relations = rels
+        self._update_bcts()
+
+    def _update_bcts(self):
+        """Build the BCTS once relations and q_home are known; apply it to the running scheme."""
+        from isl_ros import symmetry as sym
+        if self._relations is None or self.q_home is None:
+            return
+        if not self._relations:
+            self.get_logger().warning('bcts: an empty relation set was received; exploring the whole space')
+            self.bcts = None
+            return
+        ref = np.asarray(self.p['bcts_reference'], dtype=float)
+        candidates = [ref] if not (ref.size == 1 and ref[0] == 0.0) else \
+            [self.q_home + k * 0.05 * np.arange(1, self.n + 1) for k in range(4)]
+        for c in candidates:
+            try:
+                self.bcts = sym.BCTS(self._relations, reference=c)
+                break
+            except ValueError as exc:
+                why = str(exc)
+        else:
+            self.get_logger().error(f'bcts: no usable reference point ({why}); exploring the whole space')
+            self.bcts = None
+            return
+        self.get_logger().info(f'exploring the BCTS of {len(self._relations)} relations (group order '
+                               f'{self.bcts.order}, reference {np.round(self.bcts.reference, 3).tolist()})')
+        self._apply_bcts()
+
+    def _apply_bcts(self):
+        if self.scheme is None or self.bcts is None:
+            return
+        if hasattr(self.scheme, 'set_region'):
+            self.scheme.set_region(self.bcts.contains, self.bcts.canonical)
+        elif hasattr(self.scheme, 'set_goals'):
+            goals = self.bcts.canonical(self.scheme.goals)
+            keep = [g for i, g in enumerate(goals) if not any(np.allclose(g, h, atol=1e-6) for h in goals[:i])]
+            self.scheme.set_goals(np.array(keep))
+            self.get_logger().info(f'bcts: {len(self.scheme.goals)} goals, each its representative in the BCTS')
 
     # ----------------------------------------------------------- state machine
     def _tick(self):
@@ -352,6 +409,7 @@ class BabblerNode(Node):
             self.scheme = DirectionSampling(q_home=self.q_home, tau_home=self.tau_home,
                                             epsilon=self.p['epsilon'], lower=lower, upper=upper,
                                             p_home=self.p['p_home'], noise=noise, sst=self.sst, rng=self.rng)
+        self._update_bcts()
         self.state = 'babble'
         self.t_babble = time.monotonic()
         self._samples_at_babble = self.counts['samples']
@@ -416,7 +474,9 @@ class BabblerNode(Node):
         kv = dict(self.counts)
         kv.update({'state': self.state, 'mode': self.p['mode'], 'max_samples': self.p['max_samples'],
                    'samples_per_s': round(done / max(elapsed, 1e-9), 1),
-                   'rejected': self.rejects.total})
+                   'rejected': self.rejects.total, 'bcts_order': self.bcts.order if self.bcts is not None else 0,
+                   'projected': getattr(self.scheme, 'counters', {}).get('projected', 0),
+                   'bcts_reference': (np.round(self.bcts.reference, 6).tolist() if self.bcts is not None else '')})
         st.values = [KeyValue(key=k, value=str(v)) for k, v in kv.items()]
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()

@@ -17,6 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros.learners import load_learner, make_learner
+from isl_ros.learners.llm import ONLINE_DEFAULTS as LLM
 from isl_ros.nodes.common import (BadMessage, RejectCounter, declare, decode_rows,
                                   encode_rows, require, run_node)
 
@@ -53,14 +54,14 @@ class LearnerNode(Node):
         p['tau_home'] = declare(self, 'tau_home', [0.0],
                                 'Initial estimate Ĝ(q) = tau_home for every q (Alg. 1 l. 2); one value per joint, '
                                 'or one value for all')
-        p['radius'] = declare(self, 'radius', 0.05, "LLM: insert a prototype when an input is farther than this (rad)")
+        p['radius'] = declare(self, 'radius', LLM['radius'], "LLM: insert a prototype when an input is farther than this (rad)")
         p['sigma'] = declare(self, 'sigma', 0.0, 'LLM: Gaussian activation width (rad); 0 = radius/2')
-        p['learning_rate'] = declare(self, 'learning_rate', 0.8, 'LLM: gradient step size of the weighted update (Eq. 4)')
-        p['matrix_rate'] = declare(self, 'matrix_rate', 1.0, 'LLM: step of the local linear maps relative to the '
+        p['learning_rate'] = declare(self, 'learning_rate', LLM['learning_rate'], 'LLM: gradient step size of the weighted update (Eq. 4)')
+        p['matrix_rate'] = declare(self, 'matrix_rate', LLM['matrix_rate'], 'LLM: step of the local linear maps relative to the '
                                    'offsets, in units of 1/sigma^2 (0 = plain gradient)')
-        p['rate_decay'] = declare(self, 'rate_decay', 300.0, 'LLM: per-prototype rate eta/(1 + activity/rate_decay); '
+        p['rate_decay'] = declare(self, 'rate_decay', LLM['rate_decay'], 'LLM: per-prototype rate eta/(1 + activity/rate_decay); '
                                   '0 = constant rate')
-        p['max_prototypes'] = declare(self, 'max_prototypes', 5000, 'LLM: maximum number of prototypes')
+        p['max_prototypes'] = declare(self, 'max_prototypes', LLM['max_prototypes'], 'LLM: maximum number of prototypes')
         p['forgetting'] = declare(self, 'forgetting', 1.0, "trig: RLS forgetting factor in (0, 1]; 1 = none")
         p['model_path'] = declare(self, 'model_path', '',
                                   'File the model is loaded from at start (if it exists) and checkpointed to; '
@@ -73,10 +74,23 @@ class LearnerNode(Node):
                                        'Seconds a prediction request waits for the sample it names before it is '
                                        'answered anyway (and counted)')
         p['use_relations'] = declare(self, 'use_relations', True,
-                                     'Augment each sample with its symmetric configurations once primary '
-                                     'relations arrive on /isl/primary_relations')
+                                     'Use the primary relations that arrive on /isl/primary_relations '
+                                     '(how: relation_mode)')
+        p['relation_mode'] = declare(self, 'relation_mode', 'augment',
+                                     "'augment': each sample also teaches its related configurations (n_sym "
+                                     "samples, Sec. IV-B; any learner).  'basis' (trig only): the relations "
+                                     'constrain the coefficients, so fewer of them remain to learn '
+                                     '(exact relations only; the samples already learned are kept)')
+        p['relation_tolerance'] = declare(self, 'relation_tolerance', 0.05,
+                                          "relation_mode 'basis': reject a relation that raises the weighted RMS "
+                                          'residual of the samples learned so far by more than this (Nm)')
         self.p = p
         require(p['learner'] in ('llm', 'trig'), 'learner', f"must be 'llm' or 'trig', got '{p['learner']}'")
+        require(p['relation_mode'] in ('augment', 'basis'), 'relation_mode',
+                f"must be 'augment' or 'basis', got '{p['relation_mode']}'")
+        require(p['relation_mode'] != 'basis' or p['learner'] == 'trig', 'relation_mode',
+                "'basis' needs learner 'trig' (the LLM has no fixed basis to shrink)")
+        require(p['relation_tolerance'] > 0, 'relation_tolerance', 'must be > 0')
         require(p['n_joints'] >= 0, 'n_joints', 'must be >= 0')
         require(p['radius'] > 0, 'radius', 'must be > 0')
         require(p['sigma'] >= 0, 'sigma', 'must be >= 0')
@@ -102,6 +116,8 @@ class LearnerNode(Node):
         self.sst_rows = None
         self.relations = []
         self.relations_obj, self.lower, self.upper = [], None, None
+        self.basis_relations = []      # relation_mode 'basis': the relations the coefficients obey
+        self.relations_rejected = 0
         self.load_error = ''
         self._last_state_pub = 0.0
         self._dirty = False
@@ -148,6 +164,8 @@ class LearnerNode(Node):
         else:
             self.model = make_learner('trig', n, tau_home=tau_home, forgetting=self.p['forgetting'])
         self.n = n
+        if self.relations_obj:
+            self._apply_relations()
 
     def _try_resume(self):
         path = self.p['model_path']
@@ -183,6 +201,8 @@ class LearnerNode(Node):
                 self.relations_obj, self.lower, self.upper = rels, lo, hi
             except ValueError as exc:
                 self.get_logger().error(f'relations stored in the model are unusable ({exc}); ignoring them')
+            else:
+                self._apply_relations()
 
     @staticmethod
     def _infer_n(model):
@@ -242,7 +262,7 @@ class LearnerNode(Node):
         self.model.partial_fit(q, tau, sample_weight=w)
         self.samples_applied += len(q)
         self._dirty = True
-        if self.relations and self.p['use_relations']:
+        if self.relations_obj and self.p['use_relations'] and self.p['relation_mode'] == 'augment':
             from isl_ros.symmetry import augment_batch
             Qa, Ta, Wa = augment_batch(q, tau, w, self.relations_obj, self.lower, self.upper)
             if len(Qa):
@@ -325,10 +345,52 @@ class LearnerNode(Node):
         self.relations = rows.tolist()
         self.relations_obj, self.lower, self.upper = rels, lower, upper
         self._dirty = True
-        if rels:
+        if not rels:
+            self.get_logger().warning('an empty primary relation set was received: nothing to exploit')
+        elif not self.p['use_relations']:
+            self.get_logger().info(f'{len(rels)} primary relations received; not used (use_relations false)')
+        elif self.p['relation_mode'] == 'augment':
             self.get_logger().info(f'{len(rels)} primary relations received; samples are augmented from now on')
-        else:
-            self.get_logger().warning('an empty primary relation set was received: no augmentation')
+        if self.model is not None:
+            self._apply_relations()
+
+    def _apply_relations(self):
+        """relation_mode 'basis': confine the trig coefficients to what the relations allow.
+
+        One relation after the other: a relation that is not exact, forces a
+        torque to vanish, or contradicts the samples learned so far (RMS
+        residual up by more than relation_tolerance) is rejected, counted and
+        logged; learning goes on with the others.
+        """
+        if not (self.p['use_relations'] and self.p['relation_mode'] == 'basis' and self.relations_obj):
+            return
+        from isl_ros.learners.trig import relation_subspaces
+        for rel in self.relations_obj:
+            if any(rel.same_map(b) and rel.upsilon == b.upsilon for b in self.basis_relations):
+                continue
+            why = None
+            if not rel.exact:
+                why = 'not exact (A not integer or d not a multiple of pi)'
+            else:
+                try:
+                    subs = relation_subspaces(self.model.features, [rel], self.n)
+                    info = self.model.restrict(subs, dry_run=True)
+                    worst = max(i['rms_increase'] for i in info)
+                    if worst > self.p['relation_tolerance']:
+                        why = (f'contradicts the samples learned so far (RMS residual +{worst:.3g} Nm '
+                               f"> relation_tolerance {self.p['relation_tolerance']})")
+                except ValueError as exc:
+                    why = str(exc)
+            if why:
+                self.relations_rejected += 1
+                self.get_logger().error(f'primary relation Upsilon={rel.upsilon} A={rel.A.tolist()} '
+                                        f'd={np.round(rel.d, 4).tolist()} not used for the basis: {why}')
+                continue
+            self.model.restrict(subs)
+            self.basis_relations.append(rel)
+            self._dirty = True
+        self.get_logger().info(f'trig basis confined by {len(self.basis_relations)} relations: '
+                               f'{self.model.n_free} free coefficients per joint (of {self.model.n_features})')
 
     def _publish_diagnostics(self):
         st = DiagnosticStatus(name='isl_ros/learner', hardware_id=self.p['robot'] or 'arm')
@@ -339,7 +401,10 @@ class LearnerNode(Node):
             'augmented_samples': self.augmented_samples, 'sequence_gaps': self.sequence_gaps,
             'prototypes': getattr(self.model, 'n_prototypes', 0) if self.model is not None else 0,
             'rejected': self.rejects.total, 'late_replies': self.late_replies,
-            'relations': len(self.relations), 'load_error': self.load_error,
+            'relations': len(self.relations), 'relation_mode': self.p['relation_mode'],
+            'relations_rejected': self.relations_rejected,
+            'free_coefficients': (getattr(self.model, 'n_free', '') if self.model is not None else ''),
+            'load_error': self.load_error,
         }
         st.values = [KeyValue(key=k, value=str(v)) for k, v in kv.items()]
         arr = DiagnosticArray(status=[st])

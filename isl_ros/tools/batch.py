@@ -36,7 +36,8 @@ import numpy as np
 from isl_ros.procutil import die_with_parent
 
 ROBOTS = ('2r', '3r')
-KINDS = ('mlp', 'trig', 'llm', 'knn', 'gp')
+KINDS = ('mlp', 'trig', 'trig_basis', 'llm', 'knn', 'gp')
+# trig_basis: trig with its basis confined by the relations (needs --symmetries; learners.trig.restrict)
 HOLD_REQUEST = 'isl_ros/hold_request/v1'
 SETTLED = 'isl_ros/settled/v1'
 STATUS = {0: 'settled', 1: 'joint_limit', 2: 'timeout'}
@@ -76,6 +77,8 @@ def parse_args(argv=None):
     if bad:
         ap.error(f"--learner/--compare: unknown learner kind(s) {bad}; choose from {', '.join(KINDS)}")
     args.kinds = list(dict.fromkeys(k.strip() for k in kinds))
+    if 'trig_basis' in args.kinds and not args.symmetries:
+        ap.error('--learner/--compare trig_basis needs --symmetries (the relations confine its basis)')
     if not (args.noise >= 0 and math.isfinite(args.noise)):
         ap.error('--noise must be >= 0')
     if args.batch_rows < 1 or args.grid < 2:
@@ -347,16 +350,21 @@ def check_relations(client, group, q, tau, lower, upper, k=8):
     return out
 
 
-def make(kind, n, seed, hyper):
+def make(kind, n, seed, hyper, group=None):
     from isl_ros.learners import make_learner
     h = {'mlp': {'seed': seed, 'n_init': 2}, 'gp': {'seed': seed}}.get(kind, {})
     h.update(hyper.get(kind, {}))
+    if kind == 'trig_basis':
+        from isl_ros.learners.trig import relation_subspaces
+        model = make_learner('trig', n, **h)
+        model.restrict(relation_subspaces(model.features, [g for g in group if not g.is_identity()], n))
+        return model
     return make_learner(kind, n, **h)
 
 
-def fit_batch(kind, X, Y, n, seed, hyper):
+def fit_batch(kind, X, Y, n, seed, hyper, group=None):
     """A learner of ``kind`` fitted in batch on (X, Y): peers refit once, trig/llm fold all rows in."""
-    model = make(kind, n, seed, hyper)
+    model = make(kind, n, seed, hyper, group)
     t = time.perf_counter()
     if hasattr(model, 'fit'):
         model.fit(X, Y)
@@ -430,7 +438,7 @@ def run(args):
         G_test = gt.gravity_torque(Q_test)
         results, models = {}, {}
         for kind in args.kinds:
-            model, fit_s = fit_batch(kind, X, Y, n, args.seed, hyper)
+            model, fit_s = fit_batch(kind, X, Y, n, args.seed, hyper, group)
             models[kind] = model
             P = model.predict(Q_test)
             results[kind] = {

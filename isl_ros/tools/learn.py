@@ -58,6 +58,11 @@ def parse_args(argv=None):
     return ap.parse_args(argv)
 
 
+# Alg. 3 p_tau: via torques in the SST's box scaled by this.  With the full box most 3R
+# profiles end at a joint limit and nothing is discovered (EXPERIMENTS.md section 2.1).
+DISCOVERY_VIA_SCALE = {'3r': 0.3}
+
+
 def _yaml_value(text):
     import yaml
     return yaml.safe_load(text)
@@ -81,7 +86,7 @@ def build_params(args, spec, targets):
     }
     if getattr(args, 'symmetries', False):
         params['symmetry_discovery'] = {'tau_home': list(map(float, tau_home)), 'sst_torque_box': list(box),
-                                        'seed': args.seed}
+                                        'seed': args.seed, 'via_scale': DISCOVERY_VIA_SCALE.get(spec.name, 1.0)}
     for item in args.param:
         key, _, value = item.partition(':=')
         node, _, name = key.partition('.')
@@ -347,6 +352,10 @@ def run(args):
                 if dead:
                     raise SystemExit(f'node(s) {dead} exited early; see {args.out}/<node>.log')
             if relation_info is None:
+                # the node reports at 1 Hz: wait (briefly) for its final counts
+                t_done = time.monotonic()
+                while monitor.discovery.get('state') not in ('done', 'error') and time.monotonic() - t_done < 3.0:
+                    executor.spin_once(timeout_sec=0.05)
                 relation_info = {'source': 'discovered (symmetry_discovery node)', 'discovery': dict(monitor.discovery)}
             relation_info.update({'count': int(len(monitor.relation_rows)), 'rows': monitor.relation_rows.tolist(),
                                   'wall_s': time.monotonic() - t_sym})

@@ -49,23 +49,6 @@ ANALYTIC = {'2r': lambda: sym.analytic_primary_relations_2r(False),
             '3r': lambda: sym.analytic_primary_relations_3r_hanging(False)}
 
 
-class RegionDirectionSampling(DirectionSampling):
-    """Direction Sampling whose targets stay in a region (e.g. ``BCTS.contains``): a step that
-    would leave it draws a new direction (as the box clipping does when it stalls)."""
-
-    def __init__(self, *a, region=None, **k):
-        self.region = region
-        super().__init__(*a, **k)
-
-    def _step_target(self):
-        for _ in range(200):
-            q = super()._step_target()
-            if self.region is None or self.region(q[None, :])[0]:
-                return q
-            self.new_direction()
-        return self.q_star_prev.copy()
-
-
 # ---------------------------------------------------------------------------- discovery
 def explore_sst(sim, spec, tau_home, n_valid, rng, box=None):
     box = np.minimum(spec.torque_limits, 50.0) if box is None else np.asarray(box, float)
@@ -188,8 +171,9 @@ def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None
     sst = SST(np.asarray(ex.points))
     span = np.ptp(sst.points, axis=0)
     noise = ExploratoryNoise(2, scale_b=0.003 * span, scale_A=0.003 * span, delta=0.1, rng=rng)
-    ds = RegionDirectionSampling(q_home=q_home, tau_home=tau_home, lower=spec.lower, upper=spec.upper,
-                                 epsilon=0.05, p_home=1e-4, noise=noise, sst=sst, rng=rng, region=region)
+    ds = DirectionSampling(q_home=q_home, tau_home=tau_home, lower=spec.lower, upper=spec.upper,
+                           epsilon=0.05, p_home=1e-4, noise=noise, sst=sst, rng=rng, region=region,
+                           project=getattr(getattr(region, '__self__', None), 'canonical', None))
     t0 = time.perf_counter()
     drops = 0
     while len(visited) < budget:
