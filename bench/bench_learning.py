@@ -7,6 +7,8 @@ is done three ways, one after the other in this one run:
   directly, no ROS;
 * in-process: ``learn --in-process`` -- arm, learner and babbler nodes on one
   EventsExecutor, exchanging real messages;
+* arm process: ``learn --arm-process`` -- the arm node in its own process (as a
+  robot's driver would be), learner and babbler composed on one executor;
 * processes: ``learn`` -- the three nodes as separate processes (Fast DDS).
 
 samples/s counts the babbling phase (after SST exploration, which is the same
@@ -65,12 +67,11 @@ def plain(task_name, learner, samples, seed):
             'train_m': res['task_rmse_m']}
 
 
-def _learn(task_name, learner, samples, seed, in_process, out, eval_every):
+def _learn(task_name, learner, samples, seed, way, out, eval_every):
     cmd = [sys.executable, '-m', 'isl_ros.tools.learn', '--task', task_name,
            '--robot', task_name.split('_')[0], '--learner', learner, '--max-samples', str(samples),
            '--seed', str(seed), '--out', out, '--quiet', '--sst-samples', '200', '--eval-every', str(eval_every)]
-    if in_process:
-        cmd.append('--in-process')
+    cmd += {'in-process': ['--in-process'], 'arm process': ['--arm-process'], 'processes': []}[way]
     t0 = time.monotonic()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     wall = time.monotonic() - t0
@@ -80,13 +81,13 @@ def _learn(task_name, learner, samples, seed, in_process, out, eval_every):
     return m, rows, wall
 
 
-def live(task_name, learner, samples, seed, in_process, out):
+def live(task_name, learner, samples, seed, way, out):
     """Two runs: one for the rate (no learning-curve evaluation while babbling, as in the
     plain loop), one with a learning curve for the time to the paper's error."""
-    m, _, wall = _learn(task_name, learner, samples, seed, in_process, out, samples)
+    m, _, wall = _learn(task_name, learner, samples, seed, way, out, samples)
     # babbling-phase rate: samples after the SST phase over the babbling wall time
     rate = float(m['run']['babbler'].get('samples_per_s', 'nan'))
-    mc, rows, _ = _learn(task_name, learner, samples, seed, in_process, out + '-curve', max(1, samples // 20))
+    mc, rows, _ = _learn(task_name, learner, samples, seed, way, out + '-curve', max(1, samples // 20))
     reach = None
     for r in rows:
         if float(r['task_rmse_train_m']) <= mc['paper']['train_m']:
@@ -113,9 +114,9 @@ def main(argv=None):
         p = plain(args.task, learner, args.samples, 0)
         print(f'[bench] {learner} plain: {p["samples_per_s"]:.0f}/s', flush=True)
         res = {'plain': p}
-        for way, inproc in (('in-process', True), ('processes', False)):
-            out = os.path.join('runs', 'bench', f'{learner}-{way}')
-            res[way] = live(args.task, learner, args.samples, 0, inproc, out)
+        for way in ('in-process', 'arm process', 'processes'):
+            out = os.path.join('runs', 'bench', f"{args.task}-{learner}-{way.replace(' ', '_')}")
+            res[way] = live(args.task, learner, args.samples, 0, way, out)
             print(f'[bench] {learner} {way}: {res[way]["samples_per_s"]:.0f}/s', flush=True)
         for way, r in res.items():
             ratio = '1' if way == 'plain' else f'{p["samples_per_s"] / r["samples_per_s"]:.2f}'
@@ -123,7 +124,8 @@ def main(argv=None):
             lines.append(f'| {learner} | {way} | {r["samples_per_s"]:.0f} | {ratio} | {r["wall_s"]:.1f} | '
                          f'{r["train_m"]:.2e} | {"-" if reach is None else f"{reach:.1f}"} |')
     text = '\n'.join(lines)
-    with open(os.path.join(args.out, 'learning.md'), 'w') as f:
+    name = 'learning.md' if args.task == '2r_6x3' else f'learning_{args.task}.md'
+    with open(os.path.join(args.out, name), 'w') as f:
         f.write(text + '\n')
     print(text)
 

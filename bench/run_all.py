@@ -12,7 +12,10 @@ RESULTS = os.path.join(HERE, 'results')
 
 BENCHES = [
     ('bench_arm.py', 'arm.md', []),
+    ('bench_transport.py', 'transport.md', []),
     ('bench_learning.py', 'learning.md', []),
+    ('bench_learning.py', 'learning_3r_17x11.md', ['--samples', '3000', '--task', '3r_17x11']),
+    ('bench_learning.py', 'learning_4r_16x16x2.5.md', ['--samples', '2000', '--task', '4r_16x16x2.5']),
 ]
 
 INTRO = """# Benchmarks

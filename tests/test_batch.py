@@ -21,7 +21,7 @@ from isl_ros.tools import batch
 def batch_run(tmp_path_factory):
     out = str(tmp_path_factory.mktemp('batch'))
     args = batch.parse_args(['--robot', '3r', '--lattice', '40', '--symmetries', '--learner', 'mlp',
-                             '--compare', 'trig', '--seed', '3', '--out', out, '--quiet',
+                             '--compare', 'trig,trig_basis', '--seed', '3', '--out', out, '--quiet',
                              '--hyper', 'mlp.max_iter=200', '--hyper', 'mlp.n_init=1'])
     return out, batch.run(args)
 
@@ -48,7 +48,11 @@ def test_pipeline_holds_augments_fits_and_writes_everything(batch_run):
     assert m['learners']['trig']['test_rmse_nm'] < 0.25
     assert 0.2 < m['learners']['trig']['train_rmse_nm'] < 0.5, 'training RMSE is against the noisy torques'
     with open(os.path.join(out, 'metrics.json')) as fh:
-        assert json.load(fh)['learners'].keys() == {'mlp', 'trig'}
+        assert json.load(fh)['learners'].keys() == {'mlp', 'trig', 'trig_basis'}
+    # the relations confine trig's basis (3, 2, 3 of 27): fewer coefficients to fit, less noise in them
+    basis = load_learner(os.path.join(out, 'model_trig_basis.npz'))
+    assert basis.restricted and basis.n_free == [3, 2, 3]
+    assert m['learners']['trig_basis']['test_rmse_nm'] < m['learners']['trig']['test_rmse_nm']
 
 
 def test_noise_is_seeded_gaussian(batch_run):

@@ -37,7 +37,8 @@ from isl_ros.procutil import die_with_parent
 
 ROBOTS = ('2r', '3r')
 KINDS = ('mlp', 'trig', 'trig_basis', 'llm', 'knn', 'gp')
-# trig_basis: trig with its basis confined by the relations (needs --symmetries; learners.trig.restrict)
+# trig_basis: trig with its basis confined by the robot's analytic relations (learners.trig.restrict);
+# without --symmetries the samples are still the plain lattice, only the basis uses the relations
 HOLD_REQUEST = 'isl_ros/hold_request/v1'
 SETTLED = 'isl_ros/settled/v1'
 STATUS = {0: 'settled', 1: 'joint_limit', 2: 'timeout'}
@@ -77,8 +78,6 @@ def parse_args(argv=None):
     if bad:
         ap.error(f"--learner/--compare: unknown learner kind(s) {bad}; choose from {', '.join(KINDS)}")
     args.kinds = list(dict.fromkeys(k.strip() for k in kinds))
-    if 'trig_basis' in args.kinds and not args.symmetries:
-        ap.error('--learner/--compare trig_basis needs --symmetries (the relations confine its basis)')
     if not (args.noise >= 0 and math.isfinite(args.noise)):
         ap.error('--noise must be >= 0')
     if args.batch_rows < 1 or args.grid < 2:
@@ -438,7 +437,8 @@ def run(args):
         G_test = gt.gravity_torque(Q_test)
         results, models = {}, {}
         for kind in args.kinds:
-            model, fit_s = fit_batch(kind, X, Y, n, args.seed, hyper, group)
+            model, fit_s = fit_batch(kind, X, Y, n, args.seed, hyper,
+                                     group if group is not None else analytic_group(args.robot))
             models[kind] = model
             P = model.predict(Q_test)
             results[kind] = {

@@ -42,6 +42,9 @@ def parse_args(argv=None):
     ap.add_argument('--learner', default='llm', choices=['llm', 'trig'], help='regressor (default llm)')
     ap.add_argument('--mode', default='goal_babbling', choices=['goal_babbling', 'direction_sampling'])
     ap.add_argument('--in-process', action='store_true', help='all nodes on one executor in this process')
+    ap.add_argument('--arm-process', action='store_true',
+                    help='the arm node in its own process (as a robot driver would be), the learning nodes '
+                         'composed on one executor in this process')
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--eval-every', type=int, default=0,
                     help='samples between learning-curve points (default: budget/20)')
@@ -319,8 +322,11 @@ def run(args):
     use_analytic = symmetries and args.relations == 'analytic'
     first = ['arm', 'learner'] + (['symmetry_discovery'] if symmetries and not use_analytic else [])
     later = ['babbler']
+    if args.in_process and args.arm_process:
+        raise SystemExit('--in-process and --arm-process exclude each other')
+    local = set(params) if args.in_process else (set(params) - {'arm'} if args.arm_process else set())
     classes = {}
-    if args.in_process:
+    if local:
         from isl_ros.nodes.arm import ArmNode
         from isl_ros.nodes.babbler import BabblerNode
         from isl_ros.nodes.learner import LearnerNode
@@ -329,14 +335,14 @@ def run(args):
                    'symmetry_discovery': SymmetryDiscoveryNode}
 
     def start(names):
-        if args.in_process:
-            for name in names:
-                overrides = [Parameter(k, value=v) for k, v in params[name].items()]
-                node = classes[name](context=ctx, parameter_overrides=overrides)
-                executor.add_node(node)
-                nodes.append(node)
-        else:
-            procs.update(_start_processes(params, domain_id, args.out, names))
+        for name in [n for n in names if n in local]:
+            overrides = [Parameter(k, value=v) for k, v in params[name].items()]
+            node = classes[name](context=ctx, parameter_overrides=overrides)
+            executor.add_node(node)
+            nodes.append(node)
+        remote = [n for n in names if n not in local]
+        if remote:
+            procs.update(_start_processes(params, domain_id, args.out, remote))
 
     relation_info = None
     t_start = time.monotonic()
@@ -391,7 +397,7 @@ def run(args):
                 and time.monotonic() - t_status < 3.0:
             executor.spin_once(timeout_sec=0.05)
         wall = time.monotonic() - t_start
-        if args.in_process:
+        if learner_node is not None:
             learner_node.checkpoint()
         else:
             _stop_processes({k: procs.pop(k) for k in ('babbler', 'symmetry_discovery', 'learner') if k in procs})
@@ -406,6 +412,7 @@ def run(args):
     metrics = write_report(args.out, spec, task, targets, ev, model_path, np.asarray(monitor.samples),
                            monitor.curve, monitor.sst_points,
                            run_info={'wall_s': wall, 'in_process': bool(args.in_process),
+                                     'arm_process': bool(args.arm_process),
                                      'learner': args.learner, 'mode': args.mode, 'seed': args.seed,
                                      'babbler': monitor.babbler, 'learner_status': monitor.learner,
                                      'symmetries': relation_info})

@@ -135,15 +135,19 @@ def discover(robot, *, friction=0.0, n_targets=16, via_scale=1.0, step_duration=
 
 
 # ---------------------------------------------------------------------------- learning
-def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None):
-    """2R Direction Sampling with a plain loop; samples augmented with ``relations``;
-    targets restricted to ``region`` (None = whole box).  Returns curve, model, visited q."""
+def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None, basis=False):
+    """2R Direction Sampling with a plain loop; samples augmented with ``relations`` (``basis``:
+    instead, the trig basis is confined by them); targets restricted to ``region`` (None = whole
+    box).  Returns curve, model, visited q."""
     spec = load_spec('2r')
     sim = ArmSim(spec)
     gt = GroundTruth(spec)
     rng = np.random.default_rng(seed)
     tau_home = np.zeros(2)
     model = make_learner(learner, 2, tau_home=tau_home, **(hyper or {}))
+    if basis:
+        from isl_ros.learners.trig import relation_subspaces
+        model.restrict(relation_subspaces(model.features, relations, 2))
     grid = np.stack(np.meshgrid(*[np.linspace(-math.pi, math.pi, 41)] * 2, indexing='ij'), -1).reshape(-1, 2)
     G = gt.gravity_torque(grid)
     visited, curve = [], []
@@ -152,7 +156,7 @@ def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None
     def fit(q, tau, w):
         model.partial_fit(q[None], tau[None], sample_weight=[w])
         visited.append(q)
-        if relations:
+        if relations and not basis:
             Qa, Ta, Wa = sym.augment_batch(q[None], tau[None], [w], relations, spec.lower, spec.upper)
             if len(Qa):
                 model.partial_fit(Qa, Ta, sample_weight=Wa)
@@ -363,20 +367,25 @@ def main(argv=None):
     d0 = next((d for d in disc if d['robot'] == '2r' and d['friction'] == 0), None)
     discovered = [sym.PrimaryRelation.from_dict(r) for r in (d0['exact'] if d0 else [])]
     bcts_disc = sym.BCTS(discovered, reference=BCTS_REFERENCE_2R) if discovered else None
-    conds = [('none (whole space)', [], None),
+    conds = [('none (whole space)', [], None, False),
              (f'discovered ({len(discovered)} rel., DS in its fundamental domain)', discovered,
-              None if bcts_disc is None else bcts_disc.contains),
-             ('ANALYTIC 8 (upper bound), DS in the BCTS', analytic, bcts.contains)]
+              None if bcts_disc is None else bcts_disc.contains, False),
+             ('ANALYTIC 8 (upper bound), DS in the BCTS', analytic, bcts.contains, False),
+             (f'discovered ({len(discovered)} rel.), basis confined, DS in its fundamental domain', discovered,
+              None if bcts_disc is None else bcts_disc.contains, True),
+             ('ANALYTIC 8 (upper bound), basis confined, DS in the BCTS', analytic, bcts.contains, True)]
     runs, table = {}, []
     hyper = {'llm': {'radius': 0.1, 'sigma': 0.05, 'max_prototypes': 20000}, 'trig': {}}
     for learner in ('llm', 'trig'):
         b = budget if learner == 'llm' else min(budget, 200)
         none_curve = None
-        for label, rels, region in conds:
+        for label, rels, region, basis in conds:
+            if basis and (learner != 'trig' or not rels):
+                continue
             bb = b * (4 if (learner == 'llm' and not rels) else 1)     # the no-symmetry run gets 4x the budget
             cps = (set(range(1, bb + 1)) if learner == 'trig'
                    else set(int(x) for x in np.geomspace(5, bb, 28).astype(int)) | {b, bb})
-            r = learn_ds(learner, rels, region, bb, cps, seed=args.seed, hyper=hyper[learner])
+            r = learn_ds(learner, rels, region, bb, cps, seed=args.seed, hyper=hyper[learner], basis=basis)
             runs[(learner, label)] = r
             curve_b = [c for c in r['curve'] if c[0] <= b]
             final = curve_b[-1][1]
