@@ -2,8 +2,9 @@
 
 Rows: (a) N = 700 lattice configurations in the BCTS (restricted to the joint
 range) + the ANALYTIC primary relations, (b) N = 11250 over the whole joint
-range (the paper's two rows), and (c) a control: 700 over the whole range
-without symmetries.  Each: held through the arm node's /arm/hold_request,
+range (the paper's two rows), (c) a control: 700 over the whole range
+without symmetries, and (d) 5000 over the whole range fitted by trig with its
+basis confined by the analytic relations (fewer samples than row b).  Each: held through the arm node's /arm/hold_request,
 0.2 Nm Gaussian torque noise (seeded), fitted in batch by the 20-neuron MLP
 and by trig; tested on 64 targets (4x4x4 cell centres over the joint range)
 against the exact G.  Writes a markdown table to stdout (runs in runs/batch_experiment/).
@@ -17,8 +18,10 @@ import sys
 
 from isl_ros.tools import batch
 
-ROWS = [('a', 700, True), ('b', 11250, False), ('c', 700, False)]
-PAPER = {'a': (0.04, 0.0034), 'b': (0.041, 0.005), 'c': (None, None)}
+ROWS = [('a', 700, True), ('b', 11250, False), ('c', 700, False), ('d', 5000, False)]
+PAPER = {'a': (0.04, 0.0034), 'b': (0.041, 0.005), 'c': (None, None), 'd': (None, None)}
+# learners per row: the paper's network and trig; trig_basis = trig confined by the analytic relations
+KINDS = {'a': ('mlp', 'trig,trig_basis'), 'b': ('mlp', 'trig'), 'c': ('mlp', 'trig'), 'd': ('trig_basis', 'trig')}
 
 
 def main(argv=None):
@@ -33,8 +36,7 @@ def main(argv=None):
     res = []
     for tag, N, sym in [r for r in ROWS if r[0] in a.rows]:
         N = max(20, N // 10) if a.quick else N
-        argv_b = ['--robot', '3r', '--lattice', str(N), '--learner', 'mlp',
-                  '--compare', 'trig,trig_basis' if sym else 'trig',
+        argv_b = ['--robot', '3r', '--lattice', str(N), '--learner', KINDS[tag][0], '--compare', KINDS[tag][1],
                   '--seed', str(a.seed), '--out', os.path.join(a.out, f'{tag}_{N}_{"bcts" if sym else "whole"}'),
                   '--quiet'] + (['--symmetries'] if sym else [])
         out = argv_b[argv_b.index('--out') + 1]

@@ -1,6 +1,7 @@
 """Run every benchmark and write BENCHMARKS.md from their result files.
 
     make bench            # or: python bench/run_all.py [--quick]
+    python bench/run_all.py --collect     # only rebuild BENCHMARKS.md from bench/results/
 """
 import os
 import subprocess
@@ -30,7 +31,7 @@ side by side in one run; absolute rates on this shared 2-core machine are noisy.
 def main():
     quick = '--quick' in sys.argv
     os.makedirs(RESULTS, exist_ok=True)
-    for script, _, args in BENCHES:
+    for script, _, args in ([] if '--collect' in sys.argv else BENCHES):
         cmd = [sys.executable, os.path.join(HERE, script)] + args + (['--quick'] if quick and script == 'bench_arm.py' else [])
         print('[bench]', ' '.join(cmd), flush=True)
         subprocess.run(cmd, check=True, cwd=ROOT)

@@ -43,6 +43,7 @@ from isl_ros.sst_exploration import SSTExploration
 # -pi <= q1 <= 0, -pi <= q1 + q2 <= -pi/2 -- the paper's parallelogram (0<=q1<=pi, 0<=q1+q2<=pi/2)
 # moved by the relation (q1 + pi, q2) into the region that is stable under a constant torque.
 BCTS_REFERENCE_2R = (-math.pi / 2, -math.pi / 4)
+NOSYM_FACTOR = 10        # the LLM run without symmetries gets this many times the budget
 TRIG_THRESHOLD = 1e-3     # Nm: trig reaches ~1e-5 (settling noise floor); compare at a fixed level
 TAU_HOME = {'2r': [0.0, 0.0], '3r': [0.0, 0.0, 0.6]}
 ANALYTIC = {'2r': lambda: sym.analytic_primary_relations_2r(False),
@@ -382,7 +383,7 @@ def main(argv=None):
         for label, rels, region, basis in conds:
             if basis and (learner != 'trig' or not rels):
                 continue
-            bb = b * (4 if (learner == 'llm' and not rels) else 1)     # the no-symmetry run gets 4x the budget
+            bb = b * (NOSYM_FACTOR if (learner == 'llm' and not rels) else 1)    # the no-symmetry run: a longer budget
             cps = (set(range(1, bb + 1)) if learner == 'trig'
                    else set(int(x) for x in np.geomspace(5, bb, 28).astype(int)) | {b, bb})
             r = learn_ds(learner, rels, region, bb, cps, seed=args.seed, hyper=hyper[learner], basis=basis)
@@ -404,7 +405,7 @@ def main(argv=None):
               'Error = torque RMSE of Ĝ over a 41x41 grid of the whole joint range (ground truth, judge only). '
               'For each run with symmetries: E = its error after the budget (llm) or 1e-3 Nm (trig, whose errors end '
               'at the ~1e-5 Nm settling noise floor); reduction = real samples the run '
-              'WITHOUT symmetries (DS over the whole space, 4x the budget for llm) needs to reach E, divided by '
+              'WITHOUT symmetries (DS over the whole space, ' + f'{NOSYM_FACTOR}x the budget for llm) needs to reach E, divided by '
               'the samples the run with symmetries needed to reach E (learning-curve checkpoints: every sample '
               'for trig, 28 log-spaced for llm). Real samples include the settled SST-exploration samples.', '',
               '| learner | relations | real samples | RMSE at budget [Nm] | samples to reach E (with) | '
@@ -412,10 +413,10 @@ def main(argv=None):
               '|' + '---|' * 10]
     for lr, label, b, fe, fe_ext, ns, nn, red, na, frac, w in table:
         if ns is None and nn is None and red is None:
-            lines.append(f"| {lr} | {label} | {b} | {fe:.4g} (at {b // (4 if lr == 'llm' else 1)}); "
+            lines.append(f"| {lr} | {label} | {b} | {fe:.4g} (at {b // (NOSYM_FACTOR if lr == 'llm' else 1)}); "
                          f"{fe_ext:.4g} (at {b}) | - | - | 1 | {na} | {100 * frac:.1f} % | {w:.1f} |")
         else:
-            cap = 4 * b if lr == 'llm' else b
+            cap = NOSYM_FACTOR * b if lr == 'llm' else b
             red_s = f'{red:.1f}x' if red else (f'> {cap / ns:.1f}x' if ns else '-')
             lines.append(f"| {lr} | {label} | {b} | {fe:.4g} | {ns} | {nn if nn else '> ' + str(cap)} | "
                          f"{red_s} | {na} | {100 * frac:.1f} % | {w:.1f} |")
