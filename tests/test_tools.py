@@ -15,13 +15,12 @@ def _run(args, **kw):
                           timeout=240, **kw)
 
 
-@pytest.mark.parametrize('in_process', [True, False], ids=['in-process', 'processes'])
-def test_learn_writes_model_metrics_tables_and_plots(tmp_path, in_process):
+@pytest.mark.parametrize('way', [['--in-process'], [], ['--arm-process']],
+                         ids=['in-process', 'processes', 'arm-process'])
+def test_learn_writes_model_metrics_tables_and_plots(tmp_path, way):
     out = tmp_path / 'run'
     args = ['isl_ros.tools.learn', '--robot', '2r', '--learner', 'trig', '--max-samples', '120',
-            '--sst-samples', '40', '--out', str(out), '--eval-every', '40']
-    if in_process:
-        args.append('--in-process')
+            '--sst-samples', '40', '--out', str(out), '--eval-every', '40'] + way
     r = _run(args)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     m = json.loads((out / 'metrics.json').read_text())
@@ -36,6 +35,8 @@ def test_learn_writes_model_metrics_tables_and_plots(tmp_path, in_process):
     assert len(curve) >= 3, 'progress was recorded along the way'
     assert '| samples | 120 |' in r.stdout, 'the table is printed'
     assert '[learn' in r.stdout, 'progress lines are shown'
+    if way == ['--arm-process']:
+        assert (out / 'arm.log').exists() and not (out / 'learner.log').exists(), 'only the arm ran apart'
 
     ev = tmp_path / 'eval'
     r2 = _run(['isl_ros.tools.evaluate', '--model', str(out / 'model.npz'), '--out', str(ev)])

@@ -1,7 +1,8 @@
 """``ros2 run isl_ros learn``: one command to learn an inverse statics model live.
 
-Starts the arm, learner and babbler nodes (separate processes by default, or
-all on one EventsExecutor with ``--in-process``), shows progress (samples,
+Starts the arm, learner and babbler nodes (separate processes by default; all
+on one EventsExecutor with ``--in-process``; with ``--arm-process`` the arm in
+its own process and the learning nodes composed here), shows progress (samples,
 samples/s, current error estimate), stops at the sample budget, then evaluates
 the saved model against the simulator's ground truth and writes into ``--out``:
 ``model.npz``, ``metrics.json``, ``samples.csv``, ``learning_curve.csv``,
