@@ -364,6 +364,10 @@ class LearnerNode(Node):
         """
         if not (self.p['use_relations'] and self.p['relation_mode'] == 'basis' and self.relations_obj):
             return
+        if not hasattr(self.model, 'restrict'):       # e.g. a resumed model of another kind
+            self.get_logger().error(f"relation_mode 'basis': the model ({type(self.model).__name__}) has no basis "
+                                    'to confine; the relations are not used')
+            return
         from isl_ros.learners.trig import relation_subspaces
         for rel in self.relations_obj:
             if any(rel.same_map(b) and rel.upsilon == b.upsilon for b in self.basis_relations):
