@@ -74,3 +74,24 @@ def test_learn_any_urdf_uses_random_stable_targets(tmp_path):
     assert m['robot'] == 'my_arm' and m['task'] == 'random_stable'
     assert m['n_train_targets'] == 25 and m['unstable_targets'] == {'train': [], 'test': []}
     assert m['task_rmse_m'] < 1e-3
+
+
+def test_symmetry_experiment_quick_writes_its_tables_and_figures(tmp_path):
+    out = tmp_path / 'sym'
+    r = _run(['isl_ros.tools.symmetry_experiment', '--quick', '--out', str(out)])
+    assert r.returncode == 0, r.stderr[-2000:]
+    text = (out / 'table.md').read_text()
+    assert '## 2. Reduction factor, 2R Direction Sampling' in text and 'basis confined' in text
+    for f in ('bcts_2r.png', 'curves_2r.png', 'ds_targets_2r.png', 'results.json'):
+        assert (out / f).stat().st_size > 0, f
+
+
+def test_reduction_on_the_3r_with_the_analytic_relations():
+    """3R Direction Sampling: with the 16 relations trig reaches 1e-3 Nm within a few samples; without,
+    exploring the whole range, it does not within ten times the budget (section 2b of EXPERIMENTS.md)."""
+    from isl_ros.tools.symmetry_experiment import reduction_3r
+    rows = [line for line in reduction_3r(60, 0) if line.startswith('| trig')]
+    none, augmented, basis = rows
+    n_aug, n_basis = int(augmented.split('|')[5]), int(basis.split('|')[5])
+    assert n_basis <= n_aug <= 60
+    assert int(none.split('|')[3]) == 600 and float(none.split('|')[4]) > 1e-3, none

@@ -44,6 +44,7 @@ from isl_ros.sst_exploration import SSTExploration
 # moved by the relation (q1 + pi, q2) into the region that is stable under a constant torque.
 BCTS_REFERENCE_2R = (-math.pi / 2, -math.pi / 4)
 NOSYM_FACTOR = 10        # the LLM run without symmetries gets this many times the budget
+NOSYM_3R = {'llm': 20, 'trig': 10}   # the same on the 3R (section 2b)
 TRIG_THRESHOLD = 1e-3     # Nm: trig reaches ~1e-5 (settling noise floor); compare at a fixed level
 TAU_HOME = {'2r': [0.0, 0.0], '3r': [0.0, 0.0, 0.6]}
 ANALYTIC = {'2r': lambda: sym.analytic_primary_relations_2r(False),
@@ -136,20 +137,30 @@ def discover(robot, *, friction=0.0, n_targets=16, via_scale=1.0, step_duration=
 
 
 # ---------------------------------------------------------------------------- learning
-def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None, basis=False):
-    """2R Direction Sampling with a plain loop; samples augmented with ``relations`` (``basis``:
+def error_grid(spec):
+    """Where the torque RMSE is judged: 41x41 over the 2R's torus, 12^n over other robots' joint box."""
+    if spec.n == 2:
+        axes = [np.linspace(-math.pi, math.pi, 41)] * 2
+    else:
+        axes = [np.linspace(lo, hi, 12) for lo, hi in zip(spec.lower, spec.upper)]
+    return np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, spec.n)
+
+
+def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None, basis=False, robot='2r'):
+    """Direction Sampling with a plain loop; samples augmented with ``relations`` (``basis``:
     instead, the trig basis is confined by them); targets restricted to ``region`` (None = whole
     box).  Returns curve, model, visited q."""
-    spec = load_spec('2r')
+    spec = load_spec(robot)
+    n = spec.n
     sim = ArmSim(spec)
     gt = GroundTruth(spec)
     rng = np.random.default_rng(seed)
-    tau_home = np.zeros(2)
-    model = make_learner(learner, 2, tau_home=tau_home, **(hyper or {}))
+    tau_home = np.asarray(TAU_HOME[robot], dtype=float)
+    model = make_learner(learner, n, tau_home=tau_home, **(hyper or {}))
     if basis:
         from isl_ros.learners.trig import relation_subspaces
-        model.restrict(relation_subspaces(model.features, relations, 2))
-    grid = np.stack(np.meshgrid(*[np.linspace(-math.pi, math.pi, 41)] * 2, indexing='ij'), -1).reshape(-1, 2)
+        model.restrict(relation_subspaces(model.features, relations, n))
+    grid = error_grid(spec)
     G = gt.gravity_torque(grid)
     visited, curve = [], []
     n_aug = [0]
@@ -175,7 +186,7 @@ def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None
             fit(r.q, r.tau_applied, 1.0)
     sst = SST(np.asarray(ex.points))
     span = np.ptp(sst.points, axis=0)
-    noise = ExploratoryNoise(2, scale_b=0.003 * span, scale_A=0.003 * span, delta=0.1, rng=rng)
+    noise = ExploratoryNoise(n, scale_b=0.003 * span, scale_A=0.003 * span, delta=0.1, rng=rng)
     ds = DirectionSampling(q_home=q_home, tau_home=tau_home, lower=spec.lower, upper=spec.upper,
                            epsilon=0.05, p_home=1e-4, noise=noise, sst=sst, rng=rng, region=region,
                            project=getattr(getattr(region, '__self__', None), 'canonical', None))
@@ -197,6 +208,50 @@ def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None
     gt.close()
     return {'curve': curve, 'model': model, 'visited': np.array(visited), 'augmented': n_aug[0],
             'dropped': drops, 'wall_s': time.perf_counter() - t0}
+
+
+def reduction_3r(budget, seed):
+    """Reduction factor on the 3R: DS over the joint range without symmetries against DS in the
+    BCTS restricted to the joint range with the 16 analytic relations (augmenting; for trig also
+    confining the basis).  Returns markdown lines."""
+    from isl_ros.tools.batch import domain_for
+    spec = load_spec('3r')
+    analytic = ANALYTIC['3r']()
+    group = sym.close_group(analytic)
+    region = domain_for(spec, group)
+    frac = float(np.mean(region(error_grid(spec))))
+    hyper = {'llm': {'radius': 0.15, 'sigma': 0.075, 'max_prototypes': 20000}, 'trig': {}}
+    out = ['## 2b. Reduction factor, 3R Direction Sampling (analytic relations)', '',
+           f'Error = torque RMSE of Ĝ over a 12^3 grid of the 3R\'s joint range.  With symmetries, Direction '
+           f'Sampling stays in the BCTS restricted to the joint range ({100 * frac:.1f} % of it: the range is '
+           f'not invariant under the 16 relations, so augmentation keeps only the partners inside it); E and '
+           f'the reduction as in section 2 (the runs without symmetries get {NOSYM_3R["llm"]}x (llm) and '
+           f'{NOSYM_3R["trig"]}x (trig) the budget).', '',
+           '| learner | relations | real samples | RMSE at budget [Nm] | samples to reach E (with) | '
+           'samples to reach E (without) | reduction | augmented samples | wall [s] |', '|' + '---|' * 9]
+    for learner in ('llm', 'trig'):
+        b = budget if learner == 'llm' else min(budget, 300)
+        bb = b * NOSYM_3R[learner]      # DS over the whole range needs far more here
+        cps = (set(range(1, b + 1)) | set(int(x) for x in np.geomspace(b, bb, 20).astype(int)) if learner == 'trig'
+               else set(int(x) for x in np.geomspace(5, bb, 28).astype(int)) | {b, bb})
+        none = learn_ds(learner, [], None, bb, cps, seed=seed, hyper=hyper[learner], robot='3r')
+        out.append(f"| {learner} | none (whole range) | {bb} | {none['curve'][-1][1]:.4g} | - | - | 1 | 0 | "
+                   f"{none['wall_s']:.1f} |")
+        conds = [('ANALYTIC 16 (upper bound), augmented, DS in the BCTS', False)]
+        if learner == 'trig':
+            conds.append(('ANALYTIC 16 (upper bound), basis confined, DS in the BCTS', True))
+        for label, basis in conds:
+            r = learn_ds(learner, analytic, region, b, cps, seed=seed, hyper=hyper[learner], basis=basis,
+                         robot='3r')
+            final = [c for c in r['curve'] if c[0] <= b][-1][1]
+            E = final if learner == 'llm' else TRIG_THRESHOLD
+            n_sym = samples_to_reach(r['curve'], E)
+            n_none = samples_to_reach(none['curve'], E)
+            red = f'{n_none / n_sym:.1f}x' if (n_sym and n_none) else (f'> {bb / n_sym:.1f}x' if n_sym else '-')
+            out.append(f"| {learner} | {label} | {b} | {final:.4g} | {n_sym} | {n_none if n_none else '> ' + str(bb)} | "
+                       f"{red} | {r['augmented']} | {r['wall_s']:.1f} |")
+    out.append('')
+    return out
 
 
 def samples_to_reach(curve, err):
@@ -421,6 +476,8 @@ def main(argv=None):
             lines.append(f"| {lr} | {label} | {b} | {fe:.4g} | {ns} | {nn if nn else '> ' + str(cap)} | "
                          f"{red_s} | {na} | {100 * frac:.1f} % | {w:.1f} |")
     lines.append('')
+    if not args.quick:
+        lines += reduction_3r(budget, args.seed)
 
     # (3) paper's DS row (llm, analytic relations, DS in the BCTS) and the no-sym run for comparison
     lines += ['## 3. Paper DS row (Sec. V-B: 3e5 samples, 82.197 % of the BCTS, 4.5 mm inside / 2.8 mm outside)',
