@@ -491,13 +491,12 @@ def main(argv=None):
               'outside RMSE PD+Ĝ [m] | outside torque RMSE [Nm] |', '|' + '---|' * 11]
     rows = {}
     for lr, label, *_ in table:
-        if lr != 'llm':
-            continue
         r = runs[(lr, label)]
         row = ds_row(r['model'], bcts, r['visited'])
-        rows[label] = row
+        if lr == 'llm':
+            rows[label] = row
         i, o = row['inside'], row['outside']
-        lines.append(f"| llm, {label} | {len(r['visited'])} | {100 * row['bcts_fraction_discovered']:.1f} % | "
+        lines.append(f"| {lr}, {label} | {len(r['visited'])} | {100 * row['bcts_fraction_discovered']:.1f} % | "
                      f"{i['open_loop_holdable']}/15 | {i['open_loop_rmse_m']:.2e} | {i['pd_ff_rmse_m']:.2e} | "
                      f"{i['torque_rmse_nm']:.3g} | {o['open_loop_holdable']}/13 | {o['open_loop_rmse_m']:.2e} | "
                      f"{o['pd_ff_rmse_m']:.2e} | {o['torque_rmse_nm']:.3g} |")
