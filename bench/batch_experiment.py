@@ -70,9 +70,9 @@ def main(argv=None):
           f"Relation check (arm): max |dtau| {m0['relation_check']['max_dtau_nm']:.2e} Nm, "
           f"control with a wrong sign pattern {m0['relation_check']['control_wrong_upsilon_min_dtau_nm']:.2f} Nm.")
     print()
-    print('Statistical floor: with N held samples of independent noise sigma, no estimator with even one '
-          'free parameter per joint has an expected error below sigma/sqrt(N) per component (a least-squares '
-          'fit with k free coefficients: about sigma*sqrt(k/N)):')
+    print('Statistical floor: with N held samples of independent noise sigma, no unbiased estimator (and no '
+          'estimator uniformly over even a one-parameter model class) has an expected error below sigma/sqrt(N) '
+          'per component (a least-squares fit with k free coefficients: about sigma*sqrt(k/N)):')
     print()
     print('| row | held samples N | floor sigma/sqrt(N), per component [Nm] | as row norm (x sqrt 3) [Nm] | '
           'paper testing RMSE [Nm] |')
