@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 # Keep DDS discovery on this machine (no traffic beyond loopback).
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 DEMO_OUT ?= runs/demo
-DEMO_SAMPLES ?= 15000
+DEMO_SAMPLES ?= 40000
 
 .PHONY: demo test venv bench clean
 
