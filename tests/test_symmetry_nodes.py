@@ -283,3 +283,17 @@ def test_goal_babbling_with_bcts_babbles_towards_the_goals_representatives(ros_g
     G = babbler.scheme.goals
     assert region.contains(G).all()
     np.testing.assert_allclose(np.sort(G, axis=0), np.sort(region.canonical(goals), axis=0), atol=1e-9)
+
+
+def test_babbler_bcts_rejects_bad_relation_messages_and_keeps_exploring_everywhere(ros_graph):
+    from isl_ros.nodes.babbler import BabblerNode
+    babbler = ros_graph.add(BabblerNode, parameters={'goals': [0.1, 0.2], 'n_joints': 2, 'bcts': True})
+    good = sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM)
+    bad = good.copy()
+    bad[0, 0] = 0.5                                       # Upsilon entry not +-1
+    pub = publish_relations(ros_graph, bad)
+    assert ros_graph.spin_until(lambda: babbler.rejects.counts.get('/isl/primary_relations', 0) == 1, 10)
+    assert babbler.bcts is None and babbler._relations is None, 'nothing half-applied'
+    pub.publish(encode_rows(sym.RELATIONS_SCHEMA, good))
+    assert ros_graph.spin_until(lambda: babbler._relations is not None and len(babbler._relations) == 7, 10)
+    assert babbler.bcts is None, 'the BCTS is built once q_home is known (after homing)'
