@@ -34,12 +34,17 @@ sys.path.insert(0, os.path.join(HERE, '..'))
 
 from isl_ros.targets import TABLE1  # noqa: E402
 
-BUDGET = {'trig': {'2r': 100, '3r': 300, '4r': 1000}}
+BUDGET = {'trig': {'2r': 100, '3r': 300, '4r': 1000},
+          'llm': {'2r': 20000, '3r': 40000, '4r': 50000}}       # the LLM: Table 1a's budgets
 GOAL = {'2r': 100, '3r': 300, '4r': 1000}       # the issue's goal: fewer samples than these
 # Valid torques of the SST exploration (they count as samples).  Too few make a
 # small SST whose vertices then absorb most commands: trig needs spread samples.
 SST = {'2r': 20, '3r': 60, '4r': 150}
+SST_LLM = {'2r': 200, '3r': 1000, '4r': 1000}   # the LLM needs the full SST hull (EXPERIMENTS 1a)
+LLM_PARAMS = {'2r': ['--param', 'learner.radius:=0.05'], '3r': ['--param', 'learner.radius:=0.08'],
+              '4r': ['--param', 'learner.radius:=0.1']}
 EVERY = {'2r': 1, '3r': 2, '4r': 5}             # learning-curve spacing: the counts' resolution
+EVERY_LLM = {'2r': 500, '3r': 1000, '4r': 2500}
 VARIANTS = {
     'none': [],   # (every variant also gets COMMON)
     'discovered/augment': ['--symmetries', '--param', 'learner.relation_mode:=augment'],
@@ -116,8 +121,11 @@ def main(argv=None):
             needs = []
             for seed in args.seeds:
                 out = os.path.join(out_root, name, f"{var.replace('/', '_')}_s{seed}")
-                rows, m, need, cmd = run(name, args.learner, budget, args.every or EVERY[task.robot],
-                                         args.sst_samples or SST[task.robot], out, VARIANTS[var], seed)
+                llm = args.learner == 'llm'
+                every = args.every or (EVERY_LLM if llm else EVERY)[task.robot]
+                sst = args.sst_samples or (SST_LLM if llm else SST)[task.robot]
+                extra = VARIANTS[var] + (LLM_PARAMS[task.robot] if llm else [])
+                rows, m, need, cmd = run(name, args.learner, budget, every, sst, out, extra, seed)
                 if seed == args.seeds[0]:
                     cmds.append(cmd)
                 needs.append(need if need is not None else 10 * budget)   # 'not reached' sorts last
