@@ -80,6 +80,10 @@ class DirectionSampling:
     def _inside(self, q):
         return self.region is None or bool(self.region(q[None, :])[0])
 
+    def _projected(self, q):
+        """q's representative from ``project``, clipped to the limits (None without ``project``)."""
+        return None if self.project is None else np.clip(self.project(q), self.lower, self.upper)
+
     def new_direction(self):
         """Draw a random unit direction Delta q (Alg. 2 l. 3 / l. 9)."""
         d = self.rng.standard_normal(self.n_joints)
@@ -90,9 +94,9 @@ class DirectionSampling:
         """Eq. 5 from q*_{t-1}, clipped to the limits; a fresh direction if clipping stalls it
         or the step would leave the region."""
         start = self.q_star_prev
-        if not self._inside(start) and self.project is not None:
-            q = np.clip(self.project(start), self.lower, self.upper)
-            if self._inside(q):
+        if not self._inside(start):
+            q = self._projected(start)
+            if q is not None and self._inside(q):
                 self.counters['projected'] += 1
                 self.new_direction()
                 return q
@@ -118,8 +122,9 @@ class DirectionSampling:
             q = np.clip(self._return_to, self.lower, self.upper)
             self._return_to = None
             self.new_direction()                      # l. 9
-            if not self._inside(q) and self.project is not None:   # stay in the region
-                q = np.clip(self.project(q), self.lower, self.upper)
+            p = None if self._inside(q) else self._projected(q)    # stay in the region
+            if p is not None:
+                q = p
                 self.counters['projected'] += 1
         elif self.p_home > 0 and self.rng.random() < self.p_home:
             q = self.q_home.copy()

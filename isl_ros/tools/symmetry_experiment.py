@@ -247,11 +247,20 @@ def reduction_3r(budget, seed):
             E = final if learner == 'llm' else TRIG_THRESHOLD
             n_sym = samples_to_reach(r['curve'], E)
             n_none = samples_to_reach(none['curve'], E)
-            red = f'{n_none / n_sym:.1f}x' if (n_sym and n_none) else (f'> {bb / n_sym:.1f}x' if n_sym else '-')
-            out.append(f"| {learner} | {label} | {b} | {final:.4g} | {n_sym} | {n_none if n_none else '> ' + str(bb)} | "
+            without, red = reduction_cells(n_sym, n_none, bb)
+            out.append(f"| {learner} | {label} | {b} | {final:.4g} | {n_sym} | {without} | "
                        f"{red} | {r['augmented']} | {r['wall_s']:.1f} |")
     out.append('')
     return out
+
+
+def reduction_cells(n_sym, n_none, cap):
+    """Table cells 'samples to reach E (without)' and 'reduction': a run without symmetries that
+    never reaches E within ``cap`` samples gives lower bounds ('> cap', '> cap / n_sym')."""
+    without = str(n_none) if n_none else f'> {cap}'
+    if n_sym and n_none:
+        return without, f'{n_none / n_sym:.1f}x'
+    return without, (f'> {cap / n_sym:.1f}x' if n_sym else '-')
 
 
 def samples_to_reach(curve, err):
@@ -471,9 +480,8 @@ def main(argv=None):
             lines.append(f"| {lr} | {label} | {b} | {fe:.4g} (at {b // (NOSYM_FACTOR if lr == 'llm' else 1)}); "
                          f"{fe_ext:.4g} (at {b}) | - | - | 1 | {na} | {100 * frac:.1f} % | {w:.1f} |")
         else:
-            cap = NOSYM_FACTOR * b if lr == 'llm' else b
-            red_s = f'{red:.1f}x' if red else (f'> {cap / ns:.1f}x' if ns else '-')
-            lines.append(f"| {lr} | {label} | {b} | {fe:.4g} | {ns} | {nn if nn else '> ' + str(cap)} | "
+            without, red_s = reduction_cells(ns, nn, NOSYM_FACTOR * b if lr == 'llm' else b)
+            lines.append(f"| {lr} | {label} | {b} | {fe:.4g} | {ns} | {without} | "
                          f"{red_s} | {na} | {100 * frac:.1f} % | {w:.1f} |")
     lines.append('')
     if not args.quick:
