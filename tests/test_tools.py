@@ -59,6 +59,11 @@ def test_learn_rejects_a_task_of_another_robot(tmp_path):
     assert r.returncode != 0 and "is for robot '3r'" in r.stderr
 
 
+def test_learn_rejects_in_process_together_with_arm_process(tmp_path):
+    r = _run(['isl_ros.tools.learn', '--robot', '2r', '--in-process', '--arm-process', '--out', str(tmp_path)])
+    assert r.returncode != 0 and '--in-process and --arm-process exclude each other' in r.stderr
+
+
 def test_learn_any_urdf_uses_random_stable_targets(tmp_path):
     """--urdf: a robot without a Table 1 row learns on random open-loop-stable goals."""
     src = os.path.join(os.path.dirname(__file__), '..', 'sim', 'urdf', '2r.urdf')
