@@ -287,10 +287,15 @@ class BabblerNode(Node):
                 {'settle': self.pub_settle, 'predict': self.pub_predict, 'reset': self.pub_reset}[kind].publish(msg)
             return
         if self.state == 'wait_graph':
+            sample_readers = [self.p['learner_node']] + [x for x in self.p['sample_subscribers'] if x]
+            # the graph shows a subscription before its reader is matched to our writer (across
+            # processes, up to seconds): wait for both, or the first samples are lost to that reader
             if self.n and subscribed_by(self, '/arm/settle_request', self.p['arm_node']) \
                     and subscribed_by(self, '/isl/predict_request', self.p['learner_node']) \
-                    and all(subscribed_by(self, '/isl/samples', name)
-                            for name in [self.p['learner_node']] + [x for x in self.p['sample_subscribers'] if x]):
+                    and all(subscribed_by(self, '/isl/samples', name) for name in sample_readers) \
+                    and self.pub_settle.get_subscription_count() >= 1 \
+                    and self.pub_predict.get_subscription_count() >= 1 \
+                    and self.pub_samples.get_subscription_count() >= len(sample_readers):
                 self.state = 'home'
                 self.tau_home = self._per_joint('tau_home', self.n)
                 self._go_home(self._after_first_home)
