@@ -132,11 +132,12 @@ FAKE_ARM = '''\
 """Stand-in for isl_ros.nodes.arm: fixed JointState on /joint_states and /clock at 50 Hz."""
 import sys
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+
+from isl_ros.nodes.common import run_node
 
 
 class FakeArm(Node):
@@ -149,6 +150,7 @@ class FakeArm(Node):
         self.create_subscription(Float64MultiArray, '/effort_controller/commands', lambda m: None, 10)
         self.create_timer(1.0 / self.rate, self.tick)
         self.t = 0
+        print(f'fake arm {self.get_fully_qualified_name()} ready', flush=True)
 
     def tick(self):
         m = JointState()
@@ -167,17 +169,8 @@ NODE_CLASS = FakeArm
 
 
 def main():
-    rclpy.init()
-    node = FakeArm()
-    print(f'fake arm {node.get_fully_qualified_name()} ready', flush=True)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    # the same main() as the package's nodes: sliced spin, own signal handler, bounded teardown
+    return run_node(FakeArm)
 
 
 if __name__ == '__main__':
@@ -542,6 +535,48 @@ def test_launch_graph_node_failure_stops_the_others(tmp_path):
         assert re.search(r'^\[python\S*-1\] crashing$', out, re.M), out
         assert re.search(r"^\[ERROR\] \[python\S*-1\]: process has died \[pid \d+, exit code 3,", out, re.M)
         assert out.count('process has finished cleanly') == 2, out
+    finally:
+        p.kill()
+
+
+HANGING_NODE = """\
+import sys, time
+from rclpy.node import Node
+from isl_ros.nodes.common import run_node
+
+
+class Hangs(Node):
+    def __init__(self):
+        super().__init__('hangs')
+        self.saved = False
+        print('up', flush=True)
+
+    def before_teardown(self):
+        time.sleep(0.5)                  # the node's own last work is not cut short
+        print('saved', flush=True)
+
+    def destroy_node(self):
+        time.sleep(1000)                 # stands in for a teardown stuck inside DDS
+
+
+sys.exit(run_node(Hangs))
+"""
+
+
+def test_node_main_ends_a_hung_ros_teardown(tmp_path):
+    """run_node: Ctrl-C, the node's before_teardown runs whole, a hung teardown is cut after 3 s."""
+    script = tmp_path / 'hangs.py'
+    script.write_text(HANGING_NODE)
+    p = Proc([sys.executable, str(script)], private_env())
+    try:
+        p.wait_for(r'^up$')
+        t0 = time.monotonic()
+        p.p.send_signal(signal.SIGINT)
+        assert p.finish(timeout=20) == 0, p.text()
+        took = time.monotonic() - t0
+        out = p.text()
+        assert 'saved' in out and 'ROS teardown did not finish in 3 s' in out, out
+        assert 3.0 <= took < 10.0, took
     finally:
         p.kill()
 

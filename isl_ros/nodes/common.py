@@ -8,6 +8,7 @@ rows, ``layout.dim[1]`` is labelled ``columns`` and its ``size`` is the row
 width.  ``data`` holds the rows one after the other.  Every schema is
 documented in ``msgs_doc/``.
 """
+import os
 import sys
 
 import numpy as np
@@ -138,8 +139,38 @@ def run_node(node_cls, args=None):
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if node is not None and hasattr(node, 'before_teardown'):
+            node.before_teardown()          # the node's own last work (e.g. a checkpoint), unbounded
+        watchdog = _teardown_watchdog(node_cls.__name__, code)
         executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        watchdog.cancel()
     return code
+
+
+TEARDOWN_TIMEOUT = 3.0
+
+
+def _teardown_watchdog(name, code, timeout=None):
+    """A timer that ends the process if the middleware teardown hangs.
+
+    Destroying a node or shutting down its context can, rarely, block for good
+    inside the DDS layer: a CI run saw a node ignore SIGINT, then SIGTERM,
+    until the launcher's SIGKILL.  By the time the teardown starts, the node
+    has done its own work (final checkpoint, replies), so after ``timeout``
+    seconds the process says so on stderr and exits with ``code``.
+    """
+    import threading
+
+    def fire():
+        print(f'[{name}] ROS teardown did not finish in {t:g} s (middleware hang); exiting without it',
+              file=sys.stderr, flush=True)
+        os._exit(code)
+
+    t = TEARDOWN_TIMEOUT if timeout is None else timeout
+    timer = threading.Timer(t, fire)
+    timer.daemon = True
+    timer.start()
+    return timer

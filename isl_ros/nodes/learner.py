@@ -415,6 +415,10 @@ class LearnerNode(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
 
+    def before_teardown(self):
+        """Final checkpoint, before run_node bounds the ROS teardown in time."""
+        self.checkpoint()
+
     def destroy_node(self):
         try:
             self.checkpoint()
