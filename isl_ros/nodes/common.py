@@ -8,7 +8,6 @@ rows, ``layout.dim[1]`` is labelled ``columns`` and its ``size`` is the row
 width.  ``data`` holds the rows one after the other.  Every schema is
 documented in ``msgs_doc/``.
 """
-import os
 import sys
 
 import numpy as np
@@ -16,6 +15,8 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from isl_ros.procutil import teardown_watchdog
 
 
 class ParameterError(ValueError):
@@ -141,7 +142,7 @@ def run_node(node_cls, args=None):
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         if node is not None and hasattr(node, 'before_teardown'):
             node.before_teardown()          # the node's own last work (e.g. a checkpoint), unbounded
-        watchdog = _teardown_watchdog(node_cls.__name__, code)
+        watchdog = teardown_watchdog(node_cls.__name__, code)
         executor.shutdown()
         if node is not None:
             node.destroy_node()
@@ -149,28 +150,3 @@ def run_node(node_cls, args=None):
         watchdog.cancel()
     return code
 
-
-TEARDOWN_TIMEOUT = 3.0
-
-
-def _teardown_watchdog(name, code, timeout=None):
-    """A timer that ends the process if the middleware teardown hangs.
-
-    Destroying a node or shutting down its context can, rarely, block for good
-    inside the DDS layer: a CI run saw a node ignore SIGINT, then SIGTERM,
-    until the launcher's SIGKILL.  By the time the teardown starts, the node
-    has done its own work (final checkpoint, replies), so after ``timeout``
-    seconds the process says so on stderr and exits with ``code``.
-    """
-    import threading
-
-    def fire():
-        print(f'[{name}] ROS teardown did not finish in {t:g} s (middleware hang); exiting without it',
-              file=sys.stderr, flush=True)
-        os._exit(code)
-
-    t = TEARDOWN_TIMEOUT if timeout is None else timeout
-    timer = threading.Timer(t, fire)
-    timer.daemon = True
-    timer.start()
-    return timer

@@ -455,12 +455,15 @@ class GraphNode:
         return None
 
     def close(self):
+        from isl_ros.procutil import teardown_watchdog
+        watchdog = teardown_watchdog('ros2', 0)       # a hung DDS teardown must not keep Ctrl-C from working
         try:
             self.executor.shutdown(timeout_sec=0.1)
             self.node.destroy_node()
         except Exception:  # pragma: no cover - best effort at exit
             pass
         self.rclpy.try_shutdown(context=self.context)
+        watchdog.cancel()
 
     def __enter__(self):
         return self
