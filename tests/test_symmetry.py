@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
+from isl_ros import symmetry as sym
 from isl_ros.symmetry import (
     BCTS, DiscoveryAction, PrimaryRelation, SymmetryDiscovery, analytic_level_set_2r,
     analytic_primary_relations_2r, analytic_primary_relations_3r,
@@ -364,3 +365,44 @@ def test_bcts_fraction_discovered():
     outside = Q[~B.contains(Q)][:500]
     assert B.fraction_discovered(outside, resolution=30) < 0.05
     assert B.fraction_discovered(outside, resolution=30, canonicalize=True) > 0.3
+
+
+def _run_search(search, G, fail=None):  # noqa: D103
+    while not search.done:
+        Q, F = search.next_holds()
+        st = ['settled'] * len(Q) if fail is None else [fail(q) for q in Q]
+        search.observe(Q, G(Q), st)
+    return search
+
+
+def test_level_set_search_finds_unstable_members_and_the_whole_2r_group():
+    from isl_ros.level_set_search import LevelSetSearch
+    rng = np.random.default_rng(3)
+    T = sym.gravity_2r(rng.uniform([-2.5, -1.0], [-0.6, 1.0], size=(6, 2)))    # hanging configurations
+    s = _run_search(LevelSetSearch(T, [-np.pi] * 2, [np.pi] * 2, n_starts=6, rng=rng), sym.gravity_2r)
+    sets = s.level_sets()
+    for res, ls in zip(s.results, sets):           # every point found is on its level set
+        for u, Q in ls.items():
+            assert np.abs(sym.gravity_2r(Q) - np.array(u) * res.tau_star).max() < 5e-4   # tol 2e-3, then one step
+    stable = lambda q: q[0] < 0 and abs(q[1]) < np.pi / 2            # noqa: E731  (rough test only)
+    assert any(not stable(q) for ls in sets for Q in ls.values() for q in Q)
+    learned = sym.learn_primary_relations(sets, snap_tol=0.05, rng=np.random.default_rng(0))
+    group = sym.close_group([r for r in learned.relations if r.exact])
+    assert len(group) == 8
+    for a in sym.analytic_primary_relations_2r():
+        assert any(g.same_map(a) for g in group)
+
+
+def test_level_set_search_abandons_starts_whose_holds_fail_and_checks_sizes():
+    from isl_ros.level_set_search import LevelSetSearch
+    T = sym.gravity_2r(np.array([[-1.2, 0.3]]))
+    s = LevelSetSearch(T, [-np.pi] * 2, [np.pi] * 2, n_starts=3, rng=np.random.default_rng(0))
+    Q, F = s.next_holds()
+    assert Q.shape == F.shape == (9, 2)            # 3 starts, each with 2 forward-difference probes
+    with pytest.raises(ValueError, match='expected 9'):
+        s.observe(Q[:2], sym.gravity_2r(Q[:2]), ['settled'] * 2)
+    _run_search(s, sym.gravity_2r, fail=lambda q: 'joint_limit')
+    assert s.done and s.counts['abandoned'] == 3 * 4 and s.counts['converged'] == 0
+    assert s.level_sets() == [{}] and s.static_samples == []
+    with pytest.raises(ValueError):
+        LevelSetSearch([], [-1, -1], [1, 1])

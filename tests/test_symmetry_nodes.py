@@ -297,3 +297,40 @@ def test_babbler_bcts_rejects_bad_relation_messages_and_keeps_exploring_everywhe
     pub.publish(encode_rows(sym.RELATIONS_SCHEMA, good))
     assert ros_graph.spin_until(lambda: babbler._relations is not None and len(babbler._relations) == 7, 10)
     assert babbler.bcts is None, 'the BCTS is built once q_home is known (after homing)'
+
+
+def test_feedback_discovery_finds_the_whole_analytic_2r_group(ros_graph):
+    """method=feedback: Newton on PD holds finds the unstable partners too -> all 8 analytic relations."""
+    from isl_ros.nodes.arm import ArmNode
+    from isl_ros.nodes.symmetry_discovery import SymmetryDiscoveryNode
+    ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    sd = ros_graph.add(SymmetryDiscoveryNode, parameters={
+        'method': 'feedback', 'n_targets': 4, 'sst_samples': 30, 'sst_torque_box': [12.0, 2.0],
+        'feedback_starts': 5})
+    assert ros_graph.spin_until(lambda: sd.state == 'done', 240), (sd.state, sd.counts)
+    got = []
+    late = ros_graph.node('late_fb')
+    late.create_subscription(Float64MultiArray, '/isl/primary_relations',
+                             lambda m: got.append(decode_rows(m, sym.RELATIONS_SCHEMA)), LATCHED)
+    assert ros_graph.spin_until(lambda: got, 10)
+    rels, lo, hi = sym.relations_from_rows(got[0])
+    analytic = [r for r in sym.analytic_primary_relations_2r(include_identity=False)]
+    assert len(rels) == len(analytic) == 7, [(r.upsilon, r.A.tolist(), r.d.tolist()) for r in rels]
+    for a in analytic:
+        assert any(r.upsilon == a.upsilon and r.same_map(a) for r in rels), a
+    assert sd.counts['holds'] > 0 and sd.sd.counts['converged'] > 0
+    # every hold is a measured static pair and never a joint-limit sample
+    assert all(np.all(np.abs(q) < math.pi) for q, _ in sd.sd.static_samples)
+
+
+def test_feedback_discovery_bad_limits_stop_the_node_idle(ros_graph):
+    from isl_ros.nodes.arm import ArmNode
+    from isl_ros.nodes.common import ParameterError
+    from isl_ros.nodes.symmetry_discovery import SymmetryDiscoveryNode
+    with pytest.raises(ParameterError, match="'method'"):
+        ros_graph.add(SymmetryDiscoveryNode, parameters={'method': 'magic'})
+    ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    sd = ros_graph.add(SymmetryDiscoveryNode, parameters={
+        'method': 'feedback', 'joint_lower': [1.0, 1.0, 1.0], 'sst_samples': 10})
+    assert ros_graph.spin_until(lambda: sd.state == 'error', 20), sd.state
+    assert 'joint_lower' in sd.reason

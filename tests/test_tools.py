@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 REQUIRED = ('task_rmse_m', 'torque_rmse_nm', 'samples', 'test_task_rmse_m', 'torque_rmse_full_range_nm')
@@ -100,3 +101,23 @@ def test_reduction_on_the_3r_with_the_analytic_relations():
     n_aug, n_basis = int(augmented.split('|')[5]), int(basis.split('|')[5])
     assert n_basis <= n_aug <= 60
     assert int(none.split('|')[3]) == 600 and float(none.split('|')[4]) > 1e-3, none
+
+
+def test_learn_discovery_feedback_configures_the_discovery_node():
+    from types import SimpleNamespace
+
+    from isl_ros.sim.robots import load_spec
+    from isl_ros.tools import learn
+    spec = load_spec('3r')
+    targets = SimpleNamespace(train_q=np.zeros((2, 3)))
+    def params(*extra):
+        args = learn.parse_args(['--robot', '3r', '--symmetries', '--out', 'x', *extra])
+        args.task_name = 'random_stable'
+        return learn.build_params(args, spec, targets)['symmetry_discovery']
+    fb = params('--discovery', 'feedback')
+    assert fb['method'] == 'feedback'
+    assert fb['joint_lower'] == spec.lower.tolist() and fb['joint_upper'] == spec.upper.tolist()
+    plain = params()
+    assert 'method' not in plain          # the node's default: Alg. 3 profiles
+    with pytest.raises(SystemExit):
+        learn.parse_args(['--robot', '3r', '--symmetries', '--discovery', 'magic', '--out', 'x'])

@@ -59,6 +59,10 @@ def parse_args(argv=None):
     ap.add_argument('--relations', default='discovered', choices=['discovered', 'analytic'],
                     help="with --symmetries: 'discovered' (default) or 'analytic' = the robot's analytic relation "
                          'set published instead of discovery (an upper bound, labelled as such)')
+    ap.add_argument('--discovery', default='profiles', choices=['profiles', 'feedback'],
+                    help="with --symmetries: how level-set points are found: 'profiles' = Alg. 3 (open-loop "
+                         "torque profiles, stable configurations only), 'feedback' = Newton steps on PD holds "
+                         '(unstable partners too; symmetry_discovery method:=feedback)')
     return ap.parse_args(argv)
 
 
@@ -91,6 +95,9 @@ def build_params(args, spec, targets):
     if getattr(args, 'symmetries', False):
         params['symmetry_discovery'] = {'tau_home': list(map(float, tau_home)), 'sst_torque_box': list(box),
                                         'seed': args.seed, 'via_scale': DISCOVERY_VIA_SCALE.get(spec.name, 1.0)}
+        if getattr(args, 'discovery', 'profiles') == 'feedback':
+            params['symmetry_discovery'].update({'method': 'feedback', 'n_targets': 8, 'joint_lower': spec.lower.tolist(),
+                                                 'joint_upper': spec.upper.tolist()})
     for item in args.param:
         key, _, value = item.partition(':=')
         node, _, name = key.partition('.')
@@ -363,7 +370,8 @@ def run(args):
                 t_done = time.monotonic()
                 while monitor.discovery.get('state') not in ('done', 'error') and time.monotonic() - t_done < 3.0:
                     executor.spin_once(timeout_sec=0.05)
-                relation_info = {'source': 'discovered (symmetry_discovery node)', 'discovery': dict(monitor.discovery)}
+                relation_info = {'source': f'discovered (symmetry_discovery node, {args.discovery})',
+                                 'discovery': dict(monitor.discovery)}
             relation_info.update({'count': int(len(monitor.relation_rows)), 'rows': monitor.relation_rows.tolist(),
                                   'wall_s': time.monotonic() - t_sym})
             if not args.quiet:

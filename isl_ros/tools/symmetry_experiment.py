@@ -136,6 +136,54 @@ def discover(robot, *, friction=0.0, n_targets=16, via_scale=1.0, step_duration=
             'trajectories': trajs}
 
 
+def discover_feedback(robot, *, n_targets=8, n_starts=6, max_iter=8, sst_samples=80, seed=0):
+    """Level sets by Newton steps on PD holds (``symmetry_discovery method:=feedback``) on ArmSim.
+
+    As the node runs it: the SST exploration gives the target torques, then each round
+    of :class:`isl_ros.level_set_search.LevelSetSearch` is held row by row (teleport,
+    PD + feed-forward, the arm node's gains and settle tolerances).
+    """
+    from isl_ros.level_set_search import LevelSetSearch
+    spec = load_spec(robot)
+    sim = ArmSim(spec)
+    rng = np.random.default_rng(seed)
+    _, pts = explore_sst(sim, spec, np.asarray(TAU_HOME[robot], float), sst_samples, rng)
+    targets = pts[rng.choice(len(pts), size=min(n_targets, len(pts)), replace=False)]
+    search = LevelSetSearch(list(targets), spec.lower, spec.upper, n_starts=n_starts, max_iter=max_iter,
+                            dedup_tol=0.02, rng=rng)
+    stats = {'holds': 0, 'settled': 0, 'joint_limit': 0, 'timeout': 0}
+    t0 = time.perf_counter()
+    while not search.done:
+        Q, F = search.next_holds()
+        out = []
+        for q, f in zip(Q, F):
+            sim.reset(q)
+            out.append(sim.hold(q, kp=100.0, kd=5.0, tau_ff=f))
+            stats['holds'] += 1
+            stats[out[-1].status] += 1
+        search.observe([o.q for o in out], [o.tau_applied for o in out], [o.status for o in out])
+    stats['wall_s'] = time.perf_counter() - t0
+    stats.update({k: search.counts[k] for k in ('converged', 'duplicate', 'abandoned')})
+    sets = search.level_sets()
+    res = sym.learn_primary_relations(sets, snap_tol=0.05)
+    exact = [r for r in res.relations if r.exact]
+    closure = [g for g in sym.close_group(exact) if not g.is_identity()] if exact else []
+    analytic = ANALYTIC[robot]()
+    matched = [r for r in analytic if any(r.same_map(g, 1e-6) for g in closure)]
+    # analytic relations with any partner inside the joint range: what a search in the range can find
+    Qr = rng.uniform(spec.lower, spec.upper, size=(5000, spec.n))
+    reachable = [r for r in analytic
+                 if np.any(np.all((r.apply(Qr) >= spec.lower) & (r.apply(Qr) <= spec.upper), axis=1))]
+    sim.close()
+    return {'robot': robot, 'method': 'feedback', 'stats': stats, 'n_targets': len(sets),
+            'n_points': int(sum(len(v) for s in sets for v in s.values())),
+            'relations': [r.to_dict() for r in res.relations], 'exact': [r.to_dict() for r in exact],
+            'closure': len(closure), 'analytic': len(analytic), 'analytic_in_range': len(reachable),
+            'matched_analytic': [dict(upsilon=list(r.upsilon), A=r.A.astype(int).tolist(),
+                                      d_over_pi=np.round(r.d / math.pi).astype(int).tolist()) for r in matched],
+            'reason': res.reason}
+
+
 # ---------------------------------------------------------------------------- learning
 def error_grid(spec):
     """Where the torque RMSE is judged: 41x41 over the 2R's torus, 12^n over other robots' joint box."""
@@ -426,12 +474,36 @@ def main(argv=None):
             plot_discovery(d, os.path.join(args.out, f'discovery_{robot}.png'))
     lines.append('')
 
+    # (1b) discovery by feedback: Newton steps on PD holds
+    fb = {}
+    if not args.quick:
+        lines += ['### 1b. Discovery by feedback (Newton steps on PD holds, `symmetry_discovery method:=feedback`)',
+                  '', '| robot | target torques | holds | converged / duplicate / abandoned starts | '
+                  'level-set points | relations found (exact) | closure | analytic | analytic with partners in the '
+                  'joint range | matched analytic | wall [s] |', '|' + '---|' * 11]
+        for robot, kw in (('2r', {}), ('3r', {'n_starts': 10, 'max_iter': 12})):
+            d = fb[robot] = discover_feedback(robot, seed=args.seed, **kw)
+            st = d['stats']
+            found = ', '.join(f"Υ={tuple(r['upsilon'])} A={np.round(r['A'], 2).tolist()} "
+                              f"d/π={np.round(np.array(r['d']) / math.pi, 2).tolist()}" for r in d['exact']) or '-'
+            lines.append(f"| {robot} | {d['n_targets']} | {st['holds']} | {st['converged']} / {st['duplicate']} / "
+                         f"{st['abandoned']} | {d['n_points']} | {found} | {d['closure']} | {d['analytic']} | "
+                         f"{d['analytic_in_range']} | {len(d['matched_analytic'])} | {st['wall_s']:.0f} |")
+            print(f"feedback discovery {robot}: {d['closure']} relations in the closure, "
+                  f"{len(d['matched_analytic'])} of {d['analytic']} analytic ({st['wall_s']:.0f} s)", flush=True)
+        lines.append('')
+
     # (2) reduction factor
     analytic = sym.analytic_primary_relations_2r(False)
     bcts = sym.BCTS(analytic, reference=BCTS_REFERENCE_2R)
     d0 = next((d for d in disc if d['robot'] == '2r' and d['friction'] == 0), None)
     discovered = [sym.PrimaryRelation.from_dict(r) for r in (d0['exact'] if d0 else [])]
     bcts_disc = sym.BCTS(discovered, reference=BCTS_REFERENCE_2R) if discovered else None
+    fb_rels = []
+    if fb.get('2r') and fb['2r']['exact']:
+        fb_rels = [g for g in sym.close_group([sym.PrimaryRelation.from_dict(r) for r in fb['2r']['exact']])
+                   if not g.is_identity()]
+    bcts_fb = sym.BCTS(fb_rels, reference=BCTS_REFERENCE_2R) if fb_rels else None
     conds = [('none (whole space)', [], None, False),
              (f'discovered ({len(discovered)} rel., DS in its fundamental domain)', discovered,
               None if bcts_disc is None else bcts_disc.contains, False),
@@ -439,6 +511,11 @@ def main(argv=None):
              (f'discovered ({len(discovered)} rel.), basis confined, DS in its fundamental domain', discovered,
               None if bcts_disc is None else bcts_disc.contains, True),
              ('ANALYTIC 8 (upper bound), basis confined, DS in the BCTS', analytic, bcts.contains, True)]
+    if fb_rels:
+        conds += [(f'discovered by feedback ({len(fb_rels)} rel. in the closure), DS in its BCTS', fb_rels,
+                   bcts_fb.contains, False),
+                  (f'discovered by feedback ({len(fb_rels)} rel.), basis confined, DS in its BCTS', fb_rels,
+                   bcts_fb.contains, True)]
     runs, table = {}, []
     hyper = {'llm': {'radius': 0.1, 'sigma': 0.05, 'max_prototypes': 20000}, 'trig': {}}
     for learner in ('llm', 'trig'):
@@ -521,6 +598,7 @@ def main(argv=None):
     with open(os.path.join(args.out, 'results.json'), 'w') as f:
         json.dump({'discovery': [{k: v for k, v in d.items() if k not in ('level_sets', 'trajectories')}
                                  for d in disc],
+                   'feedback_discovery': fb,
                    'reduction': [dict(zip(('learner', 'relations', 'samples', 'rmse_at_budget', 'rmse_extended',
                                            'samples_to_reach_with', 'samples_to_reach_without', 'reduction',
                                            'augmented', 'bcts_cells_visited', 'wall_s'), t))
