@@ -31,7 +31,7 @@ import time
 
 import yaml
 
-from isl_ros.procutil import die_with_parent
+from isl_ros.procutil import die_with_parent, teardown_watchdog
 
 DEFAULT_PACKAGE = 'isl_ros'
 _SUBST = re.compile(r'\$\((\w[\w-]*)((?:\s+[^)\s]+)*)\s*\)')
@@ -415,8 +415,10 @@ def run_in_process(graph):
         if spec.arguments:
             _log('WARNING', spec.label, f'--in-process ignores arguments {spec.arguments}')
 
-    def on_signal(signum, frame):
-        raise _Stop()
+    stop = {'flag': False}
+
+    def on_signal(signum, frame):       # a flag, never an exception raised inside rclpy (run_node does the same)
+        stop['flag'] = True
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
@@ -430,8 +432,12 @@ def run_in_process(graph):
             executor.add_node(node)
             _log('INFO', 'launch', f'{spec.label}: {node.get_fully_qualified_name()} '
                                    f'({cls.__module__}.{cls.__name__}) in process')
-        while rclpy.ok():
+        if stop['flag']:
+            raise _Stop()
+        while rclpy.ok() and not stop['flag']:
             executor.spin_once(timeout_sec=0.1)
+        if stop['flag']:
+            raise _Stop()
     except ParameterError as exc:
         _log('ERROR', 'launch', str(exc), sys.stderr)
         code = 2
@@ -444,10 +450,15 @@ def run_in_process(graph):
     finally:
         for s, h in old.items():
             signal.signal(s, signal.SIG_IGN)     # a second Ctrl-C must not break the cleanup
+        for node in nodes:
+            if hasattr(node, 'before_teardown'):
+                node.before_teardown()           # e.g. the learner's last checkpoint, not time-bounded
+        watchdog = teardown_watchdog('launch', code)
         executor.shutdown()
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        watchdog.cancel()
         for s, h in old.items():
             signal.signal(s, h)
     return code

@@ -417,8 +417,10 @@ class GraphNode:
         import rclpy
         from rclpy.parameter import Parameter
         self.rclpy = rclpy
+        from rclpy.signals import SignalHandlerOptions
         self.context = rclpy.Context()
-        rclpy.init(args=None, context=self.context)
+        # no rclpy signal handlers: main()'s flag handler stops the loops between spins
+        rclpy.init(args=None, context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         overrides = [Parameter('use_sim_time', value=True)] if use_sim_time else []
         self.node = rclpy.create_node(
             f'{SHIM_NODE_PREFIX}{os.getpid()}', context=self.context,
@@ -429,7 +431,9 @@ class GraphNode:
         self.executor.add_node(self.node)
 
     def spin_once(self, timeout=0.05):
+        _raise_if_stopped()
         self.executor.spin_once(timeout_sec=timeout)
+        _raise_if_stopped()
 
     def spin_for(self, seconds):
         end = time.monotonic() + seconds
@@ -829,8 +833,26 @@ def _real_ros2cli():
     return real_main
 
 
-def _on_sigterm(signum, frame):
-    raise _Terminate()
+_STOP = {'signal': None}
+
+
+def _on_stop_signal(signum, frame):
+    """SIGINT/SIGTERM only set a flag; GraphNode.spin_once raises at a safe point.
+
+    An exception raised asynchronously inside rclpy (Python's default
+    KeyboardInterrupt, or rclpy's own handlers) can leave an entity lock taken,
+    and the teardown then blocks for good with the GIL held: a test saw
+    ``ros2 topic hz`` ignore Ctrl-C.  The nodes' run_node works the same way.
+    """
+    _STOP['signal'] = signum
+
+
+def _raise_if_stopped():
+    sig = _STOP['signal']
+    if sig == signal.SIGINT:
+        raise KeyboardInterrupt()
+    if sig is not None:
+        raise _Terminate()
 
 
 def main(argv=None):
@@ -849,8 +871,10 @@ def main(argv=None):
         print(f"ros2: error: unknown command '{argv[0]}' (the isl_ros shim supports: "
               f"{', '.join(COMMANDS)})", file=sys.stderr)
         return 2
+    old = {}
     if argv[0] != 'launch' and threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _on_sigterm)
+        _STOP['signal'] = None
+        old = {sig: signal.signal(sig, _on_stop_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return command(argv[1:]) or 0
     except CliError as exc:
@@ -864,6 +888,9 @@ def main(argv=None):
         if isinstance(exc, BrokenPipeError):
             return 0
         raise
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == '__main__':
