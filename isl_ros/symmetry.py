@@ -489,6 +489,13 @@ class _PairData:
         self.tids = {g[0] for g in self.groups}
         self.n_qr = sum(len(g[1]) for g in self.groups)
 
+    def n_observable(self, A, d, lower=None, upper=None, margin=0.02):
+        """How many q_r have their partner wrap(A q_r + d) inside [lower, upper] (all if no limits)."""
+        if lower is None or upper is None or not self.n_qr:
+            return self.n_qr
+        P = wrap_angle(self.qr @ np.asarray(A).T + d)
+        return int(np.sum(np.all((P >= np.asarray(lower) - margin) & (P <= np.asarray(upper) + margin), axis=1)))
+
     def match(self, A, d, tol):
         """Nearest partner of every q_r under (A, d); returns inlier arrays."""
         X, Y, T, keys, R = [], [], [], [], []
@@ -571,7 +578,7 @@ def _hypothesis(data, seed, n, tol, rng, n_verify, max_combos):
 def learn_primary_relations(level_sets, inlier_tol=0.1, max_rms=None, min_support=None,
                             min_support_frac=0.2, snap_tol=None, max_int=2, rng=None,
                             max_seeds=300, n_verify=None, max_combos=128, refine_iters=4,
-                            overlap_frac=0.3, min_coverage=0.5, max_failures=40):
+                            overlap_frac=0.3, min_coverage=0.5, max_failures=40, lower=None, upper=None):
     """Learn primary relations q_s = A q_r + d (Eq. 8, N = I, M = -A) from level sets.
 
     ``level_sets``: one entry per tau* -- a dict Upsilon -> configurations in
@@ -595,7 +602,11 @@ def learn_primary_relations(level_sets, inlier_tol=0.1, max_rms=None, min_suppor
     (kept only if the snapped RMS stays <= max_rms).  Never raises on bad data;
     an empty result carries ``reason``.  Search budget per Upsilon: at most
     ``max_seeds`` seeds, stopping after ``max_failures`` seeds in a row that
-    produced no accepted relation.
+    produced no accepted relation.  ``lower``/``upper`` (joint limits, optional):
+    the coverage then counts only the q_r whose partner A q_r + d lies inside
+    them -- a relation cannot be observed where its partner is out of range,
+    and on a robot whose range is not invariant most relations would
+    otherwise fail the coverage test.
     """
     rng = rng if rng is not None else np.random.default_rng(0)
     res = RelationLearningResult()
@@ -657,7 +668,7 @@ def learn_primary_relations(level_sets, inlier_tol=0.1, max_rms=None, min_suppor
             explained.update(keys)
             rel = PrimaryRelation(ups, A, dd, rms=float(np.sqrt(np.mean(R ** 2))),
                                   support=len(set(T.tolist())), n_pairs=len(X))
-            rel.coverage = len(X) / data.n_qr
+            rel.coverage = len(X) / max(1, data.n_observable(A, dd, lower, upper))
             if rel.is_identity(tol=1e-3):
                 continue
             if any(rel.same_map(c[0], tol=1e-3) for c in cands):

@@ -406,3 +406,19 @@ def test_level_set_search_abandons_starts_whose_holds_fail_and_checks_sizes():
     assert s.level_sets() == [{}] and s.static_samples == []
     with pytest.raises(ValueError):
         LevelSetSearch([], [-1, -1], [1, 1])
+
+
+def test_coverage_counts_only_the_partners_inside_the_joint_range():
+    """A joint range that is not invariant hides most partners; with the limits the coverage test keeps them."""
+    from isl_ros.level_set_search import LevelSetSearch
+    lo, hi = np.array([-1.05, -0.52, 0.0]), np.array([np.pi, 2.97, 2.53])      # the simulated 3R's range
+    rng = np.random.default_rng(0)
+    T = sym.gravity_3r_hanging(rng.uniform(lo, hi, size=(16, 3)))
+    search = _run_search(LevelSetSearch(T, lo, hi, n_starts=8, max_iter=12, rng=rng), sym.gravity_3r_hanging)
+    rels = sym.analytic_primary_relations_3r_hanging()
+    found = {}
+    for key, kw in (('plain', {}), ('limits', {'lower': lo, 'upper': hi})):
+        res = sym.learn_primary_relations(search.level_sets(), snap_tol=0.05, rng=np.random.default_rng(1), **kw)
+        found[key] = [r for r in res.relations if r.exact]
+        assert all(any(a.same_map(r, 1e-6) for a in rels) for r in found[key])    # only true relations
+    assert len(found['plain']) == 1 and len(found['limits']) == 3

@@ -309,7 +309,8 @@ class SymmetryDiscoveryNode(Node):
         sets = self.sd.level_sets()
         snap = self.p['snap_tol'] or None
         res = sym.learn_primary_relations(sets, inlier_tol=self.p['inlier_tol'], snap_tol=snap,
-                                          rng=np.random.default_rng(self.p['seed']))
+                                          rng=np.random.default_rng(self.p['seed']),
+                                          lower=self.lower, upper=self.upper)
         self.result = res
         rels = list(res.relations)
         for raw, r in zip(res.raw, rels):

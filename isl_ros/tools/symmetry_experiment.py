@@ -120,7 +120,7 @@ def discover(robot, *, friction=0.0, n_targets=16, via_scale=1.0, step_duration=
             sd.observe(r.q, {'settled': 'settled', 'joint_limit': 'joint_limit'}.get(r.status, 'moving'))
     stats['wall_s'] = time.perf_counter() - t0
     sets = sd.level_sets()
-    res = sym.learn_primary_relations(sets, snap_tol=0.05)
+    res = sym.learn_primary_relations(sets, snap_tol=0.05, lower=spec.lower, upper=spec.upper)
     exact = [r for r in res.relations if r.exact]
     closure = [g for g in sym.close_group(exact) if not g.is_identity()] if exact else []
     analytic = ANALYTIC[robot]()
@@ -165,7 +165,7 @@ def discover_feedback(robot, *, n_targets=8, n_starts=6, max_iter=8, sst_samples
     stats['wall_s'] = time.perf_counter() - t0
     stats.update({k: search.counts[k] for k in ('converged', 'duplicate', 'abandoned')})
     sets = search.level_sets()
-    res = sym.learn_primary_relations(sets, snap_tol=0.05)
+    res = sym.learn_primary_relations(sets, snap_tol=0.05, lower=spec.lower, upper=spec.upper)
     exact = [r for r in res.relations if r.exact]
     closure = [g for g in sym.close_group(exact) if not g.is_identity()] if exact else []
     analytic = ANALYTIC[robot]()
