@@ -238,6 +238,20 @@ def test_learn_symmetries_in_process_smoke(tmp_path):
     assert int(m['run']['learner_status']['augmented_samples']) > 0
 
 
+def test_learn_symmetries_feedback_discovery_in_process(tmp_path):
+    import json
+    from isl_ros.tools import learn
+    out = tmp_path / 'run'
+    learn.main(['--robot', '2r', '--symmetries', '--discovery', 'feedback', '--in-process', '--max-samples', '40',
+                '--mode', 'direction_sampling', '--learner', 'trig', '--out', str(out), '--quiet',
+                '--sst-samples', '30', '--param', 'symmetry_discovery.n_targets:=4',
+                '--param', 'symmetry_discovery.feedback_starts:=5'])
+    m = json.loads((out / 'metrics.json').read_text())
+    info = m['run']['symmetries']
+    assert 'feedback' in info['source'] and info['count'] == 7           # the whole analytic 2R group
+    assert int(m['run']['learner_status']['augmented_samples']) > 0
+
+
 @pytest.mark.parametrize('bcts', [True, False])
 def test_babbler_explores_only_the_bcts_when_asked(ros_graph, bcts):
     """Direction Sampling with babbler.bcts: every target the babbler asks Ĝ for lies in the BCTS of

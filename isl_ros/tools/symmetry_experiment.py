@@ -258,10 +258,11 @@ def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None
             'dropped': drops, 'wall_s': time.perf_counter() - t0}
 
 
-def reduction_3r(budget, seed):
+def reduction_3r(budget, seed, discovered=None):
     """Reduction factor on the 3R: DS over the joint range without symmetries against DS in the
     BCTS restricted to the joint range with the 16 analytic relations (augmenting; for trig also
-    confining the basis).  Returns markdown lines."""
+    confining the basis), and with ``discovered`` relations (their group) where given.  Returns
+    markdown lines."""
     from isl_ros.tools.batch import domain_for
     spec = load_spec('3r')
     analytic = ANALYTIC['3r']()
@@ -285,11 +286,19 @@ def reduction_3r(budget, seed):
         none = learn_ds(learner, [], None, bb, cps, seed=seed, hyper=hyper[learner], robot='3r')
         out.append(f"| {learner} | none (whole range) | {bb} | {none['curve'][-1][1]:.4g} | - | - | 1 | 0 | "
                    f"{none['wall_s']:.1f} |")
-        conds = [('ANALYTIC 16 (upper bound), augmented, DS in the BCTS', False)]
+        conds = [('ANALYTIC 16 (upper bound), augmented, DS in the BCTS', analytic, region, False)]
         if learner == 'trig':
-            conds.append(('ANALYTIC 16 (upper bound), basis confined, DS in the BCTS', True))
-        for label, basis in conds:
-            r = learn_ds(learner, analytic, region, b, cps, seed=seed, hyper=hyper[learner], basis=basis,
+            conds.append(('ANALYTIC 16 (upper bound), basis confined, DS in the BCTS', analytic, region, True))
+        if discovered:
+            d_group = [g for g in sym.close_group(discovered) if not g.is_identity()]
+            d_region = domain_for(spec, sym.close_group(discovered))
+            conds.append((f'discovered by feedback ({len(d_group)} rel. in the closure), augmented, DS in its BCTS',
+                          d_group, d_region, False))
+            if learner == 'trig':
+                conds.append((f'discovered by feedback ({len(d_group)} rel.), basis confined, DS in its BCTS',
+                              d_group, d_region, True))
+        for label, rels, reg, basis in conds:
+            r = learn_ds(learner, rels, reg, b, cps, seed=seed, hyper=hyper[learner], basis=basis,
                          robot='3r')
             final = [c for c in r['curve'] if c[0] <= b][-1][1]
             E = final if learner == 'llm' else TRIG_THRESHOLD
@@ -562,7 +571,9 @@ def main(argv=None):
                          f"{red_s} | {na} | {100 * frac:.1f} % | {w:.1f} |")
     lines.append('')
     if not args.quick:
-        lines += reduction_3r(budget, args.seed)
+        fb3 = [sym.PrimaryRelation.from_dict(r) for r in fb['3r']['exact']] if fb.get('3r') else None
+        print('3R reduction runs ...', flush=True)
+        lines += reduction_3r(budget, args.seed, fb3)
 
     # (3) paper's DS row (llm, analytic relations, DS in the BCTS) and the no-sym run for comparison
     lines += ['## 3. Paper DS row (Sec. V-B: 3e5 samples, 82.197 % of the BCTS, 4.5 mm inside / 2.8 mm outside)',
