@@ -35,7 +35,7 @@ import numpy as np
 from isl_ros.symmetry import _key, angle_dist, sign_patterns, wrap_angle
 
 
-@dataclass
+@dataclass(eq=False)
 class _Start:
     q: np.ndarray                   # the configuration to hold next
     ff: np.ndarray                  # its feed-forward torque
@@ -44,6 +44,7 @@ class _Start:
     need_fd: bool = True            # probe a forward-difference Jacobian this round
     iters: int = 0
     state: str = 'active'           # active | converged | duplicate | abandoned
+    index: int = 0                  # which start of its job
 
 
 @dataclass
@@ -76,6 +77,7 @@ class LevelSetSearch:
         self.rng = rng if rng is not None else np.random.default_rng()
         self.results = [LevelSetResult(tau_star=t) for t in self.targets]
         self.static_samples = []    # every settled hold: an exact static pair (q_s, tau_s)
+        self.history = []           # (job index, start index, iteration, max |tau_s - Upsilon tau*|) per base hold
         self.counts = {'holds': 0, 'rounds': 0, 'converged': 0, 'duplicate': 0, 'abandoned': 0,
                        'not_settled': 0}
         self._jobs = [(i, u) for i in range(len(self.targets)) for u in self.upsilons]
@@ -96,7 +98,7 @@ class LevelSetSearch:
         self._roots = []
         Q0 = self.rng.uniform(self.lo, self.hi, size=(self.n_starts, self.n))
         # first holds have no model of G: the feed-forward is the goal torque itself
-        self._starts = [_Start(q=q, ff=self.goal.copy()) for q in Q0]
+        self._starts = [_Start(q=q, ff=self.goal.copy(), index=k) for k, q in enumerate(Q0)]
 
     @property
     def targets_done(self):
@@ -169,6 +171,7 @@ class LevelSetSearch:
             return
         q_s, t_s = base
         r = t_s - self.goal
+        self.history.append((self._job, s.index, s.iters, float(np.max(np.abs(r)))))
         if s.need_fd:
             dQ, dT = [], []
             for j in range(self.n):

@@ -181,7 +181,8 @@ def discover_feedback(robot, *, n_targets=8, n_starts=6, max_iter=8, sst_samples
             'closure': len(closure), 'analytic': len(analytic), 'analytic_in_range': len(reachable),
             'matched_analytic': [dict(upsilon=list(r.upsilon), A=r.A.astype(int).tolist(),
                                       d_over_pi=np.round(r.d / math.pi).astype(int).tolist()) for r in matched],
-            'reason': res.reason}
+            'reason': res.reason, 'level_sets': [{str(k): v.tolist() for k, v in s.items()} for s in sets],
+            'tau_star': [t.tolist() for t in search.targets], 'history': search.history}
 
 
 # ---------------------------------------------------------------------------- learning
@@ -392,6 +393,38 @@ def plot_discovery(d, path):
     plt.close(fig)
 
 
+def plot_feedback_discovery(d, path):
+    """Level-set points found by feedback (unstable ones too) and the Newton residuals that found them."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+    cols = plt.cm.tab10.colors
+    marks = {}
+    for i, s in enumerate(d['level_sets'][:6]):
+        for k, pts in s.items():
+            m = marks.setdefault(k, 'osD^vP*X'[len(marks) % 8])
+            pts = np.array(pts)
+            ax[0].plot(pts[:, 0], pts[:, 1], m, color=cols[i % 10], ms=6, mfc='none',
+                       label=f'Υ={k}' if i == 0 else None)
+    ax[0].set(xlabel='q1 [rad]', ylabel='q2 [rad]', xlim=(-math.pi, math.pi), ylim=(-math.pi, math.pi),
+              title=f"{d['robot']}: L'(Υτ*) found by Newton on PD holds (colour: τ*, marker: Υ)")
+    ax[0].legend(fontsize=7, loc='lower left')
+    runs = {}
+    for job, start, it, r in d['history']:
+        runs.setdefault((job, start), []).append((it, r))
+    for k, v in list(runs.items())[:60]:
+        v = np.array(v)
+        ax[1].semilogy(v[:, 0], v[:, 1], '-', lw=0.7, alpha=0.6)
+    ax[1].axhline(2e-3, color='k', ls='--', lw=0.8, label='feedback_tol')
+    ax[1].set(xlabel='Newton iteration', ylabel='max |G(q_s) − Υτ*| [Nm]',
+              title='residual per start (first 60 starts)')
+    ax[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def plot_bcts(bcts, runs, path):
     import matplotlib
     matplotlib.use('Agg')
@@ -498,6 +531,8 @@ def main(argv=None):
             lines.append(f"| {robot} | {d['n_targets']} | {st['holds']} | {st['converged']} / {st['duplicate']} / "
                          f"{st['abandoned']} | {d['n_points']} | {found} | {d['closure']} | {d['analytic']} | "
                          f"{d['analytic_in_range']} | {len(d['matched_analytic'])} | {st['wall_s']:.0f} |")
+            if robot == '2r':
+                plot_feedback_discovery(d, os.path.join(args.out, 'discovery_feedback_2r.png'))
             print(f"feedback discovery {robot}: {d['closure']} relations in the closure, "
                   f"{len(d['matched_analytic'])} of {d['analytic']} analytic ({st['wall_s']:.0f} s)", flush=True)
         lines.append('')
@@ -609,7 +644,8 @@ def main(argv=None):
     with open(os.path.join(args.out, 'results.json'), 'w') as f:
         json.dump({'discovery': [{k: v for k, v in d.items() if k not in ('level_sets', 'trajectories')}
                                  for d in disc],
-                   'feedback_discovery': fb,
+                   'feedback_discovery': {k: {kk: vv for kk, vv in v.items() if kk not in ('level_sets', 'history')}
+                                          for k, v in fb.items()},
                    'reduction': [dict(zip(('learner', 'relations', 'samples', 'rmse_at_budget', 'rmse_extended',
                                            'samples_to_reach_with', 'samples_to_reach_without', 'reduction',
                                            'augmented', 'bcts_cells_visited', 'wall_s'), t))
