@@ -121,3 +121,40 @@ def test_learn_discovery_feedback_configures_the_discovery_node():
     assert 'method' not in plain          # the node's default: Alg. 3 profiles
     with pytest.raises(SystemExit):
         learn.parse_args(['--robot', '3r', '--symmetries', '--discovery', 'magic', '--out', 'x'])
+
+
+@pytest.mark.parametrize('way', [['--in-process'], []], ids=['in-process', 'processes'])
+def test_learn_ctrl_c_reports_the_model_so_far(tmp_path, way):
+    """Ctrl-C while babbling: babbling stops, the model so far is evaluated and reported, exit code 130."""
+    import re
+    import signal
+    import time
+    out = tmp_path / 'run'
+    env = dict(os.environ, PYTHONUNBUFFERED='1', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    p = subprocess.Popen([sys.executable, '-m', 'isl_ros.tools.learn', '--robot', '2r', '--learner', 'trig',
+                          '--max-samples', '1000000', '--sst-samples', '30', '--out', str(out)] + way,
+                         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        lines, end = [], time.monotonic() + 120
+        while time.monotonic() < end:
+            line = p.stdout.readline()
+            lines.append(line)
+            m = re.search(r'babble\s+samples\s+(\d+)/', line)
+            if m and int(m.group(1)) >= 100:
+                break
+        else:
+            pytest.fail(''.join(lines[-20:]))
+        p.send_signal(signal.SIGINT)
+        rest, _ = p.communicate(timeout=90)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    text = ''.join(lines) + rest
+    assert p.returncode == 130, text[-3000:]
+    assert re.search(r'\[learn\] interrupted after \d+ samples', text), text[-3000:]
+    assert 'Traceback' not in text
+    m = json.loads((out / 'metrics.json').read_text())
+    assert m['run']['interrupted'] is True
+    assert 100 <= m['samples'] < 1000000
+    assert m['task_rmse_m'] < 1e-4, 'trig after 100+ samples'
+    assert (out / 'model.npz').exists() and (out / 'table.md').exists()

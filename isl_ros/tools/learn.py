@@ -16,6 +16,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -320,8 +321,27 @@ def run(args):
 
     domain_id = 1 + (os.getpid() % 100)
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain_id)
+    # Ctrl-C / SIGTERM set a flag (never an exception inside rclpy): while babbling, the first stops
+    # the run and the model so far is evaluated and reported; a second one, or one earlier, aborts
+    stop = {'count': 0}
+
+    def on_signal(signum, frame):
+        stop['count'] += 1
+
+    from rclpy.signals import SignalHandlerOptions
+    old_handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        old_handlers = {sg: signal.signal(sg, on_signal) for sg in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
     executor = EventsExecutor(context=ctx)
+
+    def spin(timeout=0.05, allowed=0):
+        """One executor slice; KeyboardInterrupt (at this safe point) once more than ``allowed`` stops came."""
+        if stop['count'] > allowed:
+            raise KeyboardInterrupt()
+        executor.spin_once(timeout_sec=timeout)
+        if stop['count'] > allowed:
+            raise KeyboardInterrupt()
     monitor_node = rclpy.create_node('learn_monitor', context=ctx)
     executor.add_node(monitor_node)
     monitor = Monitor(monitor_node, ev, targets, spec.n, eval_every, args.max_samples, args.quiet)
@@ -353,6 +373,7 @@ def run(args):
             procs.update(_start_processes(params, domain_id, args.out, remote))
 
     relation_info = None
+    interrupted = False
     t_start = time.monotonic()
     try:
         start(first)
@@ -361,7 +382,7 @@ def run(args):
         if symmetries:
             t_sym = time.monotonic()
             while monitor.relation_rows is None:
-                executor.spin_once(timeout_sec=0.05)
+                spin()
                 dead = [k for k, p in procs.items() if p.poll() is not None]
                 if dead:
                     raise SystemExit(f'node(s) {dead} exited early; see {args.out}/<node>.log')
@@ -369,7 +390,7 @@ def run(args):
                 # the node reports at 1 Hz: wait (briefly) for its final counts
                 t_done = time.monotonic()
                 while monitor.discovery.get('state') not in ('done', 'error') and time.monotonic() - t_done < 3.0:
-                    executor.spin_once(timeout_sec=0.05)
+                    spin()
                 relation_info = {'source': f'discovered (symmetry_discovery node, {args.discovery})',
                                  'discovery': dict(monitor.discovery)}
             relation_info.update({'count': int(len(monitor.relation_rows)), 'rows': monitor.relation_rows.tolist(),
@@ -383,28 +404,36 @@ def run(args):
         while not (subscribed_by(monitor_node, '/isl/predict_request', 'learner')
                    and published_by(monitor_node, '/isl/predict_reply', 'learner')
                    and monitor.pub_req.get_subscription_count() > 0):
-            executor.spin_once(timeout_sec=0.05)
+            spin()
             if time.monotonic() - t_wait > 30:
                 raise SystemExit(f'the learner node did not appear within 30 s; see {args.out}/learner.log')
         start(later)
         learner_node = next((nd for nd in nodes if nd.get_name() == 'learner'), None)
-        while not monitor.done:
+        while not monitor.done and not stop['count']:
             executor.spin_once(timeout_sec=0.05)
             dead = [k for k, p in procs.items() if p.poll() is not None]
-            if dead:
+            if dead and not stop['count']:
                 raise SystemExit(f'node(s) {dead} exited early; see {args.out}/<node>.log')
-        if monitor.final_eval_needed():
+        if stop['count']:
+            interrupted = True
+            print(f'[learn] interrupted after {len(monitor.samples)} samples: stopping and reporting the model '
+                  'so far (Ctrl-C again to abort)', flush=True)
+            babbler_node = next((nd for nd in nodes if nd.get_name() == 'babbler'), None)
+            if babbler_node is not None:
+                executor.remove_node(babbler_node)
+            _stop_processes({k: procs.pop(k) for k in ('babbler',) if k in procs})
+        if monitor.final_eval_needed() and not interrupted:
             monitor.next_eval = len(monitor.samples)
             while monitor.final_eval_needed() or monitor.pending_eval is not None:
                 if monitor.pending_eval is None:
                     monitor._request_eval()
-                executor.spin_once(timeout_sec=0.05)
+                spin()
         # the learner reports at 1 Hz: wait for a status that has seen every sample, so
         # metrics.json does not carry a stale snapshot
         t_status = time.monotonic()
         while int(monitor.learner.get('samples_applied', -1)) < len(monitor.samples) \
                 and time.monotonic() - t_status < 3.0:
-            executor.spin_once(timeout_sec=0.05)
+            spin(allowed=1)
         wall = time.monotonic() - t_start
         if learner_node is not None:
             learner_node.checkpoint()
@@ -417,6 +446,8 @@ def run(args):
         _stop_processes(procs)
         executor.shutdown()
         rclpy.try_shutdown(context=ctx)
+        for sg, h in old_handlers.items():
+            signal.signal(sg, h)
     from isl_ros.report import write_report
     metrics = write_report(args.out, spec, task, targets, ev, model_path, np.asarray(monitor.samples),
                            monitor.curve, monitor.sst_points,
@@ -424,17 +455,21 @@ def run(args):
                                      'arm_process': bool(args.arm_process),
                                      'learner': args.learner, 'mode': args.mode, 'seed': args.seed,
                                      'babbler': monitor.babbler, 'learner_status': monitor.learner,
-                                     'symmetries': relation_info})
+                                     'symmetries': relation_info, 'interrupted': interrupted})
     ev.close()
     return metrics
 
 
 def main(argv=None):
     args = parse_args(argv)
-    metrics = run(args)
+    try:
+        metrics = run(args)
+    except KeyboardInterrupt:
+        print('[learn] aborted', file=sys.stderr, flush=True)
+        return 130
     from isl_ros.report import format_table
     print(format_table(metrics))
-    return 0
+    return 130 if metrics.get('run', {}).get('interrupted') else 0
 
 
 if __name__ == '__main__':

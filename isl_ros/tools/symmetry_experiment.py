@@ -195,10 +195,12 @@ def error_grid(spec):
     return np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, spec.n)
 
 
-def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None, basis=False, robot='2r'):
+def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None, basis=False, robot='2r',
+             on_checkpoint=None):
     """Direction Sampling with a plain loop; samples augmented with ``relations`` (``basis``:
     instead, the trig basis is confined by them); targets restricted to ``region`` (None = whole
-    box).  Returns curve, model, visited q."""
+    box).  ``on_checkpoint(n, model, visited)`` is called at each checkpoint too.  Returns curve,
+    model, visited q."""
     spec = load_spec(robot)
     n = spec.n
     sim = ArmSim(spec)
@@ -224,6 +226,8 @@ def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None
                 n_aug[0] += len(Qa)
         if len(visited) in checkpoints:
             curve.append((len(visited), float(np.sqrt(np.mean((model.predict(grid) - G) ** 2)))))
+            if on_checkpoint is not None:
+                on_checkpoint(len(visited), model, visited)
 
     q_home = sim.settle(tau_home).q
     ex = SSTExploration(tau_home, np.minimum(spec.torque_limits, 50.0), step=0.1, rng=rng)
