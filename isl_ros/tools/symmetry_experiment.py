@@ -119,21 +119,24 @@ def discover(robot, *, friction=0.0, n_targets=16, via_scale=1.0, step_duration=
                 trajs[-1]['end'] = r.q.tolist()
             sd.observe(r.q, {'settled': 'settled', 'joint_limit': 'joint_limit'}.get(r.status, 'moving'))
     stats['wall_s'] = time.perf_counter() - t0
-    sets = sd.level_sets()
+    sim.close()
+    return dict(relations_found(robot, spec, sd.level_sets()), friction=friction, via_scale=via_scale,
+                stats=stats, trajectories=trajs)
+
+
+def relations_found(robot, spec, sets):
+    """Primary relations learned from level sets, their closure, and how they compare with the analytic set."""
     res = sym.learn_primary_relations(sets, snap_tol=0.05, lower=spec.lower, upper=spec.upper)
     exact = [r for r in res.relations if r.exact]
     closure = [g for g in sym.close_group(exact) if not g.is_identity()] if exact else []
     analytic = ANALYTIC[robot]()
     matched = [r for r in analytic if any(r.same_map(g, 1e-6) for g in closure)]
-    sim.close()
-    return {'robot': robot, 'friction': friction, 'via_scale': via_scale, 'stats': stats,
-            'n_points': int(sum(len(v) for s in sets for v in s.values())), 'n_targets': len(sets),
+    return {'robot': robot, 'n_points': int(sum(len(v) for s in sets for v in s.values())), 'n_targets': len(sets),
             'relations': [r.to_dict() for r in res.relations], 'exact': [r.to_dict() for r in exact],
             'closure': len(closure), 'analytic': len(analytic),
             'matched_analytic': [dict(upsilon=list(r.upsilon), A=r.A.astype(int).tolist(),
                                       d_over_pi=np.round(r.d / math.pi).astype(int).tolist()) for r in matched],
-            'reason': res.reason, 'level_sets': [{str(k): v.tolist() for k, v in s.items()} for s in sets],
-            'trajectories': trajs}
+            'reason': res.reason, 'level_sets': [{str(k): v.tolist() for k, v in s.items()} for s in sets]}
 
 
 def discover_feedback(robot, *, n_targets=8, n_starts=6, max_iter=8, sst_samples=80, seed=0):
@@ -164,25 +167,14 @@ def discover_feedback(robot, *, n_targets=8, n_starts=6, max_iter=8, sst_samples
         search.observe([o.q for o in out], [o.tau_applied for o in out], [o.status for o in out])
     stats['wall_s'] = time.perf_counter() - t0
     stats.update({k: search.counts[k] for k in ('converged', 'duplicate', 'abandoned')})
-    sets = search.level_sets()
-    res = sym.learn_primary_relations(sets, snap_tol=0.05, lower=spec.lower, upper=spec.upper)
-    exact = [r for r in res.relations if r.exact]
-    closure = [g for g in sym.close_group(exact) if not g.is_identity()] if exact else []
-    analytic = ANALYTIC[robot]()
-    matched = [r for r in analytic if any(r.same_map(g, 1e-6) for g in closure)]
     # analytic relations with any partner inside the joint range: what a search in the range can find
     Qr = rng.uniform(spec.lower, spec.upper, size=(5000, spec.n))
-    reachable = [r for r in analytic
+    reachable = [r for r in ANALYTIC[robot]()
                  if np.any(np.all((r.apply(Qr) >= spec.lower) & (r.apply(Qr) <= spec.upper), axis=1))]
     sim.close()
-    return {'robot': robot, 'method': 'feedback', 'stats': stats, 'n_targets': len(sets),
-            'n_points': int(sum(len(v) for s in sets for v in s.values())),
-            'relations': [r.to_dict() for r in res.relations], 'exact': [r.to_dict() for r in exact],
-            'closure': len(closure), 'analytic': len(analytic), 'analytic_in_range': len(reachable),
-            'matched_analytic': [dict(upsilon=list(r.upsilon), A=r.A.astype(int).tolist(),
-                                      d_over_pi=np.round(r.d / math.pi).astype(int).tolist()) for r in matched],
-            'reason': res.reason, 'level_sets': [{str(k): v.tolist() for k, v in s.items()} for s in sets],
-            'tau_star': [t.tolist() for t in search.targets], 'history': search.history}
+    return dict(relations_found(robot, spec, search.level_sets()), method='feedback', stats=stats,
+                analytic_in_range=len(reachable), tau_star=[t.tolist() for t in search.targets],
+                history=search.history)
 
 
 # ---------------------------------------------------------------------------- learning
