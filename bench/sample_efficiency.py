@@ -13,6 +13,9 @@ Variants (``--variants``):
   on the arm first; its settles are not learning samples and are reported
   separately), the learner exploiting the relations by augmenting samples
   (n_sym per sample) or by confining the trig basis (``relation_mode:=basis``);
+- ``feedback/augment``, ``feedback/basis``: ``learn --symmetries --discovery
+  feedback`` (Newton steps on PD holds; its holds are reported, not counted as
+  learning samples);
 - ``analytic/augment``, ``analytic/basis``: the robot's analytic primary set
   (2R: 8, 3R: 16) published instead of discovery -- an upper bound, not
   something the arm found (2R and 3R only).
@@ -49,6 +52,8 @@ VARIANTS = {
     'none': [],   # (every variant also gets COMMON)
     'discovered/augment': ['--symmetries', '--param', 'learner.relation_mode:=augment'],
     'discovered/basis': ['--symmetries', '--param', 'learner.relation_mode:=basis'],
+    'feedback/augment': ['--symmetries', '--discovery', 'feedback', '--param', 'learner.relation_mode:=augment'],
+    'feedback/basis': ['--symmetries', '--discovery', 'feedback', '--param', 'learner.relation_mode:=basis'],
     'analytic/augment': ['--symmetries', '--relations', 'analytic', '--param', 'learner.relation_mode:=augment'],
     'analytic/basis': ['--symmetries', '--relations', 'analytic', '--param', 'learner.relation_mode:=basis'],
 }
@@ -91,7 +96,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--learner', default='trig')
     ap.add_argument('--rows', nargs='*', default=list(TABLE1))
-    ap.add_argument('--variants', nargs='*', default=list(VARIANTS), choices=list(VARIANTS))
+    ap.add_argument('--variants', nargs='*', default=[v for v in VARIANTS if not v.startswith('feedback')],
+                    choices=list(VARIANTS),
+                    help='default: all but feedback/* (each of those runs a feedback discovery: ~1.5 min on '
+                         'the 2R, ~6 min on the 3R)')
     ap.add_argument('--every', type=int, default=0, help='learning-curve spacing; 0 = per robot (EVERY above)')
     ap.add_argument('--seeds', type=int, nargs='*', default=[0, 1, 2],
                     help='one run per seed; the table gives the median and the range')
@@ -130,7 +138,8 @@ def main(argv=None):
                     cmds.append(cmd)
                 needs.append(need if need is not None else 10 * budget)   # 'not reached' sorts last
                 disc = ((m.get('run', {}).get('symmetries') or {}).get('discovery') or {})
-                settles = disc.get('settled', '') if var.startswith('discovered') else ''
+                settles = (disc.get('settled', '') if var.startswith('discovered') else
+                           f"{disc.get('holds', '')} holds" if var.startswith('feedback') else '')
                 detail.append(f"| {name} | {var} | {seed} | {need if need is not None else f'> {budget}'} | "
                               f"{m['task_rmse_m']:.1e} / {m['test_task_rmse_m']:.1e} | "
                               f"{describe_relations(m) if var != 'none' else '-'} | {settles} | "

@@ -317,7 +317,7 @@ def test_feedback_discovery_finds_the_whole_analytic_2r_group(ros_graph):
     """method=feedback: Newton on PD holds finds the unstable partners too -> all 8 analytic relations."""
     from isl_ros.nodes.arm import ArmNode
     from isl_ros.nodes.symmetry_discovery import SymmetryDiscoveryNode
-    ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    arm = ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
     sd = ros_graph.add(SymmetryDiscoveryNode, parameters={
         'method': 'feedback', 'n_targets': 4, 'sst_samples': 30, 'sst_torque_box': [12.0, 2.0],
         'feedback_starts': 5})
@@ -333,6 +333,8 @@ def test_feedback_discovery_finds_the_whole_analytic_2r_group(ros_graph):
     for a in analytic:
         assert any(r.upsilon == a.upsilon and r.same_map(a) for r in rels), a
     assert sd.counts['holds'] > 0 and sd.sd.counts['converged'] > 0
+    q, qd = arm.sim.state()              # the arm is left at home, at rest, for whoever comes next
+    assert np.allclose(q, sd.q_home, atol=1e-3) and np.all(np.abs(qd) < 1e-3), (q, qd)
     # every hold is a measured static pair and never a joint-limit sample
     assert all(np.all(np.abs(q) < math.pi) for q, _ in sd.sd.static_samples)
 

@@ -346,7 +346,8 @@ class BabblerNode(Node):
 
     def _after_first_home(self, status, q, tau, clamped):
         if status != 'settled':
-            self.get_logger().error(f'tau_home does not hold the arm still ({status}); retrying')
+            self.get_logger().error(f'tau_home does not hold the arm still ({status}); retrying',
+                                    throttle_duration_sec=2.0)
             self._go_home(self._after_first_home)
             return
         self.q_home = q

@@ -267,7 +267,10 @@ class SymmetryDiscoveryNode(Node):
     def _discover_step(self):
         sd = self.sd
         if sd.done:
-            self._finish()
+            # leave the arm at home, at rest: a feedback search ends at an arbitrary (often
+            # unstable) hold, from which whoever comes next could not settle tau_home
+            self.state = 'final_home'
+            self._home(lambda *a: self._finish())
             return
         if self.p['method'] == 'feedback':
             self._feedback_step()
