@@ -50,7 +50,7 @@ def run(label, relations, region, budget, bcts, seed):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--samples', type=int, default=150000, help='real samples with symmetries')
+    ap.add_argument('--samples', type=int, default=150000, help='real samples with symmetries (0 = no such run)')
     ap.add_argument('--without', type=int, default=0, help='real samples of a run without symmetries (0 = none)')
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--out', default=os.path.join(HERE, 'results', 'ds_row_llm.md'))
@@ -63,7 +63,8 @@ def main(argv=None):
     print(f"feedback discovery: {len(rels)} relations ({len(fb['matched_analytic'])} of {fb['analytic']} analytic)",
           flush=True)
     bcts = sym.BCTS(rels, reference=se.BCTS_REFERENCE_2R)
-    runs = [('with symmetries', run('with', rels, bcts.contains, args.samples, bcts, args.seed))]
+    runs = [('with symmetries', run('with', rels, bcts.contains, args.samples, bcts, args.seed))] \
+        if args.samples else []
     if args.without:
         runs.append(('without symmetries', run('without', [], None, args.without, bcts, args.seed)))
     lines = ['# The DS row with the LLM at long budgets (bench/ds_row_llm.py)', '', f'Machine: {machine()}.', '',
