@@ -12,6 +12,9 @@ Event-driven shell around :class:`isl_ros.symmetry.SymmetryDiscovery` and
    back to Upsilon tau* (one ``/arm/step_request`` message per profile), then a settle
    request with Upsilon tau*; settled configurations go into L'(Upsilon tau*);
    a joint-limit hit -> home, next profile;
+   (``method:=feedback`` instead: Newton steps on PD holds find the members of every
+   L(Upsilon tau*) in the joint range, unstable ones too -- :mod:`isl_ros.level_set_search`;
+   all holds of a round in one ``/arm/hold_request`` message; the arm is held home at the end);
 4. primary relations by multiple linear regression over all tau*, snapped to integer A /
    multiples of pi where within ``snap_tol``, checked, published latched on
    ``/isl/primary_relations`` (an empty set if nothing was found, with the reason logged
