@@ -350,3 +350,21 @@ def test_feedback_discovery_bad_limits_stop_the_node_idle(ros_graph):
         'method': 'feedback', 'joint_lower': [1.0, 1.0, 1.0], 'sst_samples': 10})
     assert ros_graph.spin_until(lambda: sd.state == 'error', 20), sd.state
     assert 'joint_lower' in sd.reason
+
+
+def test_discovery_gives_up_on_an_arm_that_rejects_its_holds_and_publishes_an_empty_set(ros_graph):
+    """Joint limits wider than the arm's: the arm rejects every hold; discovery gives up, learning can go on."""
+    from isl_ros.nodes.arm import ArmNode
+    from isl_ros.nodes.symmetry_discovery import SymmetryDiscoveryNode
+    arm = ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    sd = ros_graph.add(SymmetryDiscoveryNode, parameters={
+        'method': 'feedback', 'n_targets': 2, 'sst_samples': 10, 'sst_torque_box': [12.0, 2.0],
+        'joint_lower': [-4.0], 'joint_upper': [4.0], 'reply_timeout': 0.3, 'max_resends': 2})
+    got = []
+    late = ros_graph.node('late_gu')
+    late.create_subscription(Float64MultiArray, '/isl/primary_relations',
+                             lambda m: got.append(decode_rows(m, sym.RELATIONS_SCHEMA)), LATCHED)
+    assert ros_graph.spin_until(lambda: sd.state == 'error' and got, 60), (sd.state, sd.counts)
+    assert got[0].shape[0] == 0 and 'joint_lower' in sd.reason
+    assert sd.counts['resent'] == 2
+    assert arm.rejects.total > 0                    # the arm said why, on its side
