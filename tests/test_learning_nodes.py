@@ -230,3 +230,18 @@ def test_learner_process_killed_with_sigkill_resumes_from_checkpoint(ros_graph, 
             proc.wait(10)
         except subprocess.TimeoutExpired:
             proc.kill()
+
+
+def test_babbler_recovers_an_arm_left_against_a_joint_limit(ros_graph):
+    """The arm was left where tau_home runs it into a limit: the babbler resets it home and goes on."""
+    from isl_ros.nodes.arm import ArmNode
+    from isl_ros.nodes.babbler import BabblerNode
+    arm = ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    arm.sim.reset(np.array([3.0, 0.0]))        # from here zero torque swings it into q1 = +pi
+    trig_learner(ros_graph)
+    babbler = ros_graph.add(BabblerNode, parameters={
+        'goals': [-2.2, 1.3, -2.0, 1.0], 'n_joints': 2, 'max_samples': 5, 'sst_samples': 10,
+        'sst_torque_box': [20.0, 8.0], 'seed': 1})
+    assert ros_graph.spin_until(lambda: babbler.q_home is not None, 30), (babbler.state, babbler.counts)
+    assert babbler.counts['homed'] >= 1
+    assert np.allclose(babbler.q_home, [-np.pi / 2, 0.0], atol=1e-3)

@@ -344,7 +344,21 @@ class BabblerNode(Node):
     def _go_home(self, then):
         self._settle(self.tau_home, then)
 
+    def _retry_first_home(self):
+        """One-shot: half a second after the reset (a different topic, so give the arm time to take it)."""
+        self.destroy_timer(self._retry_timer)
+        self._go_home(self._after_first_home)
+
     def _after_first_home(self, status, q, tau, clamped):
+        if status == 'joint_limit':
+            # the arm rests against a limit (left there by an earlier client): from there tau_home
+            # cannot bring it back, so ask the arm to reset to its own home, then settle again
+            self.get_logger().error('tau_home ran the arm into a joint limit; resetting the arm to its home '
+                                    'and settling again', throttle_duration_sec=2.0)
+            self.counts['homed'] += 1
+            self.pub_reset.publish(Float64MultiArray())
+            self._retry_timer = self.create_timer(0.5, self._retry_first_home)
+            return
         if status != 'settled':
             self.get_logger().error(f'tau_home does not hold the arm still ({status}); retrying',
                                     throttle_duration_sec=2.0)
