@@ -145,7 +145,7 @@ class LevelSetSearch:
             return
         if self._rows is None:
             self.next_holds()
-        Q_t, _, rows = self._rows
+        rows = self._rows[2]
         Q_s = np.asarray(Q_s, dtype=float).reshape(-1, self.n)
         T_s = np.asarray(T_s, dtype=float).reshape(-1, self.n)
         if len(Q_s) != len(rows) or len(T_s) != len(rows) or len(statuses) != len(rows):
