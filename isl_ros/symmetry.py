@@ -321,6 +321,11 @@ class SymmetryDiscovery:
             if not self.done:
                 self._state = 'home'
 
+    @property
+    def targets_done(self):
+        """Target torques whose profiles are all finished."""
+        return max(0, len(self.results) - (0 if self.done else 1))
+
     def remaining_profile(self):
         """The torques of the pending profile still to be applied ((m, n); empty unless applying).
 

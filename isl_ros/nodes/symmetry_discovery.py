@@ -386,8 +386,7 @@ class SymmetryDiscoveryNode(Node):
         kv = dict(self.counts)
         sd = self.sd
         kv.update({'state': self.state, 'rejected': self.rejects.total,
-                   'targets_done': 0 if sd is None else (sd.targets_done if hasattr(sd, 'targets_done') else
-                                                         max(0, len(sd.results) - (0 if sd.done else 1))),
+                   'targets_done': 0 if sd is None else sd.targets_done,
                    'level_set_points': 0 if sd is None else sum(len(v) for r in sd.results
                                                                 for v in r.level_sets.values()),
                    'relations': -1 if self.published is None else len(self.published),
