@@ -101,6 +101,16 @@ def direction_weight(q_star_t, q_star_prev, q_plus_t, q_plus_prev, eps=1e-9):
     return 0.5 * (1.0 + cos)
 
 
+def _goal_array(goals, n_joints=None):
+    """Q* as a finite (n_goals >= 1, n_joints) float array (a copy), or ValueError."""
+    goals = np.array(goals, dtype=float)
+    if goals.ndim != 2 or goals.shape[0] < 1 or (n_joints is not None and goals.shape[1] != n_joints):
+        raise ValueError(f"goals must have shape (n_goals, {n_joints or 'n_joints'}), got {goals.shape}")
+    if not np.all(np.isfinite(goals)):
+        raise ValueError('goals contain NaN or infinite values')
+    return goals
+
+
 class GoalSelector:
     """Goals of Q* in a fresh random order per iteration (Alg. 1 l. 3-4); q_home with probability p_home.
 
@@ -110,11 +120,7 @@ class GoalSelector:
     """
 
     def __init__(self, goals, q_home, p_home=1e-4, n_iterations=None, rng=None):
-        self.goals = np.asarray(goals, dtype=float)
-        if self.goals.ndim != 2 or self.goals.shape[0] < 1:
-            raise ValueError(f'goals must have shape (n_goals, n_joints), got {self.goals.shape}')
-        if not np.all(np.isfinite(self.goals)):
-            raise ValueError('goals contain NaN or infinite values')
+        self.goals = _goal_array(goals)
         self.q_home = _vec(q_home, self.goals.shape[1], 'q_home')
         self.p_home = float(p_home)
         if not (0 <= self.p_home <= 1):
@@ -126,12 +132,7 @@ class GoalSelector:
 
     def set_goals(self, goals):
         """Replace Q* (same joints); the current iteration restarts with the new set."""
-        goals = np.asarray(goals, dtype=float)
-        if goals.ndim != 2 or goals.shape[0] < 1 or goals.shape[1] != self.goals.shape[1]:
-            raise ValueError(f'goals must have shape (n_goals, {self.goals.shape[1]}), got {goals.shape}')
-        if not np.all(np.isfinite(goals)):
-            raise ValueError('goals contain NaN or infinite values')
-        self.goals = goals.copy()
+        self.goals = _goal_array(goals, self.goals.shape[1])
         self._order = []
 
     def next_goal(self):

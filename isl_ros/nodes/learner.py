@@ -370,7 +370,7 @@ class LearnerNode(Node):
             return
         from isl_ros.learners.trig import relation_subspaces
         for rel in self.relations_obj:
-            if any(rel.same_map(b) and rel.upsilon == b.upsilon for b in self.basis_relations):
+            if any(rel.same_map(b) for b in self.basis_relations):     # same Upsilon, A, d
                 continue
             why = None
             if not rel.exact:
