@@ -20,14 +20,16 @@ the next target is the last settled configuration and a new direction is drawn.
 """
 import numpy as np
 
-from .goal_babbling import SETTLED, ExploratoryNoise, Sample, _vec, direction_weight, explore_torque
+from .goal_babbling import (SETTLED, ExploratoryNoise, Sample, _vec, check_sst_margin, direction_weight,
+                            explore_torque, grow_sst)
 
 
 class DirectionSampling:
     """Ask/tell state machine of Alg. 2: ``next_target()``, ``command(tau_hat)``, ``observe(q_plus, status)``."""
 
     def __init__(self, q_home, tau_home, lower, upper, epsilon=0.05, weights=None, p_home=1e-4,
-                 noise=None, sst=None, rng=None, max_samples=None, region=None, project=None):
+                 noise=None, sst=None, rng=None, max_samples=None, region=None, project=None,
+                 sst_margin=0.0):
         self.q_home = np.asarray(q_home, dtype=float)
         n = self.q_home.shape[0] if self.q_home.ndim == 1 else -1
         self.q_home = _vec(q_home, n, 'q_home')
@@ -49,9 +51,11 @@ class DirectionSampling:
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self.noise = noise if noise is not None else ExploratoryNoise(n, scale_A=0.0, scale_b=0.0, rng=self.rng)
         self.sst = sst
+        self.sst_margin = check_sst_margin(sst_margin)
         self.max_samples = None if max_samples is None else int(max_samples)
         self.set_region(region, project)
         self.counters = {'targets': 0, 'samples': 0, 'dropped_limit': 0, 'moved_to_sst': 0,
+                         'beyond_sst': 0, 'sst_grown': 0,
                          'returns': 0, 'directions': 0, 'projected': 0}
         self.going_home = False
         self.finished = False
@@ -142,7 +146,7 @@ class DirectionSampling:
         if self.q_star is None:
             raise RuntimeError('command() needs a target: call next_target() first')
         tau_plus, moved = explore_torque(_vec(tau_hat, self.n_joints, 'tau_hat'), self.q_star, self.noise,
-                                         self.sst, self.counters)
+                                         self.sst, self.counters, self.sst_margin)
         self.tau_plus = tau_plus
         return tau_plus.copy(), moved
 
@@ -153,6 +157,8 @@ class DirectionSampling:
         q_plus = _vec(q_plus, self.n_joints, 'q_plus')
         q_star, tau_plus = self.q_star, self.tau_plus
         self.q_star = self.tau_plus = None
+        if self.sst_margin:
+            self.sst = grow_sst(self.sst, tau_plus, status, self.counters)
         if status != SETTLED:
             self.counters['dropped_limit'] += 1
             self._return_to = self.q_plus_prev.copy()    # back to the last settled configuration

@@ -148,18 +148,40 @@ class GoalSelector:
         return goal, False
 
 
-def explore_torque(tau_hat, q_star, noise, sst, counters):
+def explore_torque(tau_hat, q_star, noise, sst, counters, sst_margin=0.0):
     """Eq. 1 plus Alg. 1 l. 15-17: tau+ = tau_hat + sigma(q*, t), replaced by the nearest
     SST vertex if outside the SST; advances the noise and counts ``moved_to_sst``.
-    Returns (tau_plus, moved_to_sst)."""
+    ``sst_margin`` > 0: a tau+ at most that far outside (:meth:`SST.outside_by`, in spans) is
+    applied as it is, to probe whether the SST reaches further (counted ``beyond_sst``; the
+    caller grows the estimate if it settles, :func:`grow_sst`).  Returns (tau_plus, moved_to_sst)."""
     tau_plus = tau_hat + noise(q_star)
     noise.step()
     moved = False
     if sst is not None:
+        if sst_margin > 0 and not sst.contains(tau_plus) and sst.outside_by(tau_plus) <= sst_margin:
+            counters['beyond_sst'] += 1
+            return tau_plus, False
         tau_plus, moved = sst.project(tau_plus)
         if moved:
             counters['moved_to_sst'] += 1
     return tau_plus, moved
+
+
+def check_sst_margin(sst_margin):
+    """``sst_margin`` as a float >= 0 (spans of the SST estimate); ValueError otherwise."""
+    m = float(sst_margin)
+    if not (np.isfinite(m) and m >= 0):
+        raise ValueError(f'sst_margin must be a finite number >= 0, got {sst_margin!r}')
+    return m
+
+
+def grow_sst(sst, tau_plus, status, counters):
+    """The SST estimate after tau+ was applied: extended by tau+ if it lay outside and the arm
+    settled (a settled torque is a static torque, paper Sec. IV), else unchanged."""
+    if sst is None or status != 'settled' or sst.contains(tau_plus):
+        return sst
+    counters['sst_grown'] += 1
+    return sst.extended(tau_plus[None])
 
 
 class GoalBabbling:
@@ -169,8 +191,10 @@ class GoalBabbling:
     output); ``L`` intermediate targets per path; ``p_home``; ``noise`` an
     :class:`ExploratoryNoise` (default: scales 0 -> no exploration); ``sst``
     an optional :class:`isl_ros.sst.SST`; ``rng``; ``n_iterations`` (None:
-    endless).  The arm is assumed to start at q_home (call :meth:`reset`
-    otherwise).
+    endless); ``sst_margin`` (spans, default 0 = Alg. 1 as in the paper): a
+    noisy torque at most that far outside the SST estimate is applied as it is,
+    and the estimate grows by it if the arm settles (:func:`explore_torque`).
+    The arm is assumed to start at q_home (call :meth:`reset` otherwise).
 
     A non-settled observation (e.g. status 'limit': a joint limit was hit) is
     dropped -- no sample is returned, ``counters['dropped_limit']`` counts it --
@@ -179,7 +203,7 @@ class GoalBabbling:
     """
 
     def __init__(self, goals, q_home, tau_home, L=10, p_home=1e-4, noise=None, sst=None, rng=None,
-                 n_iterations=None):
+                 n_iterations=None, sst_margin=0.0):
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self.selector = GoalSelector(goals, q_home, p_home, n_iterations, self.rng)
         self.n_joints = self.selector.goals.shape[1]
@@ -193,7 +217,9 @@ class GoalBabbling:
         if self.noise.n_joints != self.n_joints:
             raise ValueError('noise has another number of joints than the goals')
         self.sst = sst
-        self.counters = {'targets': 0, 'samples': 0, 'dropped_limit': 0, 'moved_to_sst': 0}
+        self.sst_margin = check_sst_margin(sst_margin)
+        self.counters = {'targets': 0, 'samples': 0, 'dropped_limit': 0, 'moved_to_sst': 0,
+                         'beyond_sst': 0, 'sst_grown': 0}
         self.going_home = False
         self.finished = False
         self.reset(self.q_home)
@@ -243,7 +269,7 @@ class GoalBabbling:
         if self.q_star is None:
             raise RuntimeError('command() needs a target: call next_target() first')
         tau_plus, moved = explore_torque(_vec(tau_hat, self.n_joints, 'tau_hat'), self.q_star, self.noise,
-                                         self.sst, self.counters)
+                                         self.sst, self.counters, self.sst_margin)
         self.tau_plus = tau_plus
         return tau_plus.copy(), moved
 
@@ -257,6 +283,8 @@ class GoalBabbling:
         q_plus = _vec(q_plus, self.n_joints, 'q_plus')
         q_star, tau_plus = self.q_star, self.tau_plus
         self.q_star, self.tau_plus = None, None
+        if self.sst_margin:
+            self.sst = grow_sst(self.sst, tau_plus, status, self.counters)
         if status != SETTLED:
             self.counters['dropped_limit'] += 1
             self.q_star_prev = q_plus.copy()     # the home path starts where the arm is

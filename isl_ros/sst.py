@@ -6,6 +6,17 @@ convex hull of the triangulation.  A commanded torque outside it is replaced by
 the nearest vertex of the hull (Alg. 1 line 16: the nearest tau_m of the
 estimated boundary).  For a single joint the SST is the interval
 [min, max] of the samples and its vertices are the two ends.
+
+The estimate can grow while the arm learns (paper Sec. IV: the observed data
+"update the estimates of the SST"): :meth:`SST.outside_by` says how far a
+torque lies outside the hull, in units of the estimate's per-joint span, and
+:meth:`SST.extended` is the estimate with more valid torques.  A babbler that
+applies a torque a little outside (``sst_margin``) and sees it settle learns
+that the SST reaches further (``goal_babbling.explore_torque``).  This matters
+at the SST's boundary: there dG/dq becomes singular (the stability boundary
+folds the map), so configurations a distance delta inside the stable region
+need torques only about delta^2 inside the SST's boundary, and a hull of
+sampled torques cuts them off.
 """
 import numpy as np
 from scipy.spatial import Delaunay, QhullError, cKDTree
@@ -51,6 +62,31 @@ class SST:
             fact = float(np.prod(np.arange(1, m + 1)))
             self.volume = float(np.abs(np.linalg.det(edges)).sum() / fact)
         self._tree = cKDTree(self.vertices)
+        self.span = np.maximum(np.ptp(U, axis=0), 1e-12)
+        self._facets = None
+
+    def outside_by(self, tau):
+        """How far tau lies outside the hull, in units of the per-joint span of the samples
+        (0 inside): the largest facet violation of the span-normalised hull, i.e. the distance
+        to the hull for a point beyond one facet and a lower bound beyond a vertex.  Float or
+        array for rows."""
+        T, single = self._as_rows(tau)
+        Z = T / self.span
+        if self._tri is None:
+            lo, hi = self.vertices[0, 0] / self.span[0], self.vertices[1, 0] / self.span[0]
+            d = np.maximum(np.maximum(lo - Z[:, 0], Z[:, 0] - hi), 0.0)
+        else:
+            if self._facets is None:
+                from scipy.spatial import ConvexHull
+                self._facets = ConvexHull(self.points / self.span).equations      # (F, m+1), unit normals
+            F = self._facets
+            d = np.maximum((Z @ F[:, :-1].T + F[:, -1]).max(axis=1), 0.0)
+        return float(d[0]) if single else d
+
+    def extended(self, points):
+        """A new estimate from these samples plus more valid torques ``points`` (rows)."""
+        P = np.atleast_2d(np.asarray(points, dtype=float))
+        return SST(np.vstack([self.points, P]))
 
     def _as_rows(self, tau):
         T = np.asarray(tau, dtype=float)

@@ -168,7 +168,8 @@ def test_goal_babbling_cycle_paths_counters_and_sst():
     s = gb.observe([0.4, 0.0])                        # did not move although intended
     assert s.weight == 0.0
     assert gb.next_target() is None and gb.finished
-    assert gb.counters == {'targets': 2, 'samples': 2, 'dropped_limit': 0, 'moved_to_sst': 1}
+    assert gb.counters == {'targets': 2, 'samples': 2, 'dropped_limit': 0, 'moved_to_sst': 1, 'beyond_sst': 0,
+                           'sst_grown': 0}
 
 
 def test_goal_babbling_limit_hit_drops_sample_and_goes_home():
@@ -294,3 +295,31 @@ def test_goal_babbling_set_goals_replaces_q_star():
     assert {tuple(np.round(g, 6)) for g in new} <= seen
     with pytest.raises(ValueError):
         gb.set_goals(np.zeros((1, 3)))
+
+
+def test_sst_margin_applies_torques_just_outside_and_grows_the_sst_when_they_settle():
+    """sst_margin > 0: a noisy torque a little outside the estimate is applied unchanged; if the
+    arm settles the estimate grows by it, if not it stays; far outside still goes to a vertex."""
+    from isl_ros.direction_sampling import DirectionSampling
+    from isl_ros.sst import SST
+    sst = SST([[-1, -1], [1, -1], [1, 1], [-1, 1]])
+    ds = DirectionSampling([0.0, 0.0], [0.0, 0.0], [-3, -3], [3, 3], sst=sst, rng=0, sst_margin=0.1)
+    ds.next_target()
+    tau, moved = ds.command([1.1, 0.0])                   # 0.05 spans outside
+    assert not moved and np.allclose(tau, [1.1, 0.0]) and ds.counters['beyond_sst'] == 1
+    ds.observe([0.01, 0.0], 'settled')
+    assert ds.sst.contains([1.05, 0.0]) and ds.counters['sst_grown'] == 1
+    ds.next_target()
+    ds.command([0.0, 1.15])
+    ds.observe([0.0, 0.0], 'joint_limit')                 # did not hold: the estimate stays
+    assert not ds.sst.contains([0.0, 1.1]) and ds.counters['sst_grown'] == 1
+    ds.next_target()
+    tau, moved = ds.command([3.0, 0.0])                   # far outside: nearest vertex, as in Alg. 1
+    assert moved and ds.sst.contains(tau)
+    plain = DirectionSampling([0.0, 0.0], [0.0, 0.0], [-3, -3], [3, 3], sst=sst, rng=0)
+    plain.next_target()
+    assert plain.command([1.1, 0.0])[1]                   # default margin 0: the paper's projection
+    with pytest.raises(ValueError, match='sst_margin'):
+        DirectionSampling([0.0, 0.0], [0.0, 0.0], [-3, -3], [3, 3], sst=sst, sst_margin=-0.1)
+    with pytest.raises(ValueError, match='sst_margin'):
+        GoalBabbling([[1.0, 1.0]], [0.0, 0.0], [0.0, 0.0], sst=sst, sst_margin=float('nan'))

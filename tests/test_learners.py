@@ -44,6 +44,62 @@ def test_llm_learns_smooth_function_from_stream():
     assert 20 <= llm.n_prototypes <= 60
 
 
+def test_llm_rls_fits_an_affine_map_exactly_where_the_gradient_does_not():
+    """One prototype, an affine target: the RLS local fit is the least-squares solution (exact);
+    the paper's gradient step after the same samples is still off."""
+    rng = np.random.default_rng(1)
+    X = rng.uniform(-0.1, 0.1, (40, 2))
+    Y = X @ np.array([[2.0, -1.0], [0.5, 3.0]]) + np.array([1.0, -2.0])
+    rls = LocalLinearMap(2, radius=10.0, sigma=0.1, local_fit='rls', rls_prior=1e4).partial_fit(X, Y)
+    grad = LocalLinearMap(2, radius=10.0, sigma=0.1, learning_rate=0.5, matrix_rate=1.0).partial_fit(X, Y)
+    assert rls.n_prototypes == grad.n_prototypes == 1
+    Xt = rng.uniform(-0.1, 0.1, (50, 2))
+    Yt = Xt @ np.array([[2.0, -1.0], [0.5, 3.0]]) + np.array([1.0, -2.0])
+    assert np.max(np.abs(rls.predict(Xt) - Yt)) < 1e-4
+    assert np.max(np.abs(grad.predict(Xt) - Yt)) > 1e-3
+
+
+def test_llm_rls_is_far_more_accurate_on_the_2r_gravity_from_a_random_walk():
+    """Babbling streams are walks, not i.i.d. draws: the gradient's running averages are dragged
+    along the walk, the RLS fits are not (3000 samples: about 9x apart)."""
+    rng = np.random.default_rng(2)
+    x, X = np.zeros(2), []
+    for _ in range(3000):                                 # reflecting random walk in [-0.5, 0.5]^2
+        x = x + 0.02 * rng.standard_normal(2)
+        x = np.where(np.abs(x) > 0.5, np.sign(x) - x, x)
+        X.append(x.copy())
+    X = np.array(X)
+    kw = dict(radius=0.1, tau_home=[0.0, 0.0], max_prototypes=5000)
+    rls = LocalLinearMap(2, local_fit='rls', **kw).partial_fit(X, G2R(X))
+    grad = LocalLinearMap(2, learning_rate=0.8, matrix_rate=1.0, rate_decay=300.0, **kw).partial_fit(X, G2R(X))
+    Xt = X[rng.choice(len(X), 500)]
+    e_rls, e_grad = (np.sqrt(np.mean((m.predict(Xt) - G2R(Xt)) ** 2)) for m in (rls, grad))
+    assert e_rls < 0.3 * e_grad and e_rls < 6e-3, (e_rls, e_grad)
+
+
+def test_llm_rls_save_load_continues_identically_and_checks_its_parameters(tmp_path):
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-1, 1, (200, 2))
+    model = LocalLinearMap(2, radius=0.3, local_fit='rls', forgetting=0.999).partial_fit(X, G2R(X))
+    assert model.precisions_.shape == (model.n_prototypes, 3, 3)
+    model.save(tmp_path / 'm.npz')
+    loaded = load_learner(tmp_path / 'm.npz')
+    assert loaded.get_params() == model.get_params()
+    X2 = rng.uniform(-1, 1, (50, 2))
+    for m in (model, loaded):
+        m.partial_fit(X2, G2R(X2))
+    np.testing.assert_array_equal(loaded.predict(X2), model.predict(X2))
+    # a gradient model's file loaded as rls starts its RLS from the prior (no precisions stored)
+    grad = LocalLinearMap(2, radius=0.3).partial_fit(X, G2R(X))
+    grad.save(tmp_path / 'g.npz')
+    arrays = dict(np.load(tmp_path / 'g.npz'))
+    assert arrays['precisions'].shape == (0, 3, 3)
+    for bad, match in (({'local_fit': 'newton'}, 'local_fit'), ({'local_fit': 'rls', 'rls_prior': 0.0}, 'rls_prior'),
+                       ({'local_fit': 'rls', 'forgetting': 1.5}, 'forgetting'), ({'rls_cutoff': 1.0}, 'rls_cutoff')):
+        with pytest.raises(ValueError, match=match):
+            LocalLinearMap(2, **bad)
+
+
 def test_llm_starts_at_tau_home_and_inserts_by_radius():
     llm = LocalLinearMap(2, radius=0.5, tau_home=[1.0, 2.0])
     np.testing.assert_array_equal(llm.predict(np.random.default_rng(0).normal(size=(5, 2))),

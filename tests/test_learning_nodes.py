@@ -159,7 +159,8 @@ def test_unreadable_or_foreign_model_is_moved_aside_not_lost(ros_graph, tmp_path
 @pytest.mark.parametrize('node, name, value', [
     ('learner', 'learner', 'gp'), ('learner', 'radius', -1.0), ('learner', 'forgetting', 2.0),
     ('babbler', 'mode', 'random'), ('babbler', 'goals', [0.1, 0.2, 0.3]), ('babbler', 'L', 0),
-    ('babbler', 'sst_torque_box', [-1.0]),
+    ('babbler', 'sst_torque_box', [-1.0]), ('learner', 'local_fit', 'newton'), ('learner', 'rls_prior', 0.0),
+    ('babbler', 'sst_margin', -0.5),
 ])
 def test_bad_parameters_stop_the_node_naming_the_parameter(ros_graph, node, name, value):
     from isl_ros.nodes.babbler import BabblerNode
@@ -193,6 +194,26 @@ def test_live_graph_learns_the_2r_with_trig(ros_graph):
     gt = GroundTruth(spec)
     err = np.abs(learner.model.predict(goals) - gt.gravity_torque(goals)).max()
     assert err < 1e-3, f'trig should be (nearly) exact after 60 samples, error {err} Nm'
+
+
+def test_live_graph_llm_rls_and_a_growing_sst(ros_graph):
+    """Direction Sampling with sst_margin: noisy torques just outside the SST estimate are applied,
+    the settled ones grow the babbler's estimate; the LLM learns with local_fit:=rls."""
+    from isl_ros.nodes.arm import ArmNode
+    from isl_ros.nodes.babbler import BabblerNode
+    ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 1.0})
+    learner = ros_graph.add(LearnerNode, parameters={'learner': 'llm', 'n_joints': 2, 'checkpoint_period': 0.0,
+                                                     'local_fit': 'rls', 'radius': 0.1})
+    babbler = ros_graph.add(BabblerNode, parameters={
+        'mode': 'direction_sampling', 'n_joints': 2, 'max_samples': 300, 'sst_samples': 20,
+        'sst_torque_box': [20.0, 8.0], 'sst_margin': 0.05, 'noise_amplitude': 0.03, 'seed': 2})
+    assert ros_graph.spin_until(lambda: babbler.state == 'done', 180), babbler.counts
+    assert ros_graph.spin_until(lambda: learner.samples_applied == babbler.counts['samples'], 10)
+    assert learner.model.local_fit == 'rls' and learner.model.precisions_.shape[0] == learner.model.n_prototypes
+    c = babbler.scheme.counters
+    assert c['beyond_sst'] > 0 and c['sst_grown'] > 0, c
+    assert len(babbler.scheme.sst.points) == len(babbler.sst.points) + c['sst_grown']
+    assert babbler.scheme.sst.volume > babbler.sst.volume
 
 
 def test_learner_process_killed_with_sigkill_resumes_from_checkpoint(ros_graph, tmp_path):

@@ -68,3 +68,16 @@ def test_bad_query():
         s.contains([1.0, 2.0, 3.0])
     with pytest.raises(ValueError):
         s.project([np.nan, 0.0])
+
+
+def test_outside_by_is_the_span_normalised_distance_and_extended_grows():
+    s = SST([[0, 0], [2, 0], [2, 4], [0, 4]])            # spans 2 and 4
+    assert s.outside_by([1.0, 2.0]) == 0.0
+    assert s.outside_by([2.2, 2.0]) == pytest.approx(0.1)   # 0.2 beyond a facet of a span-2 joint
+    assert s.outside_by([1.0, 4.4]) == pytest.approx(0.1)   # 0.4 beyond, span 4
+    np.testing.assert_allclose(s.outside_by([[1, 1], [-1, 2]]), [0.0, 0.5])
+    t = s.extended([[2.2, 2.0]])
+    assert t.contains([2.1, 2.0]) and not s.contains([2.1, 2.0])
+    assert len(t.points) == len(s.points) + 1 and t.outside_by([2.2, 2.0]) == 0.0
+    one = SST([[0.0], [2.0]])
+    assert one.outside_by([2.5]) == pytest.approx(0.25) and one.outside_by([1.0]) == 0.0

@@ -158,3 +158,34 @@ def test_learn_ctrl_c_reports_the_model_so_far(tmp_path, way):
     assert 100 <= m['samples'] < 1000000
     assert m['task_rmse_m'] < 1e-4, 'trig after 100+ samples'
     assert (out / 'model.npz').exists() and (out / 'table.md').exists()
+
+
+def test_ds_row_counts_every_stable_target_failures_included():
+    """The DS row judges open loop every target that is stable under a constant torque, whatever
+    the arm does: with the true G all of them stay put; with G off by 0.5 Nm some run into a limit,
+    and those count (they are not dropped from the RMSE)."""
+    import numpy as np
+    from isl_ros import symmetry as sym
+    from isl_ros.sim.ground_truth import GroundTruth
+    from isl_ros.sim.robots import load_spec
+    from isl_ros.tools.symmetry_experiment import ANALYTIC, BCTS_REFERENCE_2R, ds_row
+    gt = GroundTruth(load_spec('2r'))
+
+    class Model:
+        def __init__(self, offset):
+            self.offset = offset
+
+        def predict(self, Q):
+            return gt.gravity_torque(Q) + self.offset
+
+    bcts = sym.BCTS(ANALYTIC['2r'](), reference=BCTS_REFERENCE_2R)
+    exact = ds_row(Model(0.0), bcts, np.zeros((1, 2)))
+    off = ds_row(Model(np.array([0.5, 0.0])), bcts, np.zeros((1, 2)))
+    for row in (exact, off):
+        for part in ('inside', 'outside'):
+            p = row[part]
+            assert len(p['open_loop_errors_m']) == p['open_loop_stable'] == sum(p['open_loop_status'].values())
+    assert exact['inside']['open_loop_stable'] == 15 and exact['inside']['open_loop_rmse_m'] < 1e-4
+    assert exact['inside']['torque_rmse_nm'] == 0.0
+    assert off['inside']['open_loop_status'].get('joint_limit', 0) > 0
+    assert off['inside']['open_loop_rmse_m'] > 0.1

@@ -16,12 +16,28 @@ current prediction, so the output at q does not jump) and W = sum_k psi_k W_k
 tried and inflates W where neighbouring prototypes disagree); then one gradient step on E = w |tau - G_hat(q)|^2 (paper Eq. 4)::
 
     b_k += eta w psi_k e,     W_k += eta w psi_k e (q - c_k)^T,   e = tau - G_hat(q)
+
+``local_fit='rls'`` replaces that step by an exact local fit (as in locally
+weighted regression, Schaal & Atkeson 1998): each prototype's affine model
+[b_k, W_k] is the weighted least-squares fit of the samples it has seen, each
+weighted by w phi_k(q) with the *unnormalised* kernel
+phi_k(q) = exp(-|q - c_k|^2 / (2 sigma^2)), updated by recursive least squares::
+
+    x = [1, (q - c_k)/sigma],  a = w phi_k(q),  e_k = tau - (b_k + W_k (q - c_k))
+    k = P_k x / (lambda / a + x^T P_k x),   [b_k; sigma W_k^T] += k e_k^T,   P_k = (P_k - k x^T P_k) / lambda
+
+with P_k = ``rls_prior`` I at insertion (a ridge prior pulling towards the
+inserted b, W) and forgetting factor lambda = ``forgetting``.  The prediction
+is the same normalised blend.  The gradient step's error depends on the rate
+and never vanishes; the RLS fit is exact on the data, so the error left is the
+local linear approximation's (about |G''| sigma^2).
 """
 import numpy as np
 
 from . import _persist
 
 KIND = 'llm'
+LOCAL_FITS = ('gradient', 'rls')
 
 
 # The hyper-parameters the learner node uses by default for online Goal Babbling
@@ -44,13 +60,20 @@ class LocalLinearMap(_persist.Persistent):
     = constant rate): each prototype's rate becomes
     eta / (1 + A_k / rate_decay), A_k its accumulated weighted activation,
     floored at ``min_rate`` -- a running average, so the constant-rate noise
-    floor of the online gradient goes away where the arm has been often.
+    floor of the online gradient goes away where the arm has been often;
+    ``local_fit`` 'gradient' (the paper's Eq. 4 step, default) or 'rls' (exact
+    weighted local fits, see the module docstring; ``learning_rate``,
+    ``matrix_rate``, ``rate_decay`` and ``min_rate`` are then unused);
+    ``rls_prior`` the RLS's initial P (> 0; larger = weaker prior);
+    ``forgetting`` its factor lambda in (0, 1]; ``rls_cutoff``: prototypes
+    with phi_k(q) below it are not updated by a sample (speed).
     """
 
     kind = KIND
 
     def __init__(self, n_joints, n_outputs=None, radius=0.3, sigma=None, learning_rate=0.5,
-                 tau_home=None, max_prototypes=2000, matrix_rate=0.0, rate_decay=0.0, min_rate=0.0):
+                 tau_home=None, max_prototypes=2000, matrix_rate=0.0, rate_decay=0.0, min_rate=0.0,
+                 local_fit='gradient', rls_prior=100.0, forgetting=1.0, rls_cutoff=1e-3):
         self.n_joints = int(n_joints)
         self.n_outputs = self.n_joints if n_outputs is None else int(n_outputs)
         if self.n_joints < 1 or self.n_outputs < 1:
@@ -62,6 +85,18 @@ class LocalLinearMap(_persist.Persistent):
         self.matrix_rate = float(matrix_rate)
         self.rate_decay = float(rate_decay)
         self.min_rate = float(min_rate)
+        self.local_fit = str(local_fit)
+        self.rls_prior = float(rls_prior)
+        self.forgetting = float(forgetting)
+        self.rls_cutoff = float(rls_cutoff)
+        if self.local_fit not in LOCAL_FITS:
+            raise ValueError(f"local_fit must be one of {', '.join(LOCAL_FITS)}, got {local_fit!r}")
+        if not (np.isfinite(self.rls_prior) and self.rls_prior > 0):
+            raise ValueError(f'rls_prior must be > 0, got {rls_prior}')
+        if not (np.isfinite(self.forgetting) and 0 < self.forgetting <= 1):
+            raise ValueError(f'forgetting must be in (0, 1], got {forgetting}')
+        if not (np.isfinite(self.rls_cutoff) and 0 <= self.rls_cutoff < 1):
+            raise ValueError(f'rls_cutoff must be in [0, 1), got {rls_cutoff}')
         if not (np.isfinite(self.rate_decay) and self.rate_decay >= 0):
             raise ValueError(f'rate_decay must be >= 0, got {rate_decay}')
         if not (np.isfinite(self.min_rate) and 0 <= self.min_rate <= 1):
@@ -83,6 +118,7 @@ class LocalLinearMap(_persist.Persistent):
         self.offsets_ = np.empty((0, m))
         self.matrices_ = np.empty((0, m, n))
         self.activity_ = np.empty(0)
+        self.precisions_ = np.empty((0, n + 1, n + 1))    # RLS's P_k (local_fit='rls' only)
         self.n_samples_seen_ = 0
 
     # -- model ---------------------------------------------------------------
@@ -140,6 +176,9 @@ class LocalLinearMap(_persist.Persistent):
         self.offsets_ = np.vstack([self.offsets_, tau[None, :]])
         self.matrices_ = np.concatenate([self.matrices_, J[None]], axis=0)
         self.activity_ = np.append(self.activity_, 0.0)
+        if self.local_fit == 'rls':
+            P0 = self.rls_prior * np.eye(self.n_joints + 1)
+            self.precisions_ = np.concatenate([self.precisions_, P0[None]], axis=0)
 
     def partial_fit(self, X, y, sample_weight=None):
         """One online pass over the rows (Eq. 4 gradient step per sample); returns self."""
@@ -153,6 +192,9 @@ class LocalLinearMap(_persist.Persistent):
                 if self.n_prototypes == 0 or np.min(
                         np.linalg.norm(self.centers_ - q, axis=1)) > self.radius:
                     self._insert(q)
+            if self.local_fit == 'rls':
+                self._rls_step(q, tau, wi)
+                continue
             psi = self._activations(q[None, :])[0]
             err = tau - self._predict(q[None, :])[0]
             if self.rate_decay:
@@ -166,16 +208,39 @@ class LocalLinearMap(_persist.Persistent):
             self.matrices_ += gw[:, None, None] * err[None, :, None] * (q - self.centers_)[:, None, :]
         return self
 
+    def _rls_step(self, q, tau, wi):
+        """One weighted RLS update of every prototype with phi_k(q) >= rls_cutoff (module docstring)."""
+        diff = q - self.centers_
+        phi = np.exp(-np.einsum('kn,kn->k', diff, diff) / (2.0 * self.sigma ** 2))
+        idx = np.nonzero(phi >= max(self.rls_cutoff, 1e-300))[0]
+        if not len(idx):
+            return
+        a = wi * phi[idx]
+        x = np.concatenate([np.ones((len(idx), 1)), diff[idx] / self.sigma], axis=1)   # (k, n+1)
+        P = self.precisions_[idx]
+        Px = np.einsum('kij,kj->ki', P, x)
+        lam = self.forgetting
+        gain = Px / (lam / a + np.einsum('ki,ki->k', x, Px))[:, None]
+        err = tau - (self.offsets_[idx] + np.einsum('kmn,kn->km', self.matrices_[idx], diff[idx]))
+        self.offsets_[idx] += gain[:, :1] * err
+        self.matrices_[idx] += err[:, :, None] * (gain[:, None, 1:] / self.sigma)
+        P = P - gain[:, :, None] * Px[:, None, :]
+        self.precisions_[idx] = 0.5 * (P + P.transpose(0, 2, 1)) / lam
+        self.activity_[idx] += a
+
     # -- persistence ---------------------------------------------------------
     def get_params(self):
         return {'n_joints': self.n_joints, 'n_outputs': self.n_outputs, 'radius': self.radius,
                 'sigma': self.sigma, 'learning_rate': self.learning_rate,
                 'tau_home': self.tau_home.tolist(), 'max_prototypes': self.max_prototypes,
-                'matrix_rate': self.matrix_rate, 'rate_decay': self.rate_decay, 'min_rate': self.min_rate}
+                'matrix_rate': self.matrix_rate, 'rate_decay': self.rate_decay, 'min_rate': self.min_rate,
+                'local_fit': self.local_fit, 'rls_prior': self.rls_prior, 'forgetting': self.forgetting,
+                'rls_cutoff': self.rls_cutoff}
 
     def _arrays(self):
         return {'centers': self.centers_, 'offsets': self.offsets_, 'matrices': self.matrices_,
-                'activity': self.activity_, 'n_samples_seen': np.array(self.n_samples_seen_)}
+                'activity': self.activity_, 'precisions': self.precisions_,
+                'n_samples_seen': np.array(self.n_samples_seen_)}
 
     def _restore(self, path, arrays):
         """Fill the fitted state from a file's arrays (checked)."""
@@ -192,3 +257,11 @@ class LocalLinearMap(_persist.Persistent):
         act = arrays.get('activity') if hasattr(arrays, 'get') else None
         self.activity_ = (np.asarray(act, dtype=float) if act is not None and np.shape(act) == (K,)
                            else np.zeros(K))
+        prec = arrays.get('precisions') if hasattr(arrays, 'get') else None
+        if self.local_fit == 'rls':
+            if prec is not None and np.shape(prec) == (K, n + 1, n + 1) and np.all(np.isfinite(prec)):
+                self.precisions_ = np.asarray(prec, dtype=float)
+            else:       # a file from the gradient fit: its maps, with a fresh prior
+                self.precisions_ = np.tile(self.rls_prior * np.eye(n + 1), (K, 1, 1))
+        else:
+            self.precisions_ = np.empty((0, n + 1, n + 1))

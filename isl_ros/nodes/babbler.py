@@ -61,6 +61,9 @@ class BabblerNode(Node):
         p['sst_samples'] = d('sst_samples', 300, 'Valid torques to collect while exploring the SST')
         p['sst_torque_box'] = d('sst_torque_box', [10.0], 'Exploration box |τ_j| <= box_j (Nm) for the SST '
                                 'random walk; one value per joint or one for all')
+        p['sst_margin'] = d('sst_margin', 0.0, 'Apply a noisy torque up to this far outside the SST estimate (in '
+                            'spans of the estimate) instead of moving it to the nearest vertex, and grow the '
+                            'estimate by it if the arm settles; 0 = Alg. 1 l. 15-17 as in the paper')
         p['sst_step'] = d('sst_step', 0.1, 'SST random-walk step as a fraction of the torque box')
         p['learn_from_sst'] = d('learn_from_sst', True, 'Also send the SST exploration\'s settled (τ, q) '
                                 'pairs to the learner as samples (weight 1)')
@@ -128,7 +131,7 @@ class BabblerNode(Node):
         require(p['sst_samples'] >= 0, 'sst_samples', 'must be >= 0')
         require(p['epsilon'] > 0, 'epsilon', 'must be > 0')
         require(p['reply_timeout'] > 0, 'reply_timeout', 'must be > 0')
-        for k in ('noise_amplitude', 'noise_slope', 'noise_step', 'sst_step'):
+        for k in ('noise_amplitude', 'noise_slope', 'noise_step', 'sst_step', 'sst_margin'):
             require(np.isfinite(p[k]) and p[k] >= 0, k, 'must be finite and >= 0')
         for k in ('goals', 'tau_home', 'sst_torque_box', 'lower', 'upper'):
             require(all(np.isfinite(p[k])), k, 'must be finite')
@@ -421,14 +424,16 @@ class BabblerNode(Node):
             from isl_ros.goal_babbling import GoalBabbling
             goals = np.asarray(self.p['goals'], dtype=float).reshape(-1, self.n)
             self.scheme = GoalBabbling(goals, q_home=self.q_home, tau_home=self.tau_home, L=self.p['L'],
-                                       p_home=self.p['p_home'], noise=noise, sst=self.sst, rng=self.rng)
+                                       p_home=self.p['p_home'], noise=noise, sst=self.sst, rng=self.rng,
+                                       sst_margin=self.p['sst_margin'])
         else:
             from isl_ros.direction_sampling import DirectionSampling
             lower = self._limits('lower', -np.pi)
             upper = self._limits('upper', np.pi)
             self.scheme = DirectionSampling(q_home=self.q_home, tau_home=self.tau_home,
                                             epsilon=self.p['epsilon'], lower=lower, upper=upper,
-                                            p_home=self.p['p_home'], noise=noise, sst=self.sst, rng=self.rng)
+                                            p_home=self.p['p_home'], noise=noise, sst=self.sst, rng=self.rng,
+                                       sst_margin=self.p['sst_margin'])
         self._update_bcts()
         self.state = 'babble'
         self.t_babble = time.monotonic()
@@ -496,6 +501,8 @@ class BabblerNode(Node):
                    'samples_per_s': round(done / max(elapsed, 1e-9), 1),
                    'rejected': self.rejects.total, 'bcts_order': self.bcts.order if self.bcts is not None else 0,
                    'projected': getattr(self.scheme, 'counters', {}).get('projected', 0),
+                   'beyond_sst': getattr(self.scheme, 'counters', {}).get('beyond_sst', 0),
+                   'sst_grown': getattr(self.scheme, 'counters', {}).get('sst_grown', 0),
                    'bcts_reference': (np.round(self.bcts.reference, 6).tolist() if self.bcts is not None else '')})
         st.values = [KeyValue(key=k, value=str(v)) for k, v in kv.items()]
         arr = DiagnosticArray(status=[st])

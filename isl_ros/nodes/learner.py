@@ -62,7 +62,12 @@ class LearnerNode(Node):
         p['rate_decay'] = declare(self, 'rate_decay', LLM['rate_decay'], 'LLM: per-prototype rate eta/(1 + activity/rate_decay); '
                                   '0 = constant rate')
         p['max_prototypes'] = declare(self, 'max_prototypes', LLM['max_prototypes'], 'LLM: maximum number of prototypes')
-        p['forgetting'] = declare(self, 'forgetting', 1.0, "trig: RLS forgetting factor in (0, 1]; 1 = none")
+        p['local_fit'] = declare(self, 'local_fit', 'gradient', "LLM: 'gradient' (the paper's Eq. 4 step) or 'rls' "
+                                 '(exact weighted least-squares fit of each local linear model, by recursive least squares)')
+        p['rls_prior'] = declare(self, 'rls_prior', 100.0, "LLM with local_fit 'rls': initial P of each prototype "
+                                 '(> 0; larger = weaker pull towards its value at insertion)')
+        p['forgetting'] = declare(self, 'forgetting', 1.0, "RLS forgetting factor in (0, 1] (trig, and the LLM with "
+                                  "local_fit 'rls'); 1 = none")
         p['model_path'] = declare(self, 'model_path', '',
                                   'File the model is loaded from at start (if it exists) and checkpointed to; '
                                   "'' = no persistence")
@@ -99,6 +104,8 @@ class LearnerNode(Node):
         require(p['matrix_rate'] >= 0, 'matrix_rate', 'must be >= 0')
         require(p['rate_decay'] >= 0, 'rate_decay', 'must be >= 0')
         require(0 < p['forgetting'] <= 1, 'forgetting', 'must be in (0, 1]')
+        require(p['local_fit'] in ('gradient', 'rls'), 'local_fit', f"must be 'gradient' or 'rls', got '{p['local_fit']}'")
+        require(p['rls_prior'] > 0, 'rls_prior', 'must be > 0')
         require(p['checkpoint_period'] >= 0, 'checkpoint_period', 'must be >= 0')
         require(p['state_rate'] > 0, 'state_rate', 'must be > 0')
         require(all(np.isfinite(p['tau_home'])), 'tau_home', 'must be finite')
@@ -160,7 +167,9 @@ class LearnerNode(Node):
             self.model = make_learner('llm', n, radius=self.p['radius'], sigma=sigma,
                                       learning_rate=self.p['learning_rate'], tau_home=tau_home,
                                       max_prototypes=self.p['max_prototypes'],
-                                      matrix_rate=self.p['matrix_rate'], rate_decay=self.p['rate_decay'])
+                                      matrix_rate=self.p['matrix_rate'], rate_decay=self.p['rate_decay'],
+                                      local_fit=self.p['local_fit'], rls_prior=self.p['rls_prior'],
+                                      forgetting=self.p['forgetting'])
         else:
             self.model = make_learner('trig', n, tau_home=tau_home, forgetting=self.p['forgetting'])
         self.n = n

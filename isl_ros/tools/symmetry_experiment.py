@@ -188,7 +188,7 @@ def error_grid(spec):
 
 
 def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None, basis=False, robot='2r',
-             on_checkpoint=None):
+             on_checkpoint=None, sst_margin=0.0, noise_scale=0.003):
     """Direction Sampling with a plain loop; samples augmented with ``relations`` (``basis``:
     instead, the trig basis is confined by them); targets restricted to ``region`` (None = whole
     box).  ``on_checkpoint(n, model, visited)`` is called at each checkpoint too.  Returns curve,
@@ -231,10 +231,11 @@ def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None
             fit(r.q, r.tau_applied, 1.0)
     sst = SST(np.asarray(ex.points))
     span = np.ptp(sst.points, axis=0)
-    noise = ExploratoryNoise(n, scale_b=0.003 * span, scale_A=0.003 * span, delta=0.1, rng=rng)
+    noise = ExploratoryNoise(n, scale_b=noise_scale * span, scale_A=noise_scale * span, delta=0.1, rng=rng)
     ds = DirectionSampling(q_home=q_home, tau_home=tau_home, lower=spec.lower, upper=spec.upper,
                            epsilon=0.05, p_home=1e-4, noise=noise, sst=sst, rng=rng, region=region,
-                           project=getattr(getattr(region, '__self__', None), 'canonical', None))
+                           project=getattr(getattr(region, '__self__', None), 'canonical', None),
+                           sst_margin=sst_margin)
     t0 = time.perf_counter()
     drops = 0
     while len(visited) < budget:
@@ -252,7 +253,7 @@ def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None
     sim.close()
     gt.close()
     return {'curve': curve, 'model': model, 'visited': np.array(visited), 'augmented': n_aug[0],
-            'dropped': drops, 'wall_s': time.perf_counter() - t0}
+            'dropped': drops, 'wall_s': time.perf_counter() - t0, 'sst': ds.sst, 'counters': dict(ds.counters)}
 
 
 def reduction_3r(budget, seed, discovered=None):
@@ -325,7 +326,14 @@ def samples_to_reach(curve, err):
 
 
 def ds_row(model, bcts, visited, rng_seed=3):
-    """The paper's DS row: BCTS fraction discovered, 15 targets inside / 13 outside the BCTS."""
+    """The paper's DS row: BCTS fraction discovered, 15 targets inside / 13 outside the BCTS.
+
+    Open loop: the arm starts at the target and gets the constant torque G_hat(q*); its error is
+    the end-effector distance where it ends, whether it settled, crept on until the 20 s timeout,
+    or ran into a joint limit (then the error is large, and counted).  Only targets that are
+    stable under a constant torque (dG/dq positive definite; ground truth, used by evaluation
+    only) are judged open loop: at the others even G itself cannot hold the arm.  PD + G_hat
+    judges every target."""
     spec = load_spec('2r')
     gt = GroundTruth(spec)
     sim = ArmSim(spec)
@@ -339,25 +347,36 @@ def ds_row(model, bcts, visited, rng_seed=3):
     for label, Q in (('inside', inside), ('outside', outside)):
         P, G = model.predict(Q), gt.gravity_torque(Q)
         stable = np.array([gt.is_stable(q) for q in Q])
-        ol, pd = [], []
-        for q, t in zip(Q, P):
-            sim.reset(q)
-            r = sim.settle(t, vel_tol=1e-6, max_time=20.0)
-            ol.append(np.linalg.norm(gt.ee_position(r.q[None]) - gt.ee_position(q[None])) if r.status == 'settled'
-                      else np.nan)
+        ol, pd, status = [], [], []
+        for q, t, s in zip(Q, P, stable):
+            if s:
+                sim.reset(q)
+                r = sim.settle(t, vel_tol=1e-6, max_time=20.0)
+                ol.append(np.linalg.norm(gt.ee_position(r.q[None]) - gt.ee_position(q[None])))
+                status.append(r.status)
             sim.reset(q)
             h = sim.hold(q, kp=100.0, kd=5.0, tau_ff=t)
             pd.append(np.linalg.norm(gt.ee_position(h.q[None]) - gt.ee_position(q[None])))
         ol, pd = np.array(ol), np.array(pd)
-        held = stable & np.isfinite(ol)
-        out[label] = {'q': Q.tolist(), 'n': len(Q), 'open_loop_holdable': int(held.sum()),
-                      'open_loop_rmse_m': float(np.sqrt(np.mean(ol[held] ** 2))) if held.any() else float('nan'),
+        out[label] = {'q': Q.tolist(), 'n': len(Q), 'open_loop_stable': int(stable.sum()),
+                      'open_loop_rmse_m': float(np.sqrt(np.mean(ol ** 2))) if len(ol) else float('nan'),
+                      'open_loop_max_m': float(ol.max()) if len(ol) else float('nan'),
+                      'open_loop_errors_m': ol.tolist(),
+                      'open_loop_stiffness': [float(gt.stiffness_eigenvalues(q).min()) for q in Q[stable]],
+                      'open_loop_status': {k: status.count(k) for k in sorted(set(status))},
                       'pd_ff_rmse_m': float(np.sqrt(np.mean(pd ** 2))),
                       'torque_rmse_nm': float(np.sqrt(np.mean((P - G) ** 2))),
+                      'torque_rmse_stable_nm': (float(np.sqrt(np.mean((P[stable] - G[stable]) ** 2)))
+                                                if stable.any() else float('nan')),
                       'x_target': gt.ee_position_plane(Q).tolist()}
     sim.close()
     gt.close()
     return out
+
+
+def _stable_cell(part, n):
+    """'k/n (s)': k targets stable open loop, s of them settled (the others crept or hit a limit)."""
+    return f"{part['open_loop_stable']}/{n} ({part['open_loop_status'].get('settled', 0)})"
 
 
 # ---------------------------------------------------------------------------- plots
@@ -611,10 +630,12 @@ def main(argv=None):
               '', f'BCTS = Dirichlet domain of the analytic 2R group around p0 = {np.round(BCTS_REFERENCE_2R, 3).tolist()} '
               '(-pi <= q1 <= 0, -pi <= q1+q2 <= -pi/2: the paper\'s parallelogram moved into the region that is '
               'stable under constant torque). Targets: 15 random configurations inside the BCTS, 13 outside. '
-              'Open loop = place at q*, apply Ĝ(q*), settle; only stable targets can be held that way. '
+              'Open loop = place at q*, apply Ĝ(q*), tip error where the arm ends (settled, crept until the 20 s '
+              'timeout, or at a joint limit: every outcome counts), over the targets that are stable under a '
+              'constant torque (only those can be held that way; ground-truth stiffness, evaluation only). '
               'PD + Ĝ feed-forward = ArmSim.hold (kp 100 Nm/rad, kd 5 Nm s/rad), steady-state tip error.', '',
-              '| run | samples | BCTS discovered | inside: open-loop holdable | inside RMSE open loop [m] | '
-              'inside RMSE PD+Ĝ [m] | inside torque RMSE [Nm] | outside: holdable | outside RMSE open loop [m] | '
+              '| run | samples | BCTS discovered | inside: stable (settled) | inside RMSE open loop [m] | '
+              'inside RMSE PD+Ĝ [m] | inside torque RMSE [Nm] | outside: stable (settled) | outside RMSE open loop [m] | '
               'outside RMSE PD+Ĝ [m] | outside torque RMSE [Nm] |', '|' + '---|' * 11]
     rows = {}
     for lr, label, *_ in table:
@@ -624,8 +645,8 @@ def main(argv=None):
             rows[label] = row
         i, o = row['inside'], row['outside']
         lines.append(f"| {lr}, {label} | {len(r['visited'])} | {100 * row['bcts_fraction_discovered']:.1f} % | "
-                     f"{i['open_loop_holdable']}/15 | {i['open_loop_rmse_m']:.2e} | {i['pd_ff_rmse_m']:.2e} | "
-                     f"{i['torque_rmse_nm']:.3g} | {o['open_loop_holdable']}/13 | {o['open_loop_rmse_m']:.2e} | "
+                     f"{_stable_cell(i, 15)} | {i['open_loop_rmse_m']:.2e} | {i['pd_ff_rmse_m']:.2e} | "
+                     f"{i['torque_rmse_nm']:.3g} | {_stable_cell(o, 13)} | {o['open_loop_rmse_m']:.2e} | "
                      f"{o['pd_ff_rmse_m']:.2e} | {o['torque_rmse_nm']:.3g} |")
     lines.append('| paper (DS, Sec. V-B) | 300000 | 82.197 % | 15 | 4.5e-03 | - | - | 13 | 2.8e-03 | - | - |')
     lines += ['', f'Total wall time {time.perf_counter() - t_all:.0f} s.']
