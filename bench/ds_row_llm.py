@@ -25,7 +25,8 @@ The reduction factor is the samples the run without symmetries needs to reach
 the paper's two errors (both, at a checkpoint), over the samples the run with
 symmetries needs.  Writes a markdown table and a PNG.
 
-    python bench/ds_row_llm.py [--fit rls] [--sst-margin 0.05] [--samples 40000] [--without 320000]
+    python bench/ds_row_llm.py [--fit rls] [--sst-margin 0.02] [--samples 40000] [--without 320000]
+    python bench/ds_row_llm.py --from-json bench/results/ds_row_llm.json --out bench/results/ds_row_llm.md
 """
 import argparse
 import json
@@ -76,16 +77,33 @@ def rmse_mm(part, floor=0.0):
     return float(np.sqrt(np.mean(e ** 2))) * 1e3 if len(e) else float('nan')
 
 
-def reaches(row, floor=0.0):
-    return (rmse_mm(row['inside'], floor) <= PAPER['inside_m'] * 1e3
-            and rmse_mm(row['outside'], floor) <= PAPER['outside_m'] * 1e3)
+def hold_rmse_mm(part, floor):
+    """The issue's measure over all targets [mm]: open loop where a target is stable with smallest
+    stiffness eigenvalue >= floor; PD + G_hat where it is not (unstable, or too soft to hold open
+    loop in practice)."""
+    ol = iter(part['open_loop_errors_m'])
+    e = []
+    for s, k, pd in zip(part['stable'], part['stiffness'], part['pd_ff_errors_m']):
+        o = next(ol) if s else None
+        e.append(o if s and k >= floor else pd)
+    return float(np.sqrt(np.mean(np.square(e)))) * 1e3
 
 
-def first_reaching(rows, floor=0.0):
+# each: (part, stiffness floor) -> RMSE [mm]
+MEASURES = {'open loop': lambda part, floor: rmse_mm(part), 'stiff': rmse_mm, 'hold': hold_rmse_mm}
+
+
+def reaches(row, measure='open loop', floor=0.0):
+    f = MEASURES[measure]
+    return (f(row['inside'], floor) <= PAPER['inside_m'] * 1e3
+            and f(row['outside'], floor) <= PAPER['outside_m'] * 1e3)
+
+
+def first_reaching(rows, measure='open loop', floor=0.0):
     """Samples of the first checkpoint from which on every checkpoint reaches both errors."""
     n = None
     for row in rows:
-        if reaches(row, floor):
+        if reaches(row, measure, floor):
             n = row['n'] if n is None else n
         else:
             n = None
@@ -113,7 +131,7 @@ def _n_stiff(runs, floor):
     return f"{k[0]} of {last['inside']['open_loop_stable']} inside, {k[1]} of {last['outside']['open_loop_stable']} outside"
 
 
-def plot(runs, path, title):
+def plot(runs, path, title, floor):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -123,12 +141,14 @@ def plot(runs, path, title):
         for k, (part, ls) in enumerate((('inside', '-'), ('outside', '--'))):
             ax[0].loglog(n, [r[part]['open_loop_rmse_m'] * 1e3 for r in rows], ls, marker='o', ms=3,
                          label=f'{label}, {part}')
-            ax[1].loglog(n, [r[part]['torque_rmse_stable_nm'] for r in rows], ls, marker='o', ms=3,
+            ax[1].loglog(n, [hold_rmse_mm(r[part], floor) for r in rows], ls, marker='o', ms=3,
                          label=f'{label}, {part}')
     for part, y, ls in (('inside', PAPER['inside_m'], '-'), ('outside', PAPER['outside_m'], '--')):
-        ax[0].axhline(y * 1e3, color='k', ls=ls, lw=0.8, label=f'paper {part} ({y * 1e3} mm at 3e5)')
+        for a in ax[:2]:
+            a.axhline(y * 1e3, color='k', ls=ls, lw=0.8, label=f'paper {part} ({y * 1e3} mm at 3e5)')
     ax[0].set(xlabel='real samples', ylabel='open-loop tip RMSE [mm]', title='DS row, stable targets, failures counted')
-    ax[1].set(xlabel='real samples', ylabel='torque RMSE on the stable targets [Nm]', title='torque error')
+    ax[1].set(xlabel='real samples', ylabel='hold RMSE [mm]',
+              title=f'all targets: open loop if stiff (>= {floor} Nm/rad), else PD + G_hat')
     ax[0].legend(fontsize=7)
     ax[1].legend(fontsize=7)
     # per-target errors at the last checkpoint of each run
@@ -149,25 +169,8 @@ def plot(runs, path, title):
     plt.close(fig)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--samples', type=int, default=40000, help='real samples with symmetries (0 = no such run)')
-    ap.add_argument('--without', type=int, default=0, help='real samples of a run without symmetries (0 = none)')
-    ap.add_argument('--fit', choices=('gradient', 'rls'), default='rls', help="the LLM's local fit")
-    ap.add_argument('--sst-margin', type=float, default=0.05, help='babbling sst_margin (0 = Alg. 1 as in the paper)')
-    ap.add_argument('--noise', type=float, default=0.003, help='exploratory noise scale, in SST spans')
-    ap.add_argument('--relations', choices=('feedback', 'analytic'), default='feedback',
-                    help='relations discovered by feedback (about 80 s) or the analytic group')
-    ap.add_argument('--stiffness-floor', type=float, default=0.2,
-                    help='second RMSE over the stable targets whose smallest eigenvalue of dG/dq is >= this '
-                         '(Nm/rad): near the stability boundary a 0.002 Nm torque error already moves the tip mm')
-    ap.add_argument('--seed', type=int, default=0)
-    ap.add_argument('--out', default=os.path.join(HERE, 'results', 'ds_row_llm.md'))
-    args = ap.parse_args(argv)
-    if args.stiffness_floor < 0:
-        ap.error('--stiffness-floor must be >= 0')
-    if args.sst_margin < 0:
-        ap.error('--sst-margin must be >= 0')
+def execute(args, argv):
+    """Discovery (or the analytic relations) and the runs; returns (command, hyper, relations text, runs)."""
     from isl_ros import symmetry as sym
     from isl_ros.tools import symmetry_experiment as se
     if args.relations == 'feedback':
@@ -189,6 +192,37 @@ def main(argv=None):
         runs.append(('without symmetries', run('without', [], None, args.without, bcts, args.seed, hyper,
                                                args.sst_margin, args.noise)))
     cmd = ('python bench/ds_row_llm.py ' + ' '.join(argv if argv is not None else sys.argv[1:])).strip()
+    return cmd, hyper, src, runs
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--samples', type=int, default=40000, help='real samples with symmetries (0 = no such run)')
+    ap.add_argument('--without', type=int, default=0, help='real samples of a run without symmetries (0 = none)')
+    ap.add_argument('--fit', choices=('gradient', 'rls'), default='rls', help="the LLM's local fit")
+    ap.add_argument('--sst-margin', type=float, default=0.02, help='babbling sst_margin (0 = Alg. 1 as in the paper)')
+    ap.add_argument('--noise', type=float, default=0.003, help='exploratory noise scale, in SST spans')
+    ap.add_argument('--relations', choices=('feedback', 'analytic'), default='feedback',
+                    help='relations discovered by feedback (about 80 s) or the analytic group')
+    ap.add_argument('--stiffness-floor', type=float, default=0.2,
+                    help='second RMSE over the stable targets whose smallest eigenvalue of dG/dq is >= this '
+                         '(Nm/rad): near the stability boundary a 0.002 Nm torque error already moves the tip mm')
+    ap.add_argument('--seed', type=int, default=0)
+    ap.add_argument('--out', default=os.path.join(HERE, 'results', 'ds_row_llm.md'))
+    ap.add_argument('--from-json', metavar='PATH', help="rewrite the table and plot from a run's .json (no runs)")
+    args = ap.parse_args(argv)
+    if args.stiffness_floor < 0:
+        ap.error('--stiffness-floor must be >= 0')
+    if args.sst_margin < 0:
+        ap.error('--sst-margin must be >= 0')
+    if args.from_json:
+        with open(args.from_json) as f:
+            saved = json.load(f)
+        cmd, hyper, src, runs = saved['command'], saved['hyper'], saved['relations'], saved['runs']
+        args.sst_margin, args.noise, args.seed = saved['sst_margin'], saved['noise'], saved['seed']
+        args.fit, args.without = hyper['local_fit'], max([r['n'] for r in runs[1][1]], default=0) if len(runs) > 1 else 0
+    else:
+        cmd, hyper, src, runs = execute(args, argv)
     lines = [f'# The DS row with the LLM (`{cmd}`)', '', f'Machine: {machine()}.', '',
              f"LLM {hyper}; babbling sst_margin {args.sst_margin}, noise {args.noise} spans; relations: {src}; seed {args.seed}.  "
              f"Paper: {PAPER['inside_m'] * 1e3} mm inside / {PAPER['outside_m'] * 1e3} mm outside after "
@@ -199,17 +233,21 @@ def main(argv=None):
              'how many of the 15 / 13 targets are stable, and how many of those settled.', '',
              f'"stiff": the RMSE over the stable targets whose smallest eigenvalue of dG/dq is at least '
              f'{args.stiffness_floor} Nm/rad ({_n_stiff(runs, args.stiffness_floor)}).', '',
+             '"hold": the issue\'s measure, over all 15 / 13 targets: open loop where a target is stiff, and PD + '
+             'G_hat feed-forward (kp 100 Nm/rad, kd 5 Nm s/rad, steady-state tip error) where it cannot be held open '
+             'loop (unstable, or softer than the floor).', '',
              'The last two error columns judge all 15 + 13 targets, unstable ones included: the torque RMSE of '
              'G_hat, and the tip RMSE of PD + G_hat feed-forward (kp 100 Nm/rad, kd 5 Nm s/rad).', '',
              '| run | samples | inside RMSE [mm] | inside RMSE, stiff [mm] | inside median / max [mm] | '
              'inside stable (settled) | outside RMSE [mm] | outside RMSE, stiff [mm] | outside median / max [mm] | '
-             'outside stable (settled) | all targets: torque RMSE inside / outside [Nm] | '
-             'all targets: PD + G_hat RMSE inside / outside [mm] | BCTS discovered | SST grown | wall [s] |',
-             '|' + '---|' * 15]
+             'outside stable (settled) | hold RMSE inside / outside [mm] | all targets: torque RMSE inside / '
+             'outside [Nm] | all targets: PD + G_hat RMSE inside / outside [mm] | BCTS discovered | SST grown | '
+             'wall [s] |', '|' + '---|' * 16]
     for label, rows in runs:
         for r in rows:
             i, o = r['inside'], r['outside']
-            mark = ' ✓' if reaches(r) else (' (✓)' if reaches(r, args.stiffness_floor) else '')
+            fl = args.stiffness_floor
+            mark = (' ✓' if reaches(r) else '') + (' H' if reaches(r, 'hold', fl) else '')
             lines.append(
                 f"| {label} | {r['n']}{mark} | {i['open_loop_rmse_m'] * 1e3:.2f} | "
                 f"{rmse_mm(i, args.stiffness_floor):.2f} | {_median_mm(i):.2f} / "
@@ -217,19 +255,23 @@ def main(argv=None):
                 f"({i['open_loop_status'].get('settled', 0)}) | {o['open_loop_rmse_m'] * 1e3:.2f} | "
                 f"{rmse_mm(o, args.stiffness_floor):.2f} | "
                 f"{_median_mm(o):.2f} / {o['open_loop_max_m'] * 1e3:.1f} | {o['open_loop_stable']}/13 "
-                f"({o['open_loop_status'].get('settled', 0)}) | {i['torque_rmse_nm']:.4f} / "
+                f"({o['open_loop_status'].get('settled', 0)}) | {hold_rmse_mm(i, fl):.2f} / {hold_rmse_mm(o, fl):.2f} | "
+                f"{i['torque_rmse_nm']:.4f} / "
                 f"{o['torque_rmse_nm']:.4f} | {i['pd_ff_rmse_m'] * 1e3:.3f} / {o['pd_ff_rmse_m'] * 1e3:.3f} | "
                 f"{r['bcts']:.1f} % | {r['sst_grown']} | {r['wall']:.0f} |")
-    lines += ['', '✓ = both of the paper\'s errors reached at that checkpoint on every stable target; (✓) = on '
-              'the stiff ones.', '']
+    lines += ['', '✓ = both of the paper\'s errors reached at that checkpoint, open loop on every stable target; '
+              'H = reached on the hold measure (all targets).', '']
     if len(runs) == 2:
-        for floor, what in ((0.0, 'every stable target'), (args.stiffness_floor, 'the stiff targets')):
-            n_with, n_without = first_reaching(runs[0][1], floor), first_reaching(runs[1][1], floor)
-            lines += [f'Reduction on {what} (samples from which on every checkpoint meets the paper\'s two '
-                      f'errors, without / with): {reduction_text(n_with, n_without, args.without)}.', '']
+        for measure, what in (('open loop', 'open loop, every stable target'),
+                              ('stiff', 'open loop, the stiff targets'), ('hold', 'the hold measure, all targets')):
+            n_with = first_reaching(runs[0][1], measure, args.stiffness_floor)
+            n_without = first_reaching(runs[1][1], measure, args.stiffness_floor)
+            lines += [f'Reduction on {what} (samples from which on every checkpoint both of the paper\'s '
+                      f'errors are met, without / with): {reduction_text(n_with, n_without, args.without)}.', '']
     png = os.path.splitext(args.out)[0] + '.png'
     if runs:
-        plot(runs, png, f"DS row, LLM local_fit={args.fit}, sst_margin={args.sst_margin}, seed {args.seed}")
+        plot(runs, png, f"DS row, LLM local_fit={args.fit}, sst_margin={args.sst_margin}, seed {args.seed}",
+             args.stiffness_floor)
         lines += [f'![DS row curves and per-target errors]({os.path.basename(png)})', '']
     with open(args.out, 'w') as f:
         f.write('\n'.join(lines))
