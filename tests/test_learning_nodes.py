@@ -214,6 +214,9 @@ def test_live_graph_llm_rls_and_a_growing_sst(ros_graph):
     assert c['beyond_sst'] > 0 and c['sst_grown'] > 0, c
     assert len(babbler.scheme.sst.points) == len(babbler.sst.points) + c['sst_grown']
     assert babbler.scheme.sst.volume > babbler.sst.volume
+    # the grown estimate is republished on /isl/sst, so the learner stores it with the model
+    assert ros_graph.spin_until(lambda: learner.sst_rows is not None
+                                and len(learner.sst_rows) == len(babbler.scheme.sst.points), 5)
 
 
 def test_learner_process_killed_with_sigkill_resumes_from_checkpoint(ros_graph, tmp_path):

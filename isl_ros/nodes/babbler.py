@@ -116,6 +116,8 @@ class BabblerNode(Node):
         self.t_start = time.monotonic()
         self.t_babble = None
         self._t_done = None
+        self._sst_grown_published = 0     # sst_margin: growths already republished on /isl/sst
+        self._t_sst_published = 0.0
         self._sst_wait_until = None
         self.create_timer(0.02, self._tick)
         self.create_timer(0.5, self._publish_diagnostics)
@@ -451,6 +453,7 @@ class BabblerNode(Node):
             if self.state != 'done':
                 self.state = 'done'
                 self._t_done = time.monotonic()
+                self._publish_grown_sst(force=True)
                 self.get_logger().info(f"done: {self.counts['samples']} samples")
                 self._publish_diagnostics()
             return
@@ -464,6 +467,7 @@ class BabblerNode(Node):
 
     def _on_outcome(self, status, q_plus, tau_applied, clamped):
         sample = self.scheme.observe(q_plus, status)
+        self._publish_grown_sst()
         if status == 'joint_limit':
             self.counts['joint_limit'] += 1
             self._reset_home(self._after_home)
@@ -476,6 +480,16 @@ class BabblerNode(Node):
         if sample is not None:
             tau_plus, q, w = sample
             self._emit(tau_applied, q, w)
+
+    def _publish_grown_sst(self, force=False):
+        """sst_margin: republish the grown SST estimate's torques on /isl/sst (latched; at most
+        once a second, and at the end), so the learner stores it and a resumed run starts from it."""
+        grown = self.scheme.counters.get('sst_grown', 0)
+        now = time.monotonic()
+        if grown == self._sst_grown_published or (not force and now - self._t_sst_published < 1.0):
+            return
+        self._sst_grown_published, self._t_sst_published = grown, now
+        self.pub_sst.publish(encode_rows(SST_SCHEMA, self.scheme.sst.points))
 
     def _after_home(self, status, q, tau, clamped):
         """Back home physically (τ_home) after a dropped sample: babbling restarts from there."""
