@@ -484,7 +484,7 @@ class BabblerNode(Node):
     def _publish_grown_sst(self, force=False):
         """sst_margin: republish the grown SST estimate's torques on /isl/sst (latched; at most
         once a second, and at the end), so the learner stores it and a resumed run starts from it."""
-        grown = self.scheme.counters.get('sst_grown', 0)
+        grown = self.scheme.counters['sst_grown']
         now = time.monotonic()
         if grown == self._sst_grown_published or (not force and now - self._t_sst_published < 1.0):
             return
@@ -514,9 +514,8 @@ class BabblerNode(Node):
         kv.update({'state': self.state, 'mode': self.p['mode'], 'max_samples': self.p['max_samples'],
                    'samples_per_s': round(done / max(elapsed, 1e-9), 1),
                    'rejected': self.rejects.total, 'bcts_order': self.bcts.order if self.bcts is not None else 0,
-                   'projected': getattr(self.scheme, 'counters', {}).get('projected', 0),
-                   'beyond_sst': getattr(self.scheme, 'counters', {}).get('beyond_sst', 0),
-                   'sst_grown': getattr(self.scheme, 'counters', {}).get('sst_grown', 0),
+                   **{k: getattr(self.scheme, 'counters', {}).get(k, 0)
+                      for k in ('projected', 'beyond_sst', 'sst_grown')},
                    'bcts_reference': (np.round(self.bcts.reference, 6).tolist() if self.bcts is not None else '')})
         st.values = [KeyValue(key=k, value=str(v)) for k, v in kv.items()]
         arr = DiagnosticArray(status=[st])

@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros.learners import load_learner, make_learner
-from isl_ros.learners.llm import ONLINE_DEFAULTS as LLM
+from isl_ros.learners.llm import LOCAL_FITS, ONLINE_DEFAULTS as LLM
 from isl_ros.nodes.common import (BadMessage, RejectCounter, declare, decode_rows,
                                   encode_rows, require, run_node)
 
@@ -104,7 +104,7 @@ class LearnerNode(Node):
         require(p['matrix_rate'] >= 0, 'matrix_rate', 'must be >= 0')
         require(p['rate_decay'] >= 0, 'rate_decay', 'must be >= 0')
         require(0 < p['forgetting'] <= 1, 'forgetting', 'must be in (0, 1]')
-        require(p['local_fit'] in ('gradient', 'rls'), 'local_fit', f"must be 'gradient' or 'rls', got '{p['local_fit']}'")
+        require(p['local_fit'] in LOCAL_FITS, 'local_fit', f"must be one of {', '.join(LOCAL_FITS)}, got '{p['local_fit']}'")
         require(p['rls_prior'] > 0, 'rls_prior', 'must be > 0')
         require(p['checkpoint_period'] >= 0, 'checkpoint_period', 'must be >= 0')
         require(p['state_rate'] > 0, 'state_rate', 'must be > 0')

@@ -253,7 +253,7 @@ def learn_ds(learner, relations, region, budget, checkpoints, seed=0, hyper=None
     sim.close()
     gt.close()
     return {'curve': curve, 'model': model, 'visited': np.array(visited), 'augmented': n_aug[0],
-            'dropped': drops, 'wall_s': time.perf_counter() - t0, 'sst': ds.sst, 'counters': dict(ds.counters)}
+            'dropped': drops, 'wall_s': time.perf_counter() - t0, 'counters': dict(ds.counters)}
 
 
 def reduction_3r(budget, seed, discovered=None):
@@ -347,6 +347,7 @@ def ds_row(model, bcts, visited, rng_seed=3):
     for label, Q in (('inside', inside), ('outside', outside)):
         P, G = model.predict(Q), gt.gravity_torque(Q)
         stable = np.array([gt.is_stable(q) for q in Q])
+        stiffness = [float(gt.stiffness_eigenvalues(q).min()) for q in Q]
         ol, pd, status = [], [], []
         for q, t, s in zip(Q, P, stable):
             if s:
@@ -362,9 +363,9 @@ def ds_row(model, bcts, visited, rng_seed=3):
                       'open_loop_rmse_m': float(np.sqrt(np.mean(ol ** 2))) if len(ol) else float('nan'),
                       'open_loop_max_m': float(ol.max()) if len(ol) else float('nan'),
                       'open_loop_errors_m': ol.tolist(),
-                      'open_loop_stiffness': [float(gt.stiffness_eigenvalues(q).min()) for q in Q[stable]],
+                      'open_loop_stiffness': [k for k, s in zip(stiffness, stable) if s],
                       'stable': stable.tolist(),
-                      'stiffness': [float(gt.stiffness_eigenvalues(q).min()) for q in Q],
+                      'stiffness': stiffness,
                       'pd_ff_errors_m': pd.tolist(),
                       'open_loop_status': {k: status.count(k) for k in sorted(set(status))},
                       'pd_ff_rmse_m': float(np.sqrt(np.mean(pd ** 2))),
