@@ -89,11 +89,17 @@ def test_llm_rls_save_load_continues_identically_and_checks_its_parameters(tmp_p
     for m in (model, loaded):
         m.partial_fit(X2, G2R(X2))
     np.testing.assert_array_equal(loaded.predict(X2), model.predict(X2))
-    # a gradient model's file loaded as rls starts its RLS from the prior (no precisions stored)
-    grad = LocalLinearMap(2, radius=0.3).partial_fit(X, G2R(X))
-    grad.save(tmp_path / 'g.npz')
-    arrays = dict(np.load(tmp_path / 'g.npz'))
-    assert arrays['precisions'].shape == (0, 3, 3)
+    # a file whose RLS state is damaged is refused, naming the file
+    with np.load(tmp_path / 'm.npz') as d:
+        arrays = {k: d[k] for k in d.files}
+    arrays['precisions'][0, 0, 0] = np.nan
+    np.savez(tmp_path / 'bad.npz', **arrays)
+    with pytest.raises(ValueError, match='bad.npz.*precisions'):
+        load_learner(tmp_path / 'bad.npz')
+    del arrays['precisions']
+    np.savez(tmp_path / 'none.npz', **arrays)
+    with pytest.raises(ValueError, match='precisions'):
+        load_learner(tmp_path / 'none.npz')
     for bad, match in (({'local_fit': 'newton'}, 'local_fit'), ({'local_fit': 'rls', 'rls_prior': 0.0}, 'rls_prior'),
                        ({'local_fit': 'rls', 'forgetting': 1.5}, 'forgetting'), ({'rls_cutoff': 1.0}, 'rls_cutoff')):
         with pytest.raises(ValueError, match=match):

@@ -259,9 +259,9 @@ class LocalLinearMap(_persist.Persistent):
                            else np.zeros(K))
         prec = arrays.get('precisions') if hasattr(arrays, 'get') else None
         if self.local_fit == 'rls':
-            if prec is not None and np.shape(prec) == (K, n + 1, n + 1) and np.all(np.isfinite(prec)):
-                self.precisions_ = np.asarray(prec, dtype=float)
-            else:       # a file from the gradient fit: its maps, with a fresh prior
-                self.precisions_ = np.tile(self.rls_prior * np.eye(n + 1), (K, 1, 1))
+            if prec is None or np.shape(prec) != (K, n + 1, n + 1) or not np.all(np.isfinite(prec)):
+                raise ValueError(f'{path}: corrupt learner file (RLS precisions missing, of the wrong shape '
+                                 'or not finite)')
+            self.precisions_ = np.asarray(prec, dtype=float)
         else:
             self.precisions_ = np.empty((0, n + 1, n + 1))
