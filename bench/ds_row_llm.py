@@ -71,9 +71,14 @@ def run(label, relations, region, budget, bcts, seed, hyper, sst_margin, noise, 
     return rows
 
 
+def _stable_stiffness(part):
+    """Smallest stiffness eigenvalue of each stable target, in the order of open_loop_errors_m."""
+    return np.asarray(part['stiffness'])[np.asarray(part['stable'], dtype=bool)]
+
+
 def rmse_mm(part, floor=0.0):
     """Open-loop RMSE [mm] over the stable targets whose smallest stiffness eigenvalue is >= floor."""
-    e = np.asarray(part['open_loop_errors_m'])[np.asarray(part['open_loop_stiffness']) >= floor]
+    e = np.asarray(part['open_loop_errors_m'])[_stable_stiffness(part) >= floor]
     return float(np.sqrt(np.mean(e ** 2))) * 1e3 if len(e) else float('nan')
 
 
@@ -127,7 +132,7 @@ def _n_stiff(runs, floor):
     if not runs:
         return 'no run'
     last = runs[0][1][-1]
-    k = [int(np.sum(np.asarray(last[p]['open_loop_stiffness']) >= floor)) for p in ('inside', 'outside')]
+    k = [int(np.sum(_stable_stiffness(last[p]) >= floor)) for p in ('inside', 'outside')]
     return f"{k[0]} of {last['inside']['open_loop_stable']} inside, {k[1]} of {last['outside']['open_loop_stable']} outside"
 
 
@@ -138,7 +143,7 @@ def plot(runs, path, title, floor):
     fig, ax = plt.subplots(1, 3, figsize=(16, 4.6))
     for label, rows in runs:
         n = [r['n'] for r in rows]
-        for k, (part, ls) in enumerate((('inside', '-'), ('outside', '--'))):
+        for part, ls in (('inside', '-'), ('outside', '--')):
             ax[0].loglog(n, [r[part]['open_loop_rmse_m'] * 1e3 for r in rows], ls, marker='o', ms=3,
                          label=f'{label}, {part}')
             ax[1].loglog(n, [hold_rmse_mm(r[part], floor) for r in rows], ls, marker='o', ms=3,
@@ -206,7 +211,8 @@ def main(argv=None):
                     help='relations discovered by feedback (about 80 s) or the analytic group')
     ap.add_argument('--stiffness-floor', type=float, default=0.2,
                     help='second RMSE over the stable targets whose smallest eigenvalue of dG/dq is >= this '
-                         '(Nm/rad): near the stability boundary a 0.002 Nm torque error already moves the tip mm')
+                         '(Nm/rad): near the stability boundary a 0.002 Nm torque error already moves the tip mm '
+                         '(bench/target_sensitivity.py)')
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--out', default=os.path.join(HERE, 'results', 'ds_row_llm.md'))
     ap.add_argument('--from-json', metavar='PATH', help="rewrite the table and plot from a run's .json (no runs)")

@@ -325,6 +325,16 @@ def samples_to_reach(curve, err):
     return None
 
 
+def ds_targets(bcts, rng_seed=3):
+    """The DS row's targets: 15 random 2R configurations inside the BCTS and 13 outside (arrays)."""
+    rng = np.random.default_rng(rng_seed)
+    inside, outside = [], []
+    while len(inside) < 15 or len(outside) < 13:
+        q = rng.uniform(-math.pi * 0.95, math.pi * 0.95, 2)
+        (inside if bcts.contains(q[None])[0] else outside).append(q)
+    return np.array(inside[:15]), np.array(outside[:13])
+
+
 def ds_row(model, bcts, visited, rng_seed=3):
     """The paper's DS row: BCTS fraction discovered, 15 targets inside / 13 outside the BCTS.
 
@@ -337,12 +347,7 @@ def ds_row(model, bcts, visited, rng_seed=3):
     spec = load_spec('2r')
     gt = GroundTruth(spec)
     sim = ArmSim(spec)
-    rng = np.random.default_rng(rng_seed)
-    inside, outside = [], []
-    while len(inside) < 15 or len(outside) < 13:
-        q = rng.uniform(-math.pi * 0.95, math.pi * 0.95, 2)
-        (inside if bcts.contains(q[None])[0] else outside).append(q)
-    inside, outside = np.array(inside[:15]), np.array(outside[:13])
+    inside, outside = ds_targets(bcts, rng_seed)
     out = {'bcts_fraction_discovered': bcts.fraction_discovered(visited)}
     for label, Q in (('inside', inside), ('outside', outside)):
         P, G = model.predict(Q), gt.gravity_torque(Q)
@@ -363,7 +368,6 @@ def ds_row(model, bcts, visited, rng_seed=3):
                       'open_loop_rmse_m': float(np.sqrt(np.mean(ol ** 2))) if len(ol) else float('nan'),
                       'open_loop_max_m': float(ol.max()) if len(ol) else float('nan'),
                       'open_loop_errors_m': ol.tolist(),
-                      'open_loop_stiffness': [k for k, s in zip(stiffness, stable) if s],
                       'stable': stable.tolist(),
                       'stiffness': stiffness,
                       'pd_ff_errors_m': pd.tolist(),
