@@ -17,10 +17,8 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from isl_ros.procutil import teardown_watchdog
-
-
-class ParameterError(ValueError):
-    """A node parameter has an invalid value; the message names the parameter."""
+from isl_ros.ros.params import ParameterError  # noqa: F401  (one class for every node)
+from isl_ros.wire import BadMessage  # noqa: F401
 
 
 def declare(node: Node, name, default, description, *, read_only=False, **constraints):
@@ -58,10 +56,6 @@ def subscribed_by(node, topic, node_name):
 def published_by(node, topic, node_name):
     """True once a node named ``node_name`` publishes ``topic`` as seen from ``node``."""
     return any(i.node_name == node_name for i in node.get_publishers_info_by_topic(topic))
-
-
-class BadMessage(ValueError):
-    """A message that does not follow its documented contract."""
 
 
 def decode_rows(msg, schema, columns=None):

@@ -1,0 +1,193 @@
+"""The wire contract of isl_ros, defined once: topic names, row tables, status codes, QoS, ids.
+
+Every other module imports its names from here; ``msgs_doc/`` documents them for
+people.  Nothing here knows about a node.
+
+* **Topic names** are relative, so that a namespace (``__ns:=/arm1``) or a remap
+  moves them.  In the root namespace they resolve to ``/joint_states``,
+  ``/effort_controller/commands``, ``/clock``, ``/isl/samples``, ...
+* **Row tables.** Internal topics carry tables of float64 rows in a
+  ``std_msgs/Float64MultiArray``: ``layout.dim[0]`` is labelled with the schema name
+  (for example ``isl_ros/sample/v1``) and its ``size`` is the number of rows;
+  ``layout.dim[1]`` is labelled ``columns`` and its ``size`` is the row width;
+  ``data`` holds the rows one after the other.  A :class:`Table` names the fields of
+  a row, so that packing and unpacking happen here and nowhere else.
+* **Status codes** of the arm's replies (and of settle detection on the standard
+  topics): :data:`SETTLED`, :data:`JOINT_LIMIT`, :data:`TIMEOUT`, :data:`MOVING`.
+* **QoS profiles** and **request-id ranges** of the requesters that share a reply topic.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+
+class BadMessage(ValueError):
+    """A message that does not follow its documented contract."""
+
+
+# ---------------------------------------------------------------------------- topics
+# ros2_control's standard interface (joint_state_broadcaster + JointGroupEffortController)
+JOINT_STATES = 'joint_states'
+EFFORT_COMMANDS = 'effort_controller/commands'
+CLOCK = 'clock'
+DIAGNOSTICS = 'diagnostics'
+ROBOT_DESCRIPTION = 'robot_description'
+# the simulator's accelerator topics (msgs_doc/arm.md): no real arm has them
+ARM_SETTLE_REQUEST = 'arm/settle_request'
+ARM_HOLD_REQUEST = 'arm/hold_request'
+ARM_STEP_REQUEST = 'arm/step_request'
+ARM_SETTLED = 'arm/settled'
+ARM_RESET = 'arm/reset'
+SIM_TOPICS = (ARM_SETTLE_REQUEST, ARM_HOLD_REQUEST, ARM_STEP_REQUEST, ARM_SETTLED, ARM_RESET)
+# learning (msgs_doc/learning.md, msgs_doc/symmetry.md)
+SAMPLES = 'isl/samples'
+PREDICT_REQUEST = 'isl/predict_request'
+PREDICT_REPLY = 'isl/predict_reply'
+SST = 'isl/sst'
+PRIMARY_RELATIONS = 'isl/primary_relations'
+DISCOVERY_TRAJECTORY = 'isl/discovery_trajectory'
+LEARNED_TORQUE = 'learned_torque'
+
+# ---------------------------------------------------------------------------- QoS
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+"""Requests, replies and samples: nothing may be dropped, bursts are queued."""
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     history=HistoryPolicy.KEEP_LAST)
+"""The last value for late joiners (SST, primary relations, robot description)."""
+STATE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+"""Streams of the current state: joint states, clock, commands, diagnostics."""
+ARM_REQUESTS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+"""The arm's accelerator requests and replies."""
+
+# ---------------------------------------------------------------------------- status codes
+SETTLED, JOINT_LIMIT, TIMEOUT, MOVING = 0, 1, 2, 3
+STATUS_NAMES = {SETTLED: 'settled', JOINT_LIMIT: 'joint_limit', TIMEOUT: 'timeout', MOVING: 'moving'}
+STATUS_CODES = {v: k for k, v in STATUS_NAMES.items()}
+
+# ---------------------------------------------------------------------------- request ids
+# Every requester sees every reply on a shared reply topic and keeps only its own ids.
+BABBLER_IDS = 1                   # babbler: 1, 2, 3, ...
+EVAL_IDS = 1_000_000_000          # learn's monitor (learning-curve requests to the learner)
+DISCOVERY_IDS = 2_000_000_000     # symmetry_discovery
+BATCH_IDS = 3_000_000_000         # the batch tool's lattice holds
+CLIENT_IDS = 4_000_000_000        # any other client (tests, tools)
+
+
+# ---------------------------------------------------------------------------- row tables
+@dataclass(frozen=True)
+class Table:
+    """A row-table schema: its name and the fields of a row, in order.
+
+    ``fields`` is a tuple of ``(name, width)``; a width is an int, ``'n'`` (one
+    value per joint) or ``'nn'`` (an n x n matrix, row-major).
+    """
+
+    name: str
+    fields: tuple
+
+    def _widths(self, n):
+        return [{'n': n, 'nn': n * n}.get(w, w) for _, w in self.fields]
+
+    def columns(self, n):
+        """Row width for n joints."""
+        return int(sum(self._widths(n)))
+
+    def joints(self, columns):
+        """The n for a row width (raises :class:`BadMessage` if there is none)."""
+        for n in range(1, 65):
+            if self.columns(n) == columns:
+                return n
+        raise BadMessage(f"'{self.name}': {columns} columns fit no number of joints "
+                         f"(row: {', '.join(f'{k}({w})' for k, w in self.fields)})")
+
+    def pack(self, n, **values):
+        """Rows from per-field values: per-row arrays, or one value broadcast over the rows."""
+        blocks = []
+        for (k, _), w in zip(self.fields, self._widths(n)):
+            if k not in values:
+                raise KeyError(f"'{self.name}': field '{k}' missing")
+            v = np.asarray(values[k], dtype=float)
+            blocks.append(np.full((1, w), v.item()) if v.size == 1 and w > 1 else v.reshape(-1, w))
+        rows = max([len(b) for b in blocks] + [1])
+        return np.hstack([np.broadcast_to(b, (rows, b.shape[1])) for b in blocks])
+
+    def unpack(self, rows, n):
+        """Field name -> array: a column (rows,) for width 1, (rows, w) otherwise, (rows, n, n) for 'nn'."""
+        rows = np.atleast_2d(rows)
+        out, c = {}, 0
+        for (k, w0), w in zip(self.fields, self._widths(n)):
+            block = rows[:, c:c + w]
+            out[k] = block[:, 0] if w0 == 1 else (block.reshape(-1, n, n) if w0 == 'nn' else block)
+            c += w
+        return out
+
+    def encode(self, rows, n=None):
+        """Pack a 2-D float array (rows x columns) into a Float64MultiArray.
+
+        With ``n`` given, the width is checked (an empty table gets the right width).
+        """
+        rows = np.asarray(rows, dtype=float)
+        if n is not None:
+            rows = rows.reshape(-1, self.columns(n))
+        else:
+            rows = np.atleast_2d(rows)
+        msg = Float64MultiArray()
+        msg.layout.dim = [
+            MultiArrayDimension(label=self.name, size=rows.shape[0], stride=rows.size),
+            MultiArrayDimension(label='columns', size=rows.shape[1], stride=rows.shape[1]),
+        ]
+        msg.data = rows.ravel().tolist()
+        return msg
+
+    def decode(self, msg, n=None):
+        """Unpack a Float64MultiArray written by :meth:`encode` -> (rows, n).
+
+        Raises :class:`BadMessage` if the schema label, the sizes or the number of
+        columns do not match (for ``n`` joints, when given), or if any value is NaN
+        or infinite.
+        """
+        dims = msg.layout.dim
+        if len(dims) != 2 or dims[0].label != self.name:
+            got = dims[0].label if dims else '<no layout>'
+            raise BadMessage(f"expected schema '{self.name}', got '{got}'")
+        n_rows, n_cols = int(dims[0].size), int(dims[1].size)
+        if n is not None and n_cols != self.columns(n):
+            raise BadMessage(f"'{self.name}' needs {self.columns(n)} columns for {n} joints, got {n_cols}")
+        data = np.asarray(msg.data, dtype=float)
+        if data.size != n_rows * n_cols:
+            raise BadMessage(f"'{self.name}' layout says {n_rows}x{n_cols} but data has {data.size} values")
+        if not np.all(np.isfinite(data)):
+            raise BadMessage(f"'{self.name}' contains NaN or infinite values")
+        found = self.joints(n_cols) if n is None else n
+        return data.reshape(n_rows, n_cols), found
+
+
+SAMPLE = Table('isl_ros/sample/v1', (('seq', 1), ('w', 1), ('tau', 'n'), ('q', 'n')))
+"""babbler -> learner, one row per static pair (Alg. 1 l. 20); w = w_dir (Eq. 3)."""
+PREDICT_REQ = Table('isl_ros/predict_request/v1', (('id', 1), ('after_seq', 1), ('q', 'n')))
+"""anyone -> learner: answer Ĝ(q) once sample ``after_seq`` was learned (-1 = now)."""
+PREDICT_REP = Table('isl_ros/predict_reply/v1', (('id', 1), ('tau', 'n')))
+"""learner -> requester."""
+SST_TABLE = Table('isl_ros/sst/v1', (('tau', 'n'),))
+"""The torques whose convex hull is the SST estimate (Sec. IV-A)."""
+SETTLE_REQ = Table('isl_ros/settle_request/v1', (('id', 1), ('tau', 'n')))
+"""client -> simulated arm: apply tau, reply once the arm is still."""
+HOLD_REQ = Table('isl_ros/hold_request/v1', (('id', 1), ('teleport', 1), ('q', 'n'), ('tau_ff', 'n')))
+"""client -> simulated arm: PD hold of q (+ feed-forward) until still; teleport = 1 puts it at q first."""
+STEP_REQ = Table('isl_ros/step_request/v1', (('id', 1), ('duration', 1), ('tau', 'n')))
+"""client -> simulated arm: apply each tau for duration sim seconds, in order (a torque profile)."""
+SETTLED_REP = Table('isl_ros/settled/v1', (('id', 1), ('status', 1), ('clamped', 1), ('sim_time', 1),
+                                           ('q', 'n'), ('qd', 'n'), ('tau', 'n')))
+"""simulated arm -> client: one row per request row; status is a status code."""
+TRAJECTORY = Table('isl_ros/discovery_trajectory/v1', (('target', 1), ('profile', 1), ('sim_time', 1),
+                                                       ('q', 'n'), ('tau', 'n')))
+"""symmetry_discovery -> anyone: the joint trajectory of one Alg. 3 profile (Fig. 10 data)."""
+RELATIONS = Table('isl_ros/primary_relations/v1', (('upsilon', 'n'), ('A', 'nn'), ('d', 'n'), ('lower', 'n'),
+                                                   ('upper', 'n'), ('exact', 1), ('rms', 1), ('support', 1),
+                                                   ('source', 1)))
+"""Primary relations (Sec. IV-B): q' = A q + d with G(q') = Upsilon G(q); the joint limits in every row."""
+
+TABLES = {t.name: t for t in (SAMPLE, PREDICT_REQ, PREDICT_REP, SST_TABLE, SETTLE_REQ, HOLD_REQ, STEP_REQ,
+                              SETTLED_REP, TRAJECTORY, RELATIONS)}
