@@ -25,7 +25,7 @@ def _rel(paths):
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=[PACKAGE, PACKAGE + '.nodes', PACKAGE + '.tools', PACKAGE + '.learners', PACKAGE + '.sim'],
+    packages=[PACKAGE] + [f'{PACKAGE}.{sub}' for sub in ('nodes', 'tools', 'learners', 'ros', 'sim')],
     package_dir={PACKAGE: '.'},
     package_data={PACKAGE + '.sim': ['urdf/*.urdf', 'README.md'],
                   PACKAGE: ['graphs/*.yaml']},
