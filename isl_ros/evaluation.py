@@ -57,6 +57,20 @@ class Evaluator:
         d = np.linalg.norm(self.gt.ee_position(reached) - self.gt.ee_position(Q), axis=1)
         return d, reached, status
 
+    def curve_point(self, Q, tau_hat, n_train):
+        """One learning-curve point: (training task RMSE [m], testing task RMSE [m], torque RMSE [Nm]).
+
+        ``Q`` stacks the training targets (the first ``n_train`` rows) and the testing
+        targets; ``tau_hat`` is Ĝ at each.  The one place the learning curve's
+        measure is defined (``learn``'s monitor and the benchmarks call it).
+        """
+        d, _, status = self.task_errors(Q, tau_hat)
+        ok = np.array([s == 'settled' for s in status])
+        tr, te = d[:n_train][ok[:n_train]], d[n_train:][ok[n_train:]]
+        return (float(np.sqrt(np.mean(tr ** 2))) if len(tr) else float('nan'),
+                float(np.sqrt(np.mean(te ** 2))) if len(te) else float('nan'),
+                rmse(tau_hat, self.gt.gravity_torque(Q)))
+
     def evaluate_targets(self, predict, Q, label):
         """Everything about one target set: errors, stability, statuses (a dict of arrays)."""
         Q = np.atleast_2d(Q)

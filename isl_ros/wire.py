@@ -49,6 +49,10 @@ SST = 'isl/sst'
 PRIMARY_RELATIONS = 'isl/primary_relations'
 DISCOVERY_TRAJECTORY = 'isl/discovery_trajectory'
 LEARNED_TORQUE = 'learned_torque'
+LEARNED_MODEL = 'isl/model'
+"""learner -> consumers (compensator, babbler replicas): ``std_msgs/UInt8MultiArray`` whose ``data``
+is the bytes of a model file (the same npz the learner checkpoints), LATCHED; sent on every
+checkpoint and at most ``model_period`` apart while learning."""
 
 # ---------------------------------------------------------------------------- QoS
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
@@ -73,6 +77,15 @@ EVAL_IDS = 1_000_000_000          # learn's monitor (learning-curve requests to 
 DISCOVERY_IDS = 2_000_000_000     # symmetry_discovery
 BATCH_IDS = 3_000_000_000         # the batch tool's lattice holds
 CLIENT_IDS = 4_000_000_000        # any other client (tests, tools)
+
+
+def source_id(fully_qualified_name):
+    """The sample-source id of a node: a stable 31-bit number from its fully qualified name.
+
+    Exact in a float64 column; the same node name gives the same id after a restart.
+    """
+    import zlib
+    return zlib.crc32(fully_qualified_name.encode()) & 0x7FFFFFFF
 
 
 # ---------------------------------------------------------------------------- row tables
@@ -164,10 +177,13 @@ class Table:
         return data.reshape(n_rows, n_cols), found
 
 
-SAMPLE = Table('isl_ros/sample/v1', (('seq', 1), ('w', 1), ('tau', 'n'), ('q', 'n')))
-"""babbler -> learner, one row per static pair (Alg. 1 l. 20); w = w_dir (Eq. 3)."""
-PREDICT_REQ = Table('isl_ros/predict_request/v1', (('id', 1), ('after_seq', 1), ('q', 'n')))
-"""anyone -> learner: answer Ĝ(q) once sample ``after_seq`` was learned (-1 = now)."""
+SAMPLE = Table('isl_ros/sample/v2', (('source', 1), ('seq', 1), ('w', 1), ('tau', 'n'), ('q', 'n')))
+"""sample sources (babblers, compensators, replay) -> learner, one row per static pair (Alg. 1 l. 20).
+
+``source`` is the publisher's :func:`source_id`, ``seq`` counts 1, 2, 3, ... per source
+and run (a source whose seq starts again at 1 has restarted); w = w_dir (Eq. 3)."""
+PREDICT_REQ = Table('isl_ros/predict_request/v2', (('id', 1), ('source', 1), ('after_seq', 1), ('q', 'n')))
+"""anyone -> learner: answer Ĝ(q) once sample ``after_seq`` of ``source`` was learned (after_seq -1 = now)."""
 PREDICT_REP = Table('isl_ros/predict_reply/v1', (('id', 1), ('tau', 'n')))
 """learner -> requester."""
 SST_TABLE = Table('isl_ros/sst/v1', (('tau', 'n'),))

@@ -16,9 +16,16 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 _counter = itertools.count()
 
 
+def _domain_range():
+    """ISL_TEST_DOMAINS='LO-HI' confines the tests' domain ids (several checkouts testing at once)."""
+    lo, _, hi = os.environ.get('ISL_TEST_DOMAINS', '1-100').partition('-')
+    return int(lo), int(hi)
+
+
 def fresh_domain_id():
-    """A domain id in 1..100 unlikely to be used by another concurrent run."""
-    return 1 + (os.getpid() * 7 + next(_counter) * 13) % 100
+    """A domain id in ISL_TEST_DOMAINS (default 1..100) unlikely to be used by another concurrent run."""
+    lo, hi = _domain_range()
+    return lo + (os.getpid() * 7 + next(_counter) * 13) % (hi - lo + 1)
 
 
 class RosGraph:

@@ -182,7 +182,9 @@ _domain_counter = iter(range(1000))
 
 def private_env(**extra):
     """Environment on a fresh private domain id (101..200: apart from conftest's 1..100)."""
-    domain = 101 + (os.getpid() * 11 + next(_domain_counter) * 17) % 100
+    from conftest import fresh_domain_id
+    domain = fresh_domain_id() if 'ISL_TEST_DOMAINS' in os.environ else \
+        101 + (os.getpid() * 11 + next(_domain_counter) * 17) % 100
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ISL_ROS2_SHIM='1', PYTHONUNBUFFERED='1')
     env.update(extra)

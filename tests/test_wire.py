@@ -6,12 +6,12 @@ from isl_ros import wire
 
 
 def test_sample_round_trip_and_fields():
-    rows = wire.SAMPLE.pack(3, seq=[1, 2], w=0.5, tau=[[1, 2, 3], [4, 5, 6]], q=[0.1, 0.2, 0.3])
-    assert rows.shape == (2, wire.SAMPLE.columns(3)) == (2, 8)
+    rows = wire.SAMPLE.pack(3, source=7, seq=[1, 2], w=0.5, tau=[[1, 2, 3], [4, 5, 6]], q=[0.1, 0.2, 0.3])
+    assert rows.shape == (2, wire.SAMPLE.columns(3)) == (2, 9)
     back, n = wire.SAMPLE.decode(wire.SAMPLE.encode(rows))
     assert n == 3
     f = wire.SAMPLE.unpack(back, n)
-    assert f['seq'].tolist() == [1, 2] and f['w'].tolist() == [0.5, 0.5]
+    assert f['source'].tolist() == [7, 7] and f['seq'].tolist() == [1, 2] and f['w'].tolist() == [0.5, 0.5]
     assert f['tau'].tolist() == [[1, 2, 3], [4, 5, 6]] and f['q'][1].tolist() == [0.1, 0.2, 0.3]
 
 
@@ -33,8 +33,8 @@ def test_empty_table_keeps_its_width():
 
 @pytest.mark.parametrize('bad, why', [
     (lambda: wire.PREDICT_REP.encode([[1.0, 2.0, 3.0]]), 'expected schema'),
-    (lambda: wire.SAMPLE.encode([[1.0, 1.0, np.nan, 0.0]]), 'NaN'),
-    (lambda: wire.SAMPLE.encode([[1.0, 1.0, 2.0]]), 'fit no number of joints'),
+    (lambda: wire.SAMPLE.encode([[1.0, 1.0, 1.0, np.nan, 0.0]]), 'NaN'),
+    (lambda: wire.SAMPLE.encode([[1.0, 1.0, 1.0, 2.0]]), 'fit no number of joints'),
 ])
 def test_bad_messages_are_refused_with_a_reason(bad, why):
     with pytest.raises(wire.BadMessage, match=why):
@@ -42,8 +42,8 @@ def test_bad_messages_are_refused_with_a_reason(bad, why):
 
 
 def test_wrong_width_for_the_given_joints_and_lying_layout():
-    msg = wire.SAMPLE.encode(np.zeros((1, 6)))
-    with pytest.raises(wire.BadMessage, match='needs 8 columns'):
+    msg = wire.SAMPLE.encode(np.zeros((1, 7)))
+    with pytest.raises(wire.BadMessage, match='needs 9 columns'):
         wire.SAMPLE.decode(msg, n=3)
     msg.data = msg.data[:-1]
     with pytest.raises(wire.BadMessage, match='layout says'):
@@ -55,3 +55,9 @@ def test_topic_names_are_relative_and_schemas_unique():
     assert names and all(not n.startswith('/') for n in names)
     assert len(wire.TABLES) == len({t.name for t in wire.TABLES.values()})
     assert set(wire.STATUS_NAMES) == {wire.SETTLED, wire.JOINT_LIMIT, wire.TIMEOUT, wire.MOVING}
+
+
+def test_source_ids_are_stable_and_exact_in_float64():
+    a = wire.source_id('/arm1/babbler')
+    assert a == wire.source_id('/arm1/babbler') != wire.source_id('/arm2/babbler')
+    assert 0 <= a < 2 ** 31 and float(a) == a

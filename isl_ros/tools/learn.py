@@ -199,14 +199,8 @@ class Monitor:
         k = len(self.targets.train_q)
         tau_hat = rows[:, 1:]
         Q = np.vstack([self.targets.train_q, self.targets.test_q])
-        d, _, status = self.ev.task_errors(Q, tau_hat)
-        ok = np.array([s == 'settled' for s in status])
-        tr = d[:k][ok[:k]]
-        te = d[k:][ok[k:]]
-        G = self.ev.gt.gravity_torque(Q)
-        from isl_ros.metrics import rmse
-        self.curve.append([count, float(np.sqrt(np.mean(tr ** 2))) if len(tr) else np.nan,
-                           float(np.sqrt(np.mean(te ** 2))) if len(te) else np.nan, rmse(tau_hat, G),
+        train, test, torque = self.ev.curve_point(Q, tau_hat, k)
+        self.curve.append([count, train, test, torque,
                            time.monotonic() - self.t0])
         self.pending_eval = None
         self.next_eval = count + self.eval_every
