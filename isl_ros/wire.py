@@ -48,6 +48,7 @@ PREDICT_REPLY = 'isl/predict_reply'
 SST = 'isl/sst'
 PRIMARY_RELATIONS = 'isl/primary_relations'
 DISCOVERY_TRAJECTORY = 'isl/discovery_trajectory'
+GOALS = 'isl/goals'
 LEARNED_TORQUE = 'learned_torque'
 LEARNED_MODEL = 'isl/model'
 """learner -> consumers (compensator, babbler replicas): ``std_msgs/UInt8MultiArray`` whose ``data``
@@ -188,6 +189,8 @@ PREDICT_REP = Table('isl_ros/predict_reply/v1', (('id', 1), ('tau', 'n')))
 """learner -> requester."""
 SST_TABLE = Table('isl_ros/sst/v1', (('tau', 'n'),))
 """The torques whose convex hull is the SST estimate (Sec. IV-A)."""
+GOALS_TABLE = Table('isl_ros/goals/v1', (('q', 'n'),))
+"""babbler -> anyone (LATCHED): the goal configurations Q* it babbles towards (Alg. 1), given or its own."""
 SETTLE_REQ = Table('isl_ros/settle_request/v1', (('id', 1), ('tau', 'n')))
 """client -> simulated arm: apply tau, reply once the arm is still."""
 HOLD_REQ = Table('isl_ros/hold_request/v1', (('id', 1), ('teleport', 1), ('q', 'n'), ('tau_ff', 'n')))
@@ -205,5 +208,5 @@ RELATIONS = Table('isl_ros/primary_relations/v1', (('upsilon', 'n'), ('A', 'nn')
                                                    ('source', 1)))
 """Primary relations (Sec. IV-B): q' = A q + d with G(q') = Upsilon G(q); the joint limits in every row."""
 
-TABLES = {t.name: t for t in (SAMPLE, PREDICT_REQ, PREDICT_REP, SST_TABLE, SETTLE_REQ, HOLD_REQ, STEP_REQ,
+TABLES = {t.name: t for t in (SAMPLE, PREDICT_REQ, PREDICT_REP, SST_TABLE, GOALS_TABLE, SETTLE_REQ, HOLD_REQ, STEP_REQ,
                               SETTLED_REP, TRAJECTORY, RELATIONS)}
