@@ -15,7 +15,7 @@ PACKAGE = 'isl_ros'
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 NODES = ['arm', 'learner', 'babbler', 'symmetry_discovery']
-TOOLS = ['learn', 'evaluate', 'batch', 'launch_graph']
+TOOLS = ['learn', 'evaluate', 'batch', 'launch_graph', 'record', 'replay', 'fit']
 
 
 def _rel(paths):

@@ -64,6 +64,8 @@ def parse_args(argv=None):
                     help="with --symmetries: how level-set points are found: 'profiles' = Alg. 3 (open-loop "
                          "torque profiles, stable configurations only), 'feedback' = Newton steps on PD holds "
                          '(unstable partners too; symmetry_discovery method:=feedback)')
+    from isl_ros.tools.data_hooks import add_arguments  # data hook (issue 14): --record, --view
+    add_arguments(ap)
     return ap.parse_args(argv)
 
 
@@ -136,6 +138,7 @@ class Monitor:
         node.create_subscription(Float64MultiArray, '/isl/primary_relations', self._on_relations, LATCHED)
         self.relation_rows = None
         self.discovery = {}
+        self.data = None                 # data hook (issue 14): RunData, told of each curve point
         node.create_timer(0.5, self._progress)
 
     @property
@@ -202,6 +205,9 @@ class Monitor:
         train, test, torque = self.ev.curve_point(Q, tau_hat, k)
         self.curve.append([count, train, test, torque,
                            time.monotonic() - self.t0])
+        if self.data is not None:        # data hook (issue 14): the live view's curve and targets
+            self.data.curve_point(*self.curve[-1])
+            self.data.targets(tau_hat)
         self.pending_eval = None
         self.next_eval = count + self.eval_every
         if self.babbler.get('state') == 'done' or (self.budget and count >= self.budget):
@@ -311,6 +317,9 @@ def run(args):
     if not args.sst_samples:
         args.sst_samples = SST_SAMPLES.get(spec.name, 1000)
     params = build_params(args, spec, targets)
+    from isl_ros.tools.data_hooks import RunData     # data hook (issue 14)
+    data = RunData(args)
+    params['babbler']['sample_subscribers'] += data.sample_subscribers
     eval_every = args.eval_every or max(1, args.max_samples // 20)
 
     domain_id = 1 + (os.getpid() % 100)
@@ -339,6 +348,8 @@ def run(args):
     monitor_node = rclpy.create_node('learn_monitor', context=ctx)
     executor.add_node(monitor_node)
     monitor = Monitor(monitor_node, ev, targets, spec.n, eval_every, args.max_samples, args.quiet)
+    monitor.data = data                               # data hook (issue 14): recorder + view start first
+    data.start(ctx, executor, monitor_node)
     nodes, procs = [], {}
     symmetries = bool(getattr(args, 'symmetries', False))
     use_analytic = symmetries and args.relations == 'analytic'
@@ -367,6 +378,7 @@ def run(args):
             procs.update(_start_processes(params, domain_id, args.out, remote))
 
     relation_info = None
+    data_info = {}
     interrupted = False
     t_start = time.monotonic()
     try:
@@ -434,6 +446,7 @@ def run(args):
         else:
             _stop_processes({k: procs.pop(k) for k in ('babbler', 'symmetry_discovery', 'learner') if k in procs})
     finally:
+        data_info = data.stop(executor)               # data hook (issue 14): the bag is complete
         for node in nodes:
             executor.remove_node(node)
             node.destroy_node()
@@ -449,7 +462,8 @@ def run(args):
                                      'arm_process': bool(args.arm_process),
                                      'learner': args.learner, 'mode': args.mode, 'seed': args.seed,
                                      'babbler': monitor.babbler, 'learner_status': monitor.learner,
-                                     'symmetries': relation_info, 'interrupted': interrupted})
+                                     'symmetries': relation_info, 'interrupted': interrupted,
+                                     'data': data_info})
     ev.close()
     return metrics
 
