@@ -26,11 +26,15 @@ def coverage_plot(path, names, Q_states, Q_pairs, lower, upper, title):
             ax = axes[r, c]
             if r == c or grid == 1:
                 bins = np.linspace(lower[c], upper[c], 41)
-                ax.hist(finite[:, c], bins=bins, color='0.75', label='recording')
+                ax.hist(finite[:, c], bins=bins, color='0.8', label='recording (states)')
                 ax2 = ax.twinx()
-                ax2.hist(Q_pairs[:, c], bins=bins, color='tab:blue', alpha=0.8, label='static pairs')
+                ax2.hist(Q_pairs[:, c], bins=bins, histtype='step', lw=1.5, color='tab:blue', label='static pairs')
                 ax2.set_yticks([])
                 ax.set_yticks([])
+                if c == 0:
+                    h1, l1 = ax.get_legend_handles_labels()
+                    h2, l2 = ax2.get_legend_handles_labels()
+                    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc='upper left')
             elif r > c:
                 ax.plot(finite[:, c], finite[:, r], ',', color='0.7')
                 ax.plot(Q_pairs[:, c], Q_pairs[:, r], 'o', ms=3, color='tab:blue')

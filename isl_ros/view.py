@@ -115,7 +115,11 @@ class LiveView:
         import foxglove
         from foxglove.channels import SceneUpdateChannel
         self.context = foxglove.Context()
-        self.server = foxglove.start_server(name=name, host=host, port=port, context=self.context)
+        try:
+            self.server = foxglove.start_server(name=name, host=host, port=port, context=self.context)
+        except RuntimeError as exc:
+            raise ValueError(f'cannot start the Foxglove WebSocket server on {host}:{port} ({exc}); '
+                             'is another view running there? choose another port') from None
         self.channels = {k: foxglove.Channel(CHANNELS[k], schema=SCHEMAS[k], context=self.context)
                          for k in SCHEMAS}
         self.channels['sst'] = SceneUpdateChannel(CHANNELS['sst'], context=self.context)
@@ -139,11 +143,13 @@ class LiveView:
 
     # ------------------------------------------------------------ ROS side
     def _subscribe(self, node):
+        from rclpy.qos import qos_profile_sensor_data
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
+        # best effort for the state streams: matches reliable and best-effort publishers (real drivers)
         self._subs = [
-            node.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_states, wire.STATE),
-            node.create_subscription(JointState, wire.LEARNED_TORQUE, self._on_learned, wire.STATE),
+            node.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_states, qos_profile_sensor_data),
+            node.create_subscription(JointState, wire.LEARNED_TORQUE, self._on_learned, qos_profile_sensor_data),
             node.create_subscription(Float64MultiArray, wire.SST, self._on_sst, wire.LATCHED),
             node.create_subscription(Float64MultiArray, wire.SAMPLES, self._on_samples, wire.RELIABLE),
         ]

@@ -111,6 +111,11 @@ def test_moving_segment_is_no_pair_and_sqlite3_bags_are_read(tmp_path):
     assert report['pairs_used'] == len(targets), 'the slow drift (0.01 rad/s) is not still'
     model = load_learner(out / 'model.npz')
     assert np.abs(model.predict(targets) - G(targets)).max() < 1e-6, 'exact data, exact basis'
+    code, out = run_fit(tmp_path, tmp_path / 'bag', '--learner', 'llm', out='llm')
+    llm = load_learner(out / 'model.npz')
+    assert code == 0 and llm.kind == 'llm' and llm.local_fit == 'rls' and llm.meta['learner'] == 'llm'
+    rep = json.loads((out / 'fit.json').read_text())
+    assert rep['n_holdout'] == 3 and len(rep['holdout_rms']) == 2, 'measured, however poor: 14 pairs for an LLM'
 
 
 def test_joints_listed_in_another_order_are_matched_by_name(tmp_path):

@@ -144,6 +144,10 @@ def test_live_graph_recorded_and_replayed_gives_the_same_model(ros_graph, tmp_pa
     from isl_ros.nodes.learner import LearnerNode
     from isl_ros.nodes.replay import ReplayNode
     out = tmp_path / 'bag'
+    witness = ros_graph.node('witness')              # what the nodes sent, as another subscriber saw it
+    seen_js, seen_samples = [], []
+    witness.create_subscription(JointState, wire.JOINT_STATES, seen_js.append, wire.STATE)
+    witness.create_subscription(Float64MultiArray, wire.SAMPLES, seen_samples.append, wire.RELIABLE)
     recorder = ros_graph.add(RecorderNode, parameters={'out': str(out), 'discovery_period': 0.1})
     ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 1.0})
     learner_params = {'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0}
@@ -161,9 +165,23 @@ def test_live_graph_recorded_and_replayed_gives_the_same_model(ros_graph, tmp_pa
     reference = _learner_state(learner.model)
     n_samples = learner.samples_applied
 
-    msgs, _ = read_back(out)
+    msgs, types = read_back(out)
+    assert types['/joint_states'] == 'sensor_msgs/msg/JointState' and types['/clock'] == 'rosgraph_msgs/msg/Clock'
+    assert types['/isl/samples'] == 'std_msgs/msg/Float64MultiArray'
+    assert types['/diagnostics'] == 'diagnostic_msgs/msg/DiagnosticArray'
     rows = np.vstack([_as_rclpy(m).data for _, m in msgs['/isl/samples']])
     assert len(rows) == n_samples and list(rows[:, 0]) == list(range(1, n_samples + 1)), 'every sample, in order'
+    assert np.array_equal(rows, np.vstack([m.data for m in seen_samples]))
+    # joint states: from the moment the recorder subscribed, every one the arm sent, same header stamps
+    stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in msgs['/joint_states']]
+    sent = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in seen_js]
+    assert len(stamps) >= len(sent) - 5 and stamps == sent[len(sent) - len(stamps):]
+    recv = [t for t, _ in msgs['/joint_states']]
+    assert recv == sorted(recv), 'receive stamps in order'
+    meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    qos = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles'][0]['durability']
+           for t in meta['topics_with_message_count']}
+    assert qos['/isl/sst'] == 'transient_local' and qos['/isl/samples'] == 'volatile'
 
     replay_graph = RosGraph(fresh_domain_id())
     try:

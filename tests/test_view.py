@@ -113,3 +113,13 @@ def test_hull_segments_draw_the_sst_boundary():
     edges = hull_segments(cube)
     assert all(8 not in e for e in edges) and len(edges) == 18, '12 cube edges + 6 facet diagonals'
     assert hull_segments(np.array([[2.0], [-1.0], [0.5]])) == [(1, 0)]
+
+
+def test_a_port_in_use_is_a_clear_error():
+    import pytest
+    first = LiveView(port=0)
+    try:
+        with pytest.raises(ValueError, match=f'127.0.0.1:{first.port}.*another view'):
+            LiveView(port=first.port)
+    finally:
+        first.close()

@@ -44,7 +44,10 @@ class RunData:
             self.recorder = start_recording(context, executor, self.bag_dir)
         if self.show:
             from isl_ros.view import start_view
-            self.view = start_view(node, port=self.port)      # its address is printed even with --quiet
+            try:
+                self.view = start_view(node, port=self.port)  # its address is printed even with --quiet
+            except ValueError as exc:
+                raise SystemExit(f'--view: {exc}') from None
 
     def curve_point(self, samples, train_m, test_m, torque_nm, wall_s=None):
         if self.view is not None:
