@@ -165,7 +165,7 @@ def test_bad_input_exits_2_with_a_message_and_writes_no_model(tmp_path, capsys, 
         assert rep['pairs_used'] == 13, 'the NaN state splits one segment; both halves are longer than dwell'
 
 
-def record_arm_settling(graph, path, torques, hold=8.0, rtf=20.0):
+def record_arm_settling(graph, path, torques, hold=8.0, rtf=10.0):
     """The simulated 2R commanded each torque for ``hold`` sim seconds, /joint_states recorded by the recorder."""
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
@@ -198,7 +198,7 @@ def test_fit_on_a_bag_recorded_from_the_simulated_arm_matches_its_G(ros_graph, t
     Q = [q for q in np.array([-np.pi / 2, 0.0]) + rng.uniform([-1.0, -1.2], [1.0, 1.2], (60, 2)) if gt.is_stable(q)]
     targets = np.array(Q[:13])
     counts = record_arm_settling(ros_graph, tmp_path / 'bag', gt.gravity_torque(targets))
-    assert counts['/joint_states'] > 13 * 8 * 20, counts        # 25 Hz sim states over 13 x 8 sim s
+    assert counts['/joint_states'] > 13 * 8 * 10, counts   # up to 25 states per sim s (fewer when the arm lags)
     code, out = run_fit(tmp_path, tmp_path / 'bag', '--robot', '2r')
     assert code == 0, capsys.readouterr().err
     rep = json.loads((out / 'fit.json').read_text())

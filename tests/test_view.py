@@ -19,9 +19,8 @@ SUBPROTOCOL = 'foxglove.sdk.v1'
 class Client:
     """A minimal Foxglove WebSocket client (JSON control messages, binary message data)."""
 
-    def __init__(self, port):
-        from websockets.sync.client import connect
-        self.ws = connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL], open_timeout=5)
+    def __init__(self, ws):
+        self.ws = ws
         self.info, self.channels, self.data = None, {}, {}
 
     def _handle(self, frame):
@@ -55,54 +54,60 @@ def test_view_streams_joint_states_torque_curve_and_the_sst(ros_graph):
     node = ros_graph.node('viewer')
     view = LiveView(node, port=0, max_rate=1000.0)
     try:
-        client = Client(view.port)
-        assert client.pump(lambda: client.info and len(client.channels) == len(CHANNELS))
-        assert client.info['name'] == 'isl_ros'
-        ch = client.channels
-        assert ch[CHANNELS['sst']]['schemaName'] == 'foxglove.SceneUpdate' and ch[CHANNELS['sst']]['encoding'] == 'protobuf'
-        for key in ('joint_states', 'torque', 'learning_curve'):
-            c = ch[CHANNELS[key]]
-            assert c['encoding'] == 'json' and c['schemaEncoding'] == 'jsonschema'
-            assert json.loads(c['schema'])['title'] == c['schemaName'].strip()
-        sub = client.subscribe(list(CHANNELS.values()))
-        time.sleep(0.2)                                   # the server registers the subscriptions
-
-        talker = ros_graph.node('talker')
-        pub_js = talker.create_publisher(JointState, wire.JOINT_STATES, wire.STATE)
-        pub_learned = talker.create_publisher(JointState, wire.LEARNED_TORQUE, wire.STATE)
-        pub_sst = talker.create_publisher(type(wire.SST_TABLE.encode([[0.0, 0.0]])), wire.SST, wire.LATCHED)
-        sst = np.array([[-10.0, -3.0], [10.0, -3.0], [10.0, 3.0], [-10.0, 3.0], [0.0, 0.0]])
-        pub_sst.publish(wire.SST_TABLE.encode(sst))
-        assert ros_graph.spin_until(lambda: pub_js.get_subscription_count() and pub_learned.get_subscription_count(), 10)
-        for k in range(5):
-            js = JointState(name=['j1', 'j2'], position=[0.1 * k, -0.2], velocity=[0.0, 0.0], effort=[5.0, 1.0 + k])
-            js.header.stamp.sec = 10 + k
-            pub_js.publish(js)
-            ros_graph.spin_for(0.02)
-            learned = JointState(name=['j1', 'j2'], position=list(js.position), effort=[4.5, 1.0])
-            learned.header.stamp = js.header.stamp
-            pub_learned.publish(learned)
-            ros_graph.spin_for(0.02)
-        view.curve_point(100, 1.5e-3, 2.0e-3, 0.05, wall_s=3.0)
-        ros_graph.spin_for(0.3)
-
-        def got(key, k=1):
-            return len(client.data.get(sub[CHANNELS[key]], [])) >= k
-        assert client.pump(lambda: got('joint_states', 5) and got('torque', 5) and got('learning_curve')
-                           and got('sst')), {k: len(v) for k, v in client.data.items()}
-        js = [json.loads(b) for b in client.data[sub[CHANNELS['joint_states']]]]
-        assert [m['stamp'] for m in js] == [10.0, 11.0, 12.0, 13.0, 14.0] and js[2]['position'] == [0.2, -0.2]
-        tq = json.loads(client.data[sub[CHANNELS['torque']]][-1])
-        assert tq['stamp'] == 14.0 and tq['applied'] == [5.0, 5.0] and tq['g_hat'] == [4.5, 1.0]
-        assert tq['error'] == [0.5, 4.0], 'applied paired with G_hat of the same state'
-        curve = json.loads(client.data[sub[CHANNELS['learning_curve']]][-1])
-        assert curve == {'samples': 100, 'train_error_mm': 1.5, 'test_error_mm': 2.0, 'torque_rmse_nm': 0.05,
-                         'wall_s': 3.0}
-        scene = client.data[sub[CHANNELS['sst']]][-1]
-        assert b'sst_boundary' in scene and b'sst_points' in scene
-        assert view.logged['sst'] >= 1
+        from websockets.sync.client import connect
+        with connect(f'ws://127.0.0.1:{view.port}', subprotocols=[SUBPROTOCOL], open_timeout=5) as ws:
+            check_stream(ros_graph, view, Client(ws))
     finally:
         view.close()
+
+
+def check_stream(ros_graph, view, client):
+    """Channels advertised with their schemas; joint states, torque pairs, the curve and the SST arrive."""
+    assert client.pump(lambda: client.info and len(client.channels) == len(CHANNELS))
+    assert client.info['name'] == 'isl_ros'
+    ch = client.channels
+    assert ch[CHANNELS['sst']]['schemaName'] == 'foxglove.SceneUpdate' and ch[CHANNELS['sst']]['encoding'] == 'protobuf'
+    for key in ('joint_states', 'torque', 'learning_curve'):
+        c = ch[CHANNELS[key]]
+        assert c['encoding'] == 'json' and c['schemaEncoding'] == 'jsonschema'
+        assert json.loads(c['schema'])['title'] == c['schemaName'].strip()
+    sub = client.subscribe(list(CHANNELS.values()))
+    time.sleep(0.2)                                   # the server registers the subscriptions
+
+    talker = ros_graph.node('talker')
+    pub_js = talker.create_publisher(JointState, wire.JOINT_STATES, wire.STATE)
+    pub_learned = talker.create_publisher(JointState, wire.LEARNED_TORQUE, wire.STATE)
+    pub_sst = talker.create_publisher(type(wire.SST_TABLE.encode([[0.0, 0.0]])), wire.SST, wire.LATCHED)
+    sst = np.array([[-10.0, -3.0], [10.0, -3.0], [10.0, 3.0], [-10.0, 3.0], [0.0, 0.0]])
+    pub_sst.publish(wire.SST_TABLE.encode(sst))
+    assert ros_graph.spin_until(lambda: pub_js.get_subscription_count() and pub_learned.get_subscription_count(), 10)
+    for k in range(5):
+        js = JointState(name=['j1', 'j2'], position=[0.1 * k, -0.2], velocity=[0.0, 0.0], effort=[5.0, 1.0 + k])
+        js.header.stamp.sec = 10 + k
+        pub_js.publish(js)
+        ros_graph.spin_for(0.02)
+        learned = JointState(name=['j1', 'j2'], position=list(js.position), effort=[4.5, 1.0])
+        learned.header.stamp = js.header.stamp
+        pub_learned.publish(learned)
+        ros_graph.spin_for(0.02)
+    view.curve_point(100, 1.5e-3, 2.0e-3, 0.05, wall_s=3.0)
+    ros_graph.spin_for(0.3)
+
+    def got(key, k=1):
+        return len(client.data.get(sub[CHANNELS[key]], [])) >= k
+    assert client.pump(lambda: got('joint_states', 5) and got('torque', 5) and got('learning_curve')
+                       and got('sst')), {k: len(v) for k, v in client.data.items()}
+    js = [json.loads(b) for b in client.data[sub[CHANNELS['joint_states']]]]
+    assert [m['stamp'] for m in js] == [10.0, 11.0, 12.0, 13.0, 14.0] and js[2]['position'] == [0.2, -0.2]
+    tq = json.loads(client.data[sub[CHANNELS['torque']]][-1])
+    assert tq['stamp'] == 14.0 and tq['applied'] == [5.0, 5.0] and tq['g_hat'] == [4.5, 1.0]
+    assert tq['error'] == [0.5, 4.0], 'applied paired with G_hat of the same state'
+    curve = json.loads(client.data[sub[CHANNELS['learning_curve']]][-1])
+    assert curve == {'samples': 100, 'train_error_mm': 1.5, 'test_error_mm': 2.0, 'torque_rmse_nm': 0.05,
+                     'wall_s': 3.0}
+    scene = client.data[sub[CHANNELS['sst']]][-1]
+    assert b'sst_boundary' in scene and b'sst_points' in scene
+    assert view.logged['sst'] >= 1
 
 
 def test_hull_segments_draw_the_sst_boundary():

@@ -113,7 +113,10 @@ class ReplayNode(Node):
         for st in msg.status:
             if st.name == self.cfg.learner_status:
                 kv = {k.key: k.value for k in st.values}
-                got = int(kv.get('samples_received', -1))
+                try:
+                    got = int(kv.get('samples_received', -1))
+                except ValueError:
+                    continue
                 if got > (self.learner_received if self.learner_received is not None else -1):
                     self.learner_received, self._progress_t = got, time.monotonic()
 
