@@ -41,7 +41,7 @@ PARAMS = (
     Param('rate', 0.0, 'Recorded gaps divided by this; 0 = as fast as the learner takes the samples', range=(0.0, None)),
     Param('wait_for', 'learner', "Node that must subscribe the learning topics first; '' = any subscriber"),
     Param('wait_timeout', 30.0, 'Seconds to wait for it; 0 = forever', range=(0.0, None)),
-    Param('window', 200, 'rate 0: sample messages in flight beyond what the learner reports received',
+    Param('window', 800, 'rate 0: sample messages in flight beyond what the learner reports received',
           range=(1, 900)),
     Param('switch_pause', 0.2, 'rate 0: seconds of pause where the topic changes', range=(0.0, 10.0)),
     Param('stall_timeout', 10.0, 'rate 0: give up if the learner takes no sample for this long (s)', range=(0.1, None)),
