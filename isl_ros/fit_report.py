@@ -69,6 +69,7 @@ def write_report(out, summary):
              f"Topic `{s['topic']}`: {s['states']} joint states ({s['stamps']} stamps, velocities "
              f"{s['velocities']}); joints {', '.join(f'`{n}`' for n in names)}"
              + (f" ({s['reordered']} messages listed them in another order, matched by name)" if s['reordered'] else '')
+             + (f"; {s['other_joints']} messages of other joints skipped" if s.get('other_joints') else '')
              + '.', '',
              f"Still segments: |q̇| < {s['options']['vel_tol']:g} rad/s for at least {s['options']['dwell']:g} s"
              + (f", drift ≤ {s['options']['pos_tol']:g} rad" if s['options']['pos_tol'] else '') + '.', '',

@@ -4,7 +4,9 @@
 seconds), positions, velocities and efforts as arrays with one column per
 joint, in a fixed joint order: the first message's, or ``joints`` if given.
 Joints are matched **by name**, so messages listing them in another order are
-permuted (counted as ``reordered``).  What makes a bag unusable raises
+permuted (counted as ``reordered``); with ``joints`` given, messages that hold
+none of them (another publisher on the topic, e.g. a gripper) are skipped
+(``other_joints``).  What makes a bag unusable raises
 :class:`JointStateError` with a message saying what and where: no such topic
 (the JointState topics there are named), another type, no message, no joint
 names, joints renamed half-way, no efforts at all.  Single bad states -- NaN or
@@ -52,6 +54,8 @@ class _Collector:
 
     def __init__(self, joints):
         self.names = list(joints) if joints else None
+        self.chosen = bool(joints)
+        self.other = 0                 # messages of another publisher (none of the chosen joints)
         self.rows, self.t_header, self.t_recv = [], [], []
         self.bad = {'non_finite': 0, 'no_effort': 0, 'no_position': 0, 'bad_length': 0}
         self.first_bad = {}
@@ -74,15 +78,21 @@ class _Collector:
         if names == self.names:
             return None
         missing = [n for n in self.names if n not in names]
+        if self.chosen and len(missing) == len(self.names):
+            return 'other'
         if missing:
+            hint = '' if self.chosen else ' (several publishers on the topic? --joints selects the arm\'s joints)'
             raise JointStateError(f'joints renamed half-way: message {i} (t = {t:.3f} s) has joints {names}, '
-                                  f'expected {self.names} (missing {missing})')
+                                  f'expected {self.names} (missing {missing}){hint}')
         self.reordered += 1
         return [names.index(n) for n in self.names]
 
     def add(self, msg, i, recv_ns):
         t = _stamp(msg)
         idx = self._order(msg, i, t)
+        if idx == 'other':
+            self.other += 1
+            return
         k = len(msg.name)
         n = len(self.names)
         pos, vel, eff = (np.asarray(v, dtype=float) for v in (msg.position, msg.velocity, msg.effort))
@@ -146,7 +156,8 @@ def read_joint_states(path, topic='/joint_states', *, joints=None, skip_bad=Fals
 
 def _finish(col, topic, skip_bad):
     if not col.rows:
-        raise JointStateError(f"topic '{topic}' has no messages")
+        raise JointStateError(f"no message on '{topic}' has the joints {col.names}" if col.other
+                              else f"topic '{topic}' has no messages")
     if not col.any_effort:
         raise JointStateError(f"no message on '{topic}' has efforts: a static pair needs the torque that held "
                               'the arm (a joint_state_broadcaster with effort interfaces records it)')
@@ -163,6 +174,7 @@ def _finish(col, topic, skip_bad):
     if np.all(t == t[0]):             # a driver that leaves the header empty: the receive time instead
         t, stamps = np.asarray(col.t_recv), 'receive'
     report = {'topic': topic, 'messages': len(col.rows), 'joints': list(col.names), 'reordered': col.reordered,
+              'other_joints': col.other,
               'bad_states': dict(col.bad), 'velocities': 'recorded' if col.any_velocity else 'estimated',
               'stamps': stamps}
     return JointStates(list(col.names), t, A[:, :n], A[:, n:2 * n] if col.any_velocity else None, A[:, 2 * n:],

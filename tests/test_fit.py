@@ -53,7 +53,7 @@ def synthetic_states(n_segments=14, seed=0, rate=100.0, still=1.0, move=0.5, q_n
 
 
 def write_bag(path, t, Q, QD, TAU, names=NAMES, topic='/joint_states', storage='mcap', reorder_every=0,
-              rename_from=None, drop_effort_at=None):
+              rename_from=None, drop_effort_at=None, gripper_every=0):
     """A rosbag2 of JointState messages written with the library (stamps = header stamps)."""
     ts = bag.typestore()
     JS, H, T = (ts.types[k] for k in ('sensor_msgs/msg/JointState', 'std_msgs/msg/Header',
@@ -70,6 +70,10 @@ def write_bag(path, t, Q, QD, TAU, names=NAMES, topic='/joint_states', storage='
             msg = JS(header=H(stamp=T(sec=100 + sec, nanosec=int(round((ti - sec) * 1e9))), frame_id=''), name=nm,
                      position=q[order], velocity=qd[order], effort=eff)
             w.write(topic, int((100 + ti) * 1e9), ts.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
+            if gripper_every and i % gripper_every == 0:       # another publisher on the same topic
+                g = JS(header=msg.header, name=['finger'], position=np.array([0.01]), velocity=np.array([0.0]),
+                       effort=np.array([0.0]))
+                w.write(topic, int((100 + ti) * 1e9) + 1, ts.serialize_cdr(g, 'sensor_msgs/msg/JointState'))
     return path
 
 
@@ -132,6 +136,16 @@ def test_joints_listed_in_another_order_are_matched_by_name(tmp_path):
     assert c.meta['joint_names'] == ['elbow', 'shoulder']
     q = np.array([[-1.2, 0.4]])
     assert np.allclose(c.predict(q[:, ::-1])[0, ::-1], a.predict(q)[0], atol=1e-9)
+
+
+def test_another_publisher_on_the_topic_is_skipped_once_the_joints_are_named(tmp_path, capsys):
+    t, Q, QD, TAU, targets = synthetic_states()
+    path = write_bag(tmp_path / 'bag', t, Q, QD, TAU, gripper_every=10)
+    code, _ = run_fit(tmp_path, path)
+    assert code == 2 and '--joints selects' in capsys.readouterr().err
+    code, out = run_fit(tmp_path, path, '--joints', *NAMES)
+    rep = json.loads((out / 'fit.json').read_text())
+    assert code == 0 and rep['other_joints'] == len(t[::10]) and rep['pairs_used'] == len(targets)
 
 
 @pytest.mark.parametrize('case, message', [

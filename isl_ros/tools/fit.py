@@ -152,6 +152,7 @@ def write_outputs(args, js, pairs, found, rejected, fit, robot, lower, upper, wa
     summary = {'bag': os.path.abspath(args.bag), 'topic': args.joint_states, 'joint_names': js.names,
                'states': js.report['messages'], 'stamps': js.report['stamps'],
                'velocities': js.report['velocities'], 'reordered': js.report['reordered'],
+               'other_joints': js.report['other_joints'],
                'bad_states': js.report['bad_states'], 'pairs_found': found,
                'pairs_used': fit.n_pairs, 'rejected': rejected, 'learner': args.learner, 'robot': robot,
                'residual_rms': fit.residual_rms.tolist(),
