@@ -3,18 +3,38 @@ benchmarks) that uses the simulator's ground truth.
 
 * Task-space error (the paper's measure, Table 1): for each target q*, place
   the arm at q* at rest, command Ĝ(q*) open loop, let it settle, and measure
-  the tip's distance from where q* puts it.  RMSE over targets, in metres.
-  Targets that cannot be held open loop (∂G/∂q not positive definite) are
-  named and evaluated by their torque error only.
+  the tip's distance from where q* puts it.  **Every target counts** (issue
+  11): one where the arm does not settle counts with the distance of wherever
+  it ended -- at the joint limit it ran into, or where it was when the settle's
+  time limit ran out (``timeout``: still creeping).  ``task_rmse_m`` is the
+  RMSE over all targets of a set; the counts (settled / joint limit / timeout)
+  and the creeping targets are reported beside it.
+* Targets that cannot be held open loop (∂G/∂q not positive definite, judged
+  by ground truth) are named (``unstable_targets``) and still count in
+  ``task_rmse_m`` with wherever the arm ended; ``task_rmse_holdable_m`` is the
+  RMSE over the other targets, reported with how many it leaves out.  (All
+  Table 1 targets are stable, so there both are the same.)
 * Torque RMSE of Ĝ against the exact G [Nm], on a grid over the whole joint
   range and over the visited region (grid points within ``visit_radius`` of a
   configuration the learner was trained on).
 """
 import numpy as np
 
+from isl_ros.kinematics import Kinematics
 from isl_ros.metrics import rmse
 from isl_ros.sim.arm_sim import ArmSim
 from isl_ros.sim.ground_truth import GroundTruth
+
+# Sim seconds the evaluation's open-loop settle may take before a target counts
+# as 'timeout' (still creeping; its error is taken where the arm is then).
+# Measured on the Table 1 targets of the 2R/3R/4R (``python bench/settle_time.py``,
+# bench/results/settle_time.md): with the exact G plus a torque error of 1e-3 or
+# 1e-2 Nm in 8 directions, the slowest target settles (|qd| < 1e-6 rad/s for
+# 0.2 s) after 30.5 s; the former limit of 20 s left weakly stable targets creeping.
+SETTLE_MAX_TIME = 60.0
+SETTLE_VEL_TOL = 1e-6
+SETTLE_HOLD_TIME = 0.2
+STATUSES = ('settled', 'joint_limit', 'timeout')
 
 
 def joint_grid(lower, upper, points_per_joint):
@@ -23,12 +43,46 @@ def joint_grid(lower, upper, points_per_joint):
     return np.stack([m.ravel() for m in np.meshgrid(*lines, indexing='ij')], axis=1)
 
 
-class Evaluator:
-    """Ground-truth judge for one robot (owns a private ArmSim and GroundTruth)."""
+def task_rmse(errors):
+    """RMSE [m] over every target's tip distance (failures included); nan for no target."""
+    e = np.asarray(errors, dtype=float)
+    return float(np.sqrt(np.mean(e ** 2))) if e.size else float('nan')
 
-    def __init__(self, spec, *, settle_max_time=20.0, vel_tol=1e-6, hold_time=0.2):
+
+def outcome_summary(errors, status, speed=None, stable=None):
+    """Counts and the all-target RMSE of one target set (the dict metrics.json holds per set).
+
+    ``errors`` tip distances [m], ``status`` per target ('settled', 'joint_limit',
+    'timeout'), ``speed`` max |qd| [rad/s] when the settle ended, ``stable``
+    ground truth's open-loop stability per target.
+    """
+    e = np.asarray(errors, dtype=float)
+    status = list(status)
+    speed = np.zeros(len(e)) if speed is None else np.asarray(speed, dtype=float)
+    out = {'n_targets': int(len(e)), **{s: int(sum(x == s for x in status)) for s in STATUSES},
+           'task_rmse_m': task_rmse(e), 'task_max_m': float(e.max()) if e.size else float('nan'),
+           'joint_limit_targets': [i for i, s in enumerate(status) if s == 'joint_limit'],
+           'creeping': [{'i': i, 'task_error_m': float(e[i]), 'speed_rad_s': float(speed[i])}
+                        for i, s in enumerate(status) if s == 'timeout']}
+    if stable is not None:
+        stable = np.asarray(stable, dtype=bool)
+        out['unstable_targets'] = [int(i) for i in np.flatnonzero(~stable)]
+        out['task_rmse_holdable_m'] = task_rmse(e[stable])
+    return out
+
+
+class Evaluator:
+    """Ground-truth judge for one robot (owns a private ArmSim and GroundTruth).
+
+    Tip positions come from the URDF's kinematics (:class:`isl_ros.kinematics.Kinematics`,
+    exact), torques and stability from ground truth.
+    """
+
+    def __init__(self, spec, *, settle_max_time=SETTLE_MAX_TIME, vel_tol=SETTLE_VEL_TOL,
+                 hold_time=SETTLE_HOLD_TIME):
         self.spec = spec
         self.gt = GroundTruth(spec)
+        self.kin = Kinematics.from_spec(spec)
         self.sim = ArmSim(spec)
         self.settle_kw = dict(vel_tol=vel_tol, hold_time=hold_time, max_time=settle_max_time)
 
@@ -39,54 +93,56 @@ class Evaluator:
     def stable_mask(self, Q):
         return np.array([self.gt.is_stable(q) for q in np.atleast_2d(Q)], dtype=bool)
 
-    def hold(self, Q, tau):
-        """Place the arm at each q, command tau open loop, return settled configurations and statuses."""
+    def hold(self, Q, tau, *, with_speed=False):
+        """Place the arm at each q, command tau open loop; settled (or final) configurations and statuses.
+
+        With ``with_speed`` also the max joint speed [rad/s] when each settle ended.
+        """
         Q = np.atleast_2d(Q)
-        out, status = np.empty_like(Q), []
+        out, status, speed = np.empty_like(Q), [], np.empty(len(Q))
         for i, (q, t) in enumerate(zip(Q, np.atleast_2d(tau))):
             self.sim.reset(q)
             r = self.sim.settle(t, **self.settle_kw)
             out[i] = r.q
             status.append(r.status)
-        return out, status
+            speed[i] = float(np.max(np.abs(r.qd)))
+        return (out, status, speed) if with_speed else (out, status)
 
-    def task_errors(self, Q, tau_hat):
-        """Per-target tip distance [m] after holding Ĝ(q*) open loop, and statuses."""
+    def task_errors(self, Q, tau_hat, *, with_speed=False):
+        """Per-target tip distance [m] after holding Ĝ(q*) open loop (wherever the arm ended), and statuses."""
         Q = np.atleast_2d(Q)
-        reached, status = self.hold(Q, tau_hat)
-        d = np.linalg.norm(self.gt.ee_position(reached) - self.gt.ee_position(Q), axis=1)
-        return d, reached, status
+        reached, status, speed = self.hold(Q, tau_hat, with_speed=True)
+        d = np.linalg.norm(self.kin.ee_position(reached) - self.kin.ee_position(Q), axis=1)
+        return (d, reached, status, speed) if with_speed else (d, reached, status)
 
     def curve_point(self, Q, tau_hat, n_train):
         """One learning-curve point: (training task RMSE [m], testing task RMSE [m], torque RMSE [Nm]).
 
         ``Q`` stacks the training targets (the first ``n_train`` rows) and the testing
-        targets; ``tau_hat`` is Ĝ at each.  The one place the learning curve's
+        targets; ``tau_hat`` is Ĝ at each.  Both task RMSEs are over **every**
+        target of the set, as :meth:`evaluate_targets` (a target that hits a limit
+        or creeps counts where the arm ended).  The one place the learning curve's
         measure is defined (``learn``'s monitor and the benchmarks call it).
         """
-        d, _, status = self.task_errors(Q, tau_hat)
-        ok = np.array([s == 'settled' for s in status])
-        tr, te = d[:n_train][ok[:n_train]], d[n_train:][ok[n_train:]]
-        return (float(np.sqrt(np.mean(tr ** 2))) if len(tr) else float('nan'),
-                float(np.sqrt(np.mean(te ** 2))) if len(te) else float('nan'),
+        d, _, _ = self.task_errors(Q, tau_hat)
+        return (task_rmse(d[:n_train]), task_rmse(d[n_train:]),
                 rmse(tau_hat, self.gt.gravity_torque(Q)))
 
     def evaluate_targets(self, predict, Q, label):
-        """Everything about one target set: errors, stability, statuses (a dict of arrays)."""
+        """Everything about one target set: errors, stability, statuses, counts (a dict)."""
         Q = np.atleast_2d(Q)
         tau_hat = predict(Q)
         G = self.gt.gravity_torque(Q)
         stable = self.stable_mask(Q)
-        d, reached, status = self.task_errors(Q, tau_hat)
-        held = stable & np.array([s == 'settled' for s in status])
+        d, reached, status, speed = self.task_errors(Q, tau_hat, with_speed=True)
+        summary = outcome_summary(d, status, speed, stable)
         return {
-            'label': label, 'q': Q, 'x': self.gt.ee_position(Q), 'reached_q': reached,
-            'reached_x': self.gt.ee_position(reached), 'task_error_m': d, 'status': status,
-            'stable': stable, 'held': held, 'tau_hat': tau_hat, 'G': G,
-            'torque_error_nm': np.linalg.norm(tau_hat - G, axis=1),
-            'task_rmse_m': float(np.sqrt(np.mean(d[held] ** 2))) if held.any() else float('nan'),
-            'torque_rmse_nm': rmse(tau_hat, G),
-            'unstable_targets': [i for i in range(len(Q)) if not stable[i]],
+            'label': label, 'q': Q, 'x': self.kin.ee_position(Q), 'reached_q': reached,
+            'reached_x': self.kin.ee_position(reached), 'task_error_m': d, 'status': status,
+            'final_speed_rad_s': speed, 'stable': stable, 'held': stable & np.array([s == 'settled' for s in status]),
+            'tau_hat': tau_hat, 'G': G, 'torque_error_nm': np.linalg.norm(tau_hat - G, axis=1),
+            'task_rmse_m': summary['task_rmse_m'], 'torque_rmse_nm': rmse(tau_hat, G),
+            'unstable_targets': summary['unstable_targets'], 'summary': summary,
         }
 
     def torque_rmse_grid(self, predict, *, points_per_joint=None, visited=None, visit_radius=0.3):
@@ -104,3 +160,30 @@ class Evaluator:
             res['visited_grid_points'] = int(m.sum())
             res['torque_rmse_visited_nm'] = rmse(P[m], G[m]) if m.any() else float('nan')
         return res
+
+
+def random_stable_targets(spec, gt, n_train=25, n_test=16, seed=0, max_tries=20000):
+    """EVALUATION ONLY: random configurations in the joint box that are stable open loop
+    (∂G/∂q positive definite, judged by the ground truth ``gt``), as targets to judge a
+    model on a robot without a Table 1 row (e.g. any URDF).  Returns (Task, TargetSet).
+
+    These must never become the babbler's goals: they were chosen with the
+    statics.  Goals come from what the arm shows (:mod:`isl_ros.goal_sets`).
+    """
+    from isl_ros.targets import Task, TargetSet
+    rng = np.random.default_rng(seed)
+    lo, hi = spec.lower + 0.1, spec.upper - 0.1
+    Q = []
+    for _ in range(max_tries):
+        q = rng.uniform(lo, hi)
+        if gt.is_stable(q):
+            Q.append(q)
+            if len(Q) == n_train + n_test:
+                break
+    if len(Q) < 2:
+        raise ValueError(f'no configuration of {spec.name} is stable open loop in {max_tries} tries')
+    Q = np.array(Q)
+    k = max(1, min(n_train, len(Q) - 1))
+    kin = Kinematics.from_spec(spec)
+    task = Task('random_stable', spec.name, (), (), 'xz', tuple(Q[0]), None, None, None)
+    return task, TargetSet(task, Q[:k], kin.ee_position(Q[:k]), Q[k:], kin.ee_position(Q[k:]), 0.0)

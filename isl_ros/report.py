@@ -40,9 +40,14 @@ def evaluate_model(out, spec, task, targets, ev, model, samples=None):
         'robot': spec.name, 'task': task.name, 'n_train_targets': len(targets.train_q),
         'n_test_targets': len(targets.test_q),
         'samples': int(len(samples)) if samples is not None else None,
+        # task errors over EVERY target of the set (a target that hit a limit or still crept
+        # at the time limit counts with the distance of wherever the arm ended)
         'task_rmse_m': res_train['task_rmse_m'], 'test_task_rmse_m': res_test['task_rmse_m'],
         'task_max_m': float(np.max(res_train['task_error_m'])),
         'test_task_max_m': float(np.max(res_test['task_error_m'])),
+        'targets': {r['label']: r['summary'] for r in (res_train, res_test)},
+        'evaluation': {'measure': 'open-loop tip distance wherever the arm ended, RMSE over every target',
+                       **{k: v for k, v in ev.settle_kw.items()}},
         'torque_rmse_nm': grid.get('torque_rmse_visited_nm', res_train['torque_rmse_nm']),
         'torque_rmse_targets_nm': res_train['torque_rmse_nm'],
         'torque_rmse_test_targets_nm': res_test['torque_rmse_nm'],
@@ -54,6 +59,7 @@ def evaluate_model(out, spec, task, targets, ev, model, samples=None):
                                 for r in (res_train, res_test)},
         'paper': {'train_m': task.paper_train_m, 'test_m': task.paper_test_m, 'samples': task.paper_samples},
     }
+    metrics['meets_paper'] = meets_paper(metrics)
     return metrics, res_train, res_test
 
 
@@ -105,22 +111,50 @@ def write_report(out, spec, task, targets, ev, model_path, samples, curve, sst_p
     return metrics
 
 
+def meets_paper(m):
+    """Whether a run meets its Table 1 row: the RMSE over ALL training and testing targets at or
+    below the paper's figures (``metrics.json``'s ``task_rmse_m``/``test_task_rmse_m``).
+    None when the task has no paper figure (e.g. random_stable)."""
+    p = m.get('paper') or {}
+    if p.get('train_m') is None or p.get('test_m') is None:
+        return None
+    tr, te = m.get('task_rmse_m'), m.get('test_task_rmse_m')
+    return bool(tr is not None and te is not None and tr <= p['train_m'] and te <= p['test_m'])
+
+
+def outcome_text(summary):
+    """'25: 23 settled, 1 joint limit, 1 timeout' for one target set's summary."""
+    if not summary:
+        return '-'
+    return (f"{summary['n_targets']}: {summary['settled']} settled, {summary['joint_limit']} joint limit, "
+            f"{summary['timeout']} timeout")
+
+
 def format_table(m):
-    """The run's figures beside the paper's, as a markdown table."""
+    """The run's figures beside the paper's, as a markdown table (errors over every target)."""
     p = m['paper']
+    ok = meets_paper(m)
+    mark = {True: '✓ (all targets at or below the paper)', False: '✗ (not met over all targets)', None: '-'}[ok]
+    tg = m.get('targets', {})
     lines = [
         f"| {m['robot']} {m['task']} | this run | paper |",
         '|---|---|---|',
         f"| samples | {m['samples']} | {p['samples'] or '-'} |",
-        f"| training error (task RMSE, {m['n_train_targets']} targets) [m] | {m['task_rmse_m']:.2e} | {_p(p['train_m'])} |",
-        f"| testing error (task RMSE, {m['n_test_targets']} targets) [m] | {m['test_task_rmse_m']:.2e} | {_p(p['test_m'])} |",
+        f"| training error (task RMSE over all {m['n_train_targets']} targets) [m] | {m['task_rmse_m']:.2e} | {_p(p['train_m'])} |",
+        f"| testing error (task RMSE over all {m['n_test_targets']} targets) [m] | {m['test_task_rmse_m']:.2e} | {_p(p['test_m'])} |",
+        f"| meets the paper's row | {mark} | - |",
+        f"| training targets: settled / joint limit / timeout | {outcome_text(tg.get('train'))} | - |",
+        f"| testing targets: settled / joint limit / timeout | {outcome_text(tg.get('test'))} | - |",
         f"| torque RMSE on training targets [Nm] | {m['torque_rmse_targets_nm']:.2e} | - |",
         f"| torque RMSE, visited region [Nm] | {_f(m.get('torque_rmse_visited_nm'))} | - |",
         f"| torque RMSE, whole joint range [Nm] | {m['torque_rmse_full_range_nm']:.2e} | - |",
     ]
+    creeping = [f"{label} {c['i']}" for label, t in tg.items() for c in t.get('creeping', [])]
+    if creeping:
+        lines.append(f"| still creeping at the time limit (counted where they were) | {', '.join(creeping)} | - |")
     uns = sum(len(v) for v in m['unstable_targets'].values())
     if uns:
-        lines.append(f"| targets not holdable open loop (named in metrics.json) | {uns} | - |")
+        lines.append(f"| targets not holdable open loop (counted; named in metrics.json) | {uns} | - |")
     return '\n'.join(lines)
 
 

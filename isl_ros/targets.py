@@ -2,13 +2,26 @@
 
 The paper places its targets on regular grids in task space and uses "the
 corresponding joint configurations" as goals (Sec. V-A).  Mapping a grid to
-configurations needs the arm's *kinematics* (forward kinematics and its
-Jacobian), never its statics: the learner still starts from scratch.  Testing
+configurations needs the arm's *kinematics* only (:class:`isl_ros.kinematics.
+Kinematics`: forward kinematics and tip Jacobian read from the URDF's joints,
+never its masses), so the learner still starts from scratch.  Testing
 targets sit on the interleaved grid (cell centres), so they are separate from
 the training targets but inside the trained region.
 
-Every target is checked for open-loop stability (∂G/∂q positive definite) by
-the evaluation side; unstable ones are reported, never dropped silently.
+**How the Table 1 layouts were chosen** (fixed, documented data, like an
+experiment's design): the paper's Fig. 4 does not give its grid centres, so
+``bench/find_task_centres.py`` searched, once, a centre configuration per row
+with the simulator's ground truth, such that every grid point is reachable,
+open-loop stable and needs a torque within 80 % of the largest |G_j| over the
+joint range (an SST estimated from explored torques lies inside the true one,
+so a target on its edge could never be commanded).  Its result is the
+``centre_q`` column of :data:`TABLE1`; since then nothing reads ground truth
+to make these goals, and nothing on the learning side (babbler, learner, goal
+selection) evaluates stability or torques.  Goals for an arm without a Table 1
+row come from what the arm itself shows (:mod:`isl_ros.goal_sets`).
+
+The evaluation side checks every target's open-loop stability (∂G/∂q positive
+definite) with ground truth; unstable ones are named, never dropped silently.
 """
 from dataclasses import dataclass
 
@@ -36,10 +49,10 @@ class Task:
         return int(np.prod(self.counts))
 
 
-# Table 1 of the paper.  The centre configurations are our choice (the paper's
-# Fig. 4 is not reproducible from the text); `python bench/find_task_centres.py`
-# found them so that every grid point is reachable, open-loop stable and needs
-# no torque near the edge of the SST.
+# Table 1 of the paper.  The centre configurations are our fixed design (module
+# docstring: chosen once by `python bench/find_task_centres.py` with ground truth,
+# stable and away from the SST's edge; the paper's Fig. 4 is not reproducible from
+# its text).
 TABLE1 = {
     '2r_6x3': Task('2r_6x3', '2r', (6, 3), (5, 5), 'xz', (-2.2, 1.3), 1e-4, 1e-4, 60_000),
     '2r_15x12': Task('2r_15x12', '2r', (15, 12), (5, 5), 'xz', (-2.2, 1.3), 8e-4, 5e-4, 80_000),
@@ -123,53 +136,67 @@ class TargetSet:
 
 
 def random_stable_task(spec, gt, n_train=25, n_test=16, seed=0, max_tries=20000):
-    """Targets for a robot without a Table 1 row (e.g. any URDF): random configurations
-    in the joint box that are stable open loop (∂G/∂q positive definite, judged by the
-    evaluation's ground truth ``gt``).  Returns (Task, TargetSet)."""
-    rng = np.random.default_rng(seed)
-    lo, hi = spec.lower + 0.1, spec.upper - 0.1
-    Q = []
-    for _ in range(max_tries):
-        q = rng.uniform(lo, hi)
-        if gt.is_stable(q):
-            Q.append(q)
-            if len(Q) == n_train + n_test:
-                break
-    if len(Q) < 2:
-        raise ValueError(f'no configuration of {spec.name} is stable open loop in {max_tries} tries')
-    Q = np.array(Q)
-    k = max(1, min(n_train, len(Q) - 1))
-    task = Task('random_stable', spec.name, (), (), 'xz', tuple(Q[0]), None, None, None)
-    return task, TargetSet(task, Q[:k], gt.ee_position(Q[:k]), Q[k:], gt.ee_position(Q[k:]), 0.0)
+    """EVALUATION ONLY (reads ground truth ``gt``): test targets for a robot without a Table 1 row.
 
-
-def task_targets(task, kinematics, lower, upper):
-    """Training and testing configurations for ``task``.
-
-    ``kinematics`` provides ``ee_position(q)`` and ``ee_jacobian(q)`` (e.g.
-    :class:`isl_ros.sim.ground_truth.GroundTruth`, used here for kinematics only).
-    Each grid point is solved by IK starting from the nearest solved neighbour,
-    so neighbouring targets get neighbouring configurations.
+    Kept here for the tools' imports; the helper is
+    :func:`isl_ros.evaluation.random_stable_targets`.  Its configurations must
+    not become the babbler's goals (those come from :mod:`isl_ros.goal_sets`).
     """
-    q_c = np.asarray(task.centre_q, dtype=float)
+    from isl_ros.evaluation import random_stable_targets
+    return random_stable_targets(spec, gt, n_train=n_train, n_test=n_test, seed=seed, max_tries=max_tries)
+
+
+def solve_grid(kinematics, P, q_start, lower, upper, *, q_rest=None):
+    """IK of every task-space point of ``P`` (rows), each started from the nearest solved neighbour.
+
+    Neighbouring points get neighbouring configurations; the first (nearest to
+    the tip at ``q_start``) starts from ``q_start``.  Returns (Q, worst IK residual [m]).
+    """
+    q_c = np.asarray(q_start, dtype=float)
     centre = kinematics.ee_position(q_c)
-    out = []
-    worst = 0.0
+    order = np.argsort(np.linalg.norm(P - centre, axis=1))
+    Q = np.empty((len(P), len(q_c)))
+    solved, worst = [], 0.0
+    for i in order:
+        q0 = Q[min(solved, key=lambda k: np.linalg.norm(P[k] - P[i]))] if solved else q_c
+        Q[i], res = inverse_kinematics(kinematics.ee_position, kinematics.ee_jacobian, P[i], q0,
+                                       lower, upper, axes='xyz', q_rest=q_c if q_rest is None else q_rest)
+        worst = max(worst, res)
+        solved.append(i)
+    return Q, worst
+
+
+def _kinematics(obj):
+    """URDF kinematics for a spec; an object that also knows the statics (ground truth) gives only its spec."""
+    from isl_ros.kinematics import Kinematics
+    if hasattr(obj, 'gravity_torque'):             # e.g. GroundTruth: its kinematics, read from the URDF
+        return Kinematics.from_spec(obj.spec)
+    if hasattr(obj, 'ee_jacobian'):
+        return obj
+    return Kinematics.from_spec(obj)
+
+
+def task_targets(task, spec, lower=None, upper=None):
+    """Training and testing configurations for ``task`` (a Table 1 row).
+
+    ``spec`` is the robot's :class:`RobotSpec` (its URDF's kinematics are used,
+    :class:`isl_ros.kinematics.Kinematics`) or a kinematics object with
+    ``ee_position(q)``, ``ee_jacobian(q)``, ``lower`` and ``upper``.  Given a
+    ground-truth object (one with ``gravity_torque``), only its ``spec`` is
+    used: goals never come from the statics.  ``lower``/``upper`` default to
+    the joint limits.
+    Each grid point is solved by IK starting from the nearest solved neighbour.
+    """
+    kin = _kinematics(spec)
+    lower = np.asarray(kin.lower if lower is None else lower, dtype=float)
+    upper = np.asarray(kin.upper if upper is None else upper, dtype=float)
+    q_c = np.asarray(task.centre_q, dtype=float)
+    centre = kin.ee_position(q_c)
+    out, worst = [], 0.0
     for P in (grid_points(centre, task.size_cm, task.counts, task.axes),
               interleaved_points(centre, task.size_cm, task.counts, task.axes)):
-        order = np.argsort(np.linalg.norm(P - centre, axis=1))
-        Q = np.empty((len(P), len(q_c)))
-        solved = []
-        for i in order:
-            if solved:
-                j = min(solved, key=lambda k: np.linalg.norm(P[k] - P[i]))
-                q0 = Q[j]
-            else:
-                q0 = q_c
-            Q[i], res = inverse_kinematics(kinematics.ee_position, kinematics.ee_jacobian, P[i], q0,
-                                           lower, upper, axes='xyz', q_rest=q_c)
-            worst = max(worst, res)
-            solved.append(i)
-        out.append((Q, kinematics.ee_position(Q)))
+        Q, res = solve_grid(kin, P, q_c, lower, upper)
+        worst = max(worst, res)
+        out.append((Q, kin.ee_position(Q)))
     (tq, tx), (sq, sx) = out
     return TargetSet(task, tq, tx, sq, sx, worst)

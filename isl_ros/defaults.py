@@ -1,0 +1,59 @@
+"""The parameters the published runs use, per robot and Table 1 row: one table.
+
+``learn`` and the learner node read their defaults from here, the benchmarks
+too, so a published figure is what ``ros2 run isl_ros learn --robot R --task
+T --max-samples N`` gives without extra ``--param`` flags.
+
+* ``SST_SAMPLES``: valid torques of the SST exploration per robot.  The SST is
+  explored before bootstrapping and a torque outside it goes to its nearest
+  vertex, so a hull from too few points starves targets whose torque lies
+  outside it (3R: 200 points -> 3.8 mm, 1000 -> 0.4 mm).
+* ``LLM``: the Local Linear Map's hyper-parameters per robot (the radius must
+  follow the task's size), on top of ``learners.llm.ONLINE_DEFAULTS``.
+* ``BUDGET``: the documented sample budget per Table 1 row and learner.
+"""
+from isl_ros.learners.llm import ONLINE_DEFAULTS
+
+SST_SAMPLES = {'2r': 200, '3r': 1000, '4r': 1000}
+SST_SAMPLES_TRIG = 200
+
+LLM = {
+    '2r': {'radius': 0.05, 'sigma': 0.025},
+    '3r': {'radius': 0.08, 'sigma': 0.04},
+    '4r': {'radius': 0.1, 'sigma': 0.05},
+}
+
+BUDGET = {
+    'llm': {'2r_6x3': 40000, '2r_15x12': 20000, '3r_17x11': 80000, '3r_6x5x1.8': 40000,
+            '3r_17x4x11': 40000, '4r_16x16x2.5': 50000},
+    'trig': {'2r_6x3': 300, '2r_15x12': 300, '3r_17x11': 600, '3r_6x5x1.8': 600,
+             '3r_17x4x11': 600, '4r_16x16x2.5': 1500},
+}
+
+
+def robot_of(task):
+    return task.split('_')[0]
+
+
+def llm_hyper(robot):
+    """The LLM's constructor arguments for ``robot`` (ONLINE_DEFAULTS with the robot's row)."""
+    return {**ONLINE_DEFAULTS, **LLM.get(robot, {})}
+
+
+def sst_samples(robot, learner='llm'):
+    """Valid torques of the SST exploration a published run uses."""
+    return SST_SAMPLES_TRIG if learner == 'trig' else SST_SAMPLES.get(robot, 1000)
+
+
+def for_task(task, learner='llm'):
+    """{'hyper', 'budget', 'sst_samples'} of the published run of Table 1 row ``task``."""
+    robot = robot_of(task)
+    if task not in BUDGET.get(learner, {}):
+        raise ValueError(f'no published {learner} run for task {task!r}')
+    return {'hyper': llm_hyper(robot) if learner == 'llm' else {}, 'budget': BUDGET[learner][task],
+            'sst_samples': sst_samples(robot, learner)}
+
+
+def learner_params(robot, learner='llm'):
+    """The learner node's parameters for ``robot`` (a dict to merge into its parameter overrides)."""
+    return dict(llm_hyper(robot)) if learner == 'llm' else {}
