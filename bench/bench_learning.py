@@ -34,16 +34,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def machine():
-    cpu = 'unknown'
-    try:
-        with open('/proc/cpuinfo') as f:
-            for line in f:
-                if line.startswith('model name'):
-                    cpu = line.split(':', 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return f'{os.cpu_count()} cores, {cpu}, Python {platform.python_version()}'
+    """The machine line of the tables (isl_ros.results owns it)."""
+    from isl_ros.results import machine_text
+    return machine_text()
 
 
 def plain(task_name, learner, samples, seed):
@@ -55,16 +48,16 @@ def plain(task_name, learner, samples, seed):
     task = TABLE1[task_name]
     spec = load_spec(task.robot)
     ev = Evaluator(spec)
-    ts = task_targets(task, ev.gt, spec.lower, spec.upper)
+    ts = task_targets(task, spec)
     from isl_ros.learners.llm import ONLINE_DEFAULTS
     hyper = dict(ONLINE_DEFAULTS) if learner == 'llm' else None      # the learner node's defaults
     model, S, st = plain_loop.run(spec, ArmSim(spec), ts.train_q, learner=learner, max_samples=samples,
                                   sst_samples=200, seed=seed, hyper=hyper)
     n_babble = len(S) - 200          # the first 200 samples come from the SST exploration
-    res = ev.evaluate_targets(model.predict, ts.train_q, 'train')
+    res = ev.evaluate_targets(model.predict, ts.train_q, 'train')      # every target counts
     ev.close()
     return {'samples_per_s': n_babble / st['babble_wall_s'], 'wall_s': st['wall_s'],
-            'train_m': res['task_rmse_m']}
+            'train_m': res['task_rmse_m'], 'train_outcome': res['summary']}
 
 
 def _learn(task_name, learner, samples, seed, way, out, eval_every):
@@ -81,6 +74,14 @@ def _learn(task_name, learner, samples, seed, way, out, eval_every):
     return m, rows, wall
 
 
+def time_to_reach(rows, goal):
+    """Wall time [s] of the learning-curve point from which the training error (all targets) stays
+    at or below ``goal`` (isl_ros.reduction's reach-and-stay); None if the curve ends above it."""
+    from isl_ros.reduction import samples_to_reach
+    n = samples_to_reach([float(r['samples']) for r in rows], [float(r['task_rmse_train_m']) for r in rows], goal)
+    return None if n is None else next(float(r['wall_s']) for r in rows if float(r['samples']) == n)
+
+
 def live(task_name, learner, samples, seed, way, out):
     """Two runs: one for the rate (no learning-curve evaluation while babbling, as in the
     plain loop), one with a learning curve for the time to the paper's error."""
@@ -88,11 +89,7 @@ def live(task_name, learner, samples, seed, way, out):
     # babbling-phase rate: samples after the SST phase over the babbling wall time
     rate = float(m['run']['babbler'].get('samples_per_s', 'nan'))
     mc, rows, _ = _learn(task_name, learner, samples, seed, way, out + '-curve', max(1, samples // 20))
-    reach = None
-    for r in rows:
-        if float(r['task_rmse_train_m']) <= mc['paper']['train_m']:
-            reach = float(r['wall_s'])
-            break
+    reach = time_to_reach(rows, mc['paper']['train_m'])
     return {'samples_per_s': rate, 'wall_s': wall, 'train_m': m['task_rmse_m'], 'reach_paper_s': reach,
             'paper_m': m['paper']['train_m']}
 
@@ -105,11 +102,10 @@ def main(argv=None):
     ap.add_argument('--out', default=os.path.join(HERE, 'results'))
     args = ap.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
-    lines = [f'# Learning throughput, {args.task}, {args.samples} samples', '',
-             f'Machine: {machine()}.  Command: `python bench/bench_learning.py --samples {args.samples} '
-             f'--task {args.task}`', '',
-             '| learner | way | babbling samples/s | ROS overhead (plain ÷ live) | wall [s] | training error [m] | '
-             'time to paper error [s] |', '|---|---|---|---|---|---|---|']
+    command = f'python bench/bench_learning.py --samples {args.samples} --task {args.task}'
+    lines = ['| learner | way | babbling samples/s | ROS overhead (plain ÷ live) | wall [s] | training error, all '
+             'targets [m] | time to paper error, reached and kept [s] |', '|---|---|---|---|---|---|---|']
+    rows = []
     for learner in args.learners:
         p = plain(args.task, learner, args.samples, 0)
         print(f'[bench] {learner} plain: {p["samples_per_s"]:.0f}/s', flush=True)
@@ -119,15 +115,19 @@ def main(argv=None):
             res[way] = live(args.task, learner, args.samples, 0, way, out)
             print(f'[bench] {learner} {way}: {res[way]["samples_per_s"]:.0f}/s', flush=True)
         for way, r in res.items():
-            ratio = '1' if way == 'plain' else f'{p["samples_per_s"] / r["samples_per_s"]:.2f}'
+            ratio = 1.0 if way == 'plain' else p['samples_per_s'] / r['samples_per_s']
             reach = r.get('reach_paper_s')
-            lines.append(f'| {learner} | {way} | {r["samples_per_s"]:.0f} | {ratio} | {r["wall_s"]:.1f} | '
-                         f'{r["train_m"]:.2e} | {"-" if reach is None else f"{reach:.1f}"} |')
-    text = '\n'.join(lines)
-    name = 'learning.md' if args.task == '2r_6x3' else f'learning_{args.task}.md'
-    with open(os.path.join(args.out, name), 'w') as f:
-        f.write(text + '\n')
-    print(text)
+            rows.append({'learner': learner, 'way': way, 'samples_per_s': r['samples_per_s'], 'overhead': ratio,
+                         'wall_s': r['wall_s'], 'train_m': r['train_m'], 'reach_paper_s': reach})
+            lines.append(f'| {learner} | {way} | {r["samples_per_s"]:.0f} | {"1" if way == "plain" else f"{ratio:.2f}"} | '
+                         f'{r["wall_s"]:.1f} | {r["train_m"]:.2e} | {"-" if reach is None else f"{reach:.1f}"} |')
+    from isl_ros.results import write_result
+    name = 'learning' if args.task == '2r_6x3' else f'learning_{args.task}'
+    table = '\n'.join(lines)
+    write_result(os.path.join(args.out, name), {'task': args.task, 'samples': args.samples}, rows,
+                 command=command, title=f'Learning throughput, {args.task}, {args.samples} samples', table=table,
+                 notes=f'Machine: {machine()}.')
+    print(table)
 
 
 if __name__ == '__main__':

@@ -22,8 +22,9 @@ paper's version:
   exploration phase contains the torques of only about 62 % of it).
 
 The reduction factor is the samples the run without symmetries needs to reach
-the paper's two errors (both, at a checkpoint), over the samples the run with
-symmetries needs.  Writes a markdown table and a PNG.
+the paper's two errors and stay there (both, from a checkpoint on), over the
+samples the run with symmetries needs; where the run without symmetries does
+not reach them, no factor is claimed ("not reached in N samples").  Writes a markdown table and a PNG.
 
     python bench/ds_row_llm.py [--fit rls] [--sst-margin 0.02] [--samples 40000] [--without 320000]
     python bench/ds_row_llm.py --from-json bench/results/ds_row_llm.json --out bench/results/ds_row_llm.md
@@ -105,22 +106,20 @@ def reaches(row, measure='open loop', floor=0.0):
 
 
 def first_reaching(rows, measure='open loop', floor=0.0):
-    """Samples of the first checkpoint from which on every checkpoint reaches both errors."""
-    n = None
-    for row in rows:
-        if reaches(row, measure, floor):
-            n = row['n'] if n is None else n
-        else:
-            n = None
-    return n
+    """Samples of the first checkpoint from which on every checkpoint reaches both errors
+    (isl_ros.reduction's reach and stay; None if the last checkpoint does not)."""
+    from isl_ros.reduction import samples_to_reach
+    f = MEASURES[measure]
+    errors = [[f(r['inside'], floor), f(r['outside'], floor)] for r in rows]
+    return samples_to_reach([r['n'] for r in rows], errors, [PAPER['inside_m'] * 1e3, PAPER['outside_m'] * 1e3])
 
 
-def reduction_text(n_with, n_without, cap):
-    if n_with is None:
-        return 'the run with symmetries does not reach both errors'
-    if n_without is None:
-        return f'more than {cap / n_with:.1f}x ({n_with} samples with, none of {cap} without reaches them)'
-    return f'{n_without / n_with:.1f}x ({n_with} samples with, {n_without} without)'
+def reduction_text(n_with, n_without, cap, budget_with=None):
+    """The factor at the paper's two errors (both runs judged there), or 'not reached' without a factor."""
+    from isl_ros.reduction import Reduction
+    r = Reduction((PAPER['inside_m'], PAPER['outside_m']), n_without, n_with, cap, budget_with or 0,
+                  'without symmetries', 'with symmetries')
+    return r.text()
 
 
 def _median_mm(part):
@@ -273,7 +272,8 @@ def main(argv=None):
             n_with = first_reaching(runs[0][1], measure, args.stiffness_floor)
             n_without = first_reaching(runs[1][1], measure, args.stiffness_floor)
             lines += [f'Reduction on {what} (samples from which on every checkpoint both of the paper\'s '
-                      f'errors are met, without / with): {reduction_text(n_with, n_without, args.without)}.', '']
+                      f'errors are met, without / with): '
+                      f'{reduction_text(n_with, n_without, args.without, max(r["n"] for r in runs[0][1]))}.', '']
     png = os.path.splitext(args.out)[0] + '.png'
     if runs:
         plot(runs, png, f"DS row, LLM local_fit={args.fit}, sst_margin={args.sst_margin}, seed {args.seed}",

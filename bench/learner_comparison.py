@@ -8,7 +8,8 @@ learner (llm, trig, knn, gp, mlp) is then fitted on growing prefixes of that
 stream (25, 50, 100, ...; llm/trig incrementally, the peers refit from scratch)
 and judged on the task's targets with ``Evaluator.evaluate_targets`` (open-loop
 hold of Ĝ(q*), tip error).  Reported: samples needed to reach the paper's
-Table 1 training error (``paper_train_m``) on the training targets.
+Table 1 training error (``paper_train_m``) on the training targets and keep it
+(every target counted; ``isl_ros.reduction.samples_to_reach``).
 
 "Where trig is not exact" (``--friction``): the 2R with joint friction f
 (``ArmSim(friction=f)``: the arm holds wherever |tau - G(q)| <= f, so settled
@@ -21,7 +22,6 @@ sample error; judged against the frictionless ground truth.
 Writes runs/comparison/{comparison.md, comparison.json, comparison.png}.
 """
 import argparse
-import json
 import os
 import sys
 import time
@@ -37,7 +37,8 @@ from isl_ros.plain_loop import run as plain_run  # noqa: E402
 from isl_ros.sim.arm_sim import ArmSim  # noqa: E402
 from isl_ros.sim.robots import load_spec  # noqa: E402
 from isl_ros.targets import DEFAULT_TASK, TABLE1, task_targets  # noqa: E402
-from isl_ros.tools.learn import TAU_HOME  # noqa: E402
+from isl_ros.targets import TAU_HOME  # noqa: E402
+from isl_ros.reduction import samples_to_reach  # noqa: E402
 
 LEARNERS = ('llm', 'trig', 'knn', 'gp', 'mlp')
 HYPER = {'llm': {}, 'trig': {}, 'knn': {'n_neighbors': 3}, 'gp': {'max_train': 200}, 'mlp': {'n_init': 1, 'max_iter': 500}}
@@ -81,14 +82,12 @@ def evaluate_stream(spec, ev, targets, samples, learners, prefix_list, tau_home,
 
 
 def needed(curve, goal):
-    for p in curve:
-        if np.isfinite(p['train_m']) and p['train_m'] <= goal:
-            return p['samples']
-    return None
+    """Samples from which the training error over all targets reaches ``goal`` and stays there (None: not)."""
+    return samples_to_reach([p['samples'] for p in curve], [p['train_m'] for p in curve], goal)
 
 
 def study(spec, task, ev, max_samples, learners, seed, friction, stream_learner, log):
-    targets = task_targets(task, ev.gt, spec.lower, spec.upper)
+    targets = task_targets(task, spec)
     sim = ArmSim(spec, friction=friction) if friction else ArmSim(spec)
     t = time.perf_counter()
     tau_home = TAU_HOME.get(spec.name, [0.0] * spec.n)
@@ -114,7 +113,7 @@ def markdown(results, learners):
             nd = r['needed'][k]
             last = r['curves'][k][-1]
             best = min((p['train_m'] for p in r['curves'][k] if np.isfinite(p['train_m'])), default=float('nan'))
-            cells.append(f'**{nd}**' if nd else f'not reached ({best:.1e} m best, {last["samples"]})')
+            cells.append(f'**{nd}**' if nd else f'not reached in {last["samples"]} ({best:.1e} m best)')
         name = f"{r['robot']} {r['task']}" + (f" (friction {r['friction_nm']} Nm)" if r['friction_nm'] else '')
         lines.append(f"| {name} | {r['goal_m']:.0e} | " + ' | '.join(cells) + ' |')
     lines.append('')
@@ -174,12 +173,12 @@ def main(argv=None):
         ev.close()
     md = markdown(results, learners)
     md += (f'\n\nStreams: plain_loop goal babbling driven by `{a.stream_learner}`, seed {a.seed}; prefixes '
-           f'{prefixes(a.max_samples)}; wall {time.perf_counter() - t0:.0f} s.  Bold = samples needed to reach the '
-           'paper\'s Table 1 training error on the task\'s training targets (open-loop task RMSE).\n')
-    with open(os.path.join(a.out, 'comparison.md'), 'w') as fh:
-        fh.write(md)
-    with open(os.path.join(a.out, 'comparison.json'), 'w') as fh:
-        json.dump(results, fh, indent=1, default=float)
+           f'{prefixes(a.max_samples)}; wall {time.perf_counter() - t0:.0f} s.  Bold = samples from which the '
+           'training error stays at or below the paper\'s Table 1 figure (open-loop task RMSE over every training '
+           'target, failures included).\n')
+    from isl_ros.results import write_result
+    write_result(os.path.join(a.out, 'comparison'), {'results': results}, command=None,
+                 title='Every learner on the same sample streams', table=md)
     plot(os.path.join(a.out, 'comparison.png'), results, learners)
     print(md)
     return 0

@@ -2,9 +2,12 @@
 
 For each Table 1 row and each variant, ``learn --in-process`` runs with a
 small SST exploration and a learning-curve point every ``--every`` samples;
-the first point where BOTH the training and the testing task-space RMSE are
-at or below the paper's gives the samples needed (counting every sample the
-learner received, the SST exploration's included).
+the first point from which BOTH the training and the testing task-space RMSE
+(over every target, failures included) stay at or below the paper's gives the
+samples needed (``isl_ros.reduction``: reach and stay; counting every sample
+the learner received, the SST exploration's included).  The factor of a
+variant against ``none`` is measured at that same error, per seed; where a run
+does not reach it the table says "not reached in N" and claims no factor.
 
 Variants (``--variants``):
 
@@ -35,17 +38,21 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..'))
 
+from isl_ros import defaults  # noqa: E402
+from isl_ros.reduction import reduction, samples_to_reach  # noqa: E402
 from isl_ros.targets import TABLE1  # noqa: E402
 
-BUDGET = {'trig': {'2r': 100, '3r': 300, '4r': 1000},
-          'llm': {'2r': 20000, '3r': 40000, '4r': 50000}}       # the LLM: Table 1a's budgets
+BUDGET = {'trig': {'2r': 100, '3r': 300, '4r': 1000}}           # the LLM: isl_ros.defaults' budgets
 GOAL = {'2r': 100, '3r': 300, '4r': 1000}       # the issue's goal: fewer samples than these
 # Valid torques of the SST exploration (they count as samples).  Too few make a
 # small SST whose vertices then absorb most commands: trig needs spread samples.
 SST = {'2r': 20, '3r': 60, '4r': 150}
-SST_LLM = {'2r': 200, '3r': 1000, '4r': 1000}   # the LLM needs the full SST hull (EXPERIMENTS 1a)
-LLM_PARAMS = {'2r': ['--param', 'learner.radius:=0.05'], '3r': ['--param', 'learner.radius:=0.08'],
-              '4r': ['--param', 'learner.radius:=0.1']}
+
+
+def llm_params(robot):
+    """The published LLM parameters (isl_ros.defaults), passed explicitly so each command is exact."""
+    h = defaults.llm_hyper(robot)
+    return [a for k in ('radius', 'sigma', 'local_fit') for a in ('--param', f'learner.{k}:={h[k]}')]
 EVERY = {'2r': 1, '3r': 2, '4r': 5}             # learning-curve spacing: the counts' resolution
 EVERY_LLM = {'2r': 500, '3r': 1000, '4r': 2500}
 VARIANTS = {
@@ -63,11 +70,30 @@ ANALYTIC = ('2r', '3r')
 COMMON = ['--param', 'babbler.use_latched_sst:=false']
 
 
+def curve_of(rows):
+    """(samples, [train, test] task RMSE over all targets) of a learning_curve.csv."""
+    return [r['samples'] for r in rows], [[r['task_rmse_train_m'], r['task_rmse_test_m']] for r in rows]
+
+
 def samples_needed(rows, task):
-    for r in rows:
-        if r['task_rmse_train_m'] <= task.paper_train_m and r['task_rmse_test_m'] <= task.paper_test_m:
-            return int(r['samples'])
-    return None
+    """Samples from which training AND testing error stay at or below the paper's (None: not reached)."""
+    return samples_to_reach(*curve_of(rows), [task.paper_train_m, task.paper_test_m])
+
+
+def equal_accuracy_factors(name, task, curves, variants, seeds):
+    """Per seed: samples 'none' needs over samples the variant needs, both to the paper's errors
+    (reach and stay); no factor where either does not reach them."""
+    out = []
+    for var in variants:
+        if var == 'none':
+            continue
+        for seed in seeds:
+            if ('none', seed) not in curves or (var, seed) not in curves:
+                continue
+            r = reduction(curves[('none', seed)], curves[(var, seed)],
+                          target=[task.paper_train_m, task.paper_test_m], labels=('none', var))
+            out.append({'row': name, 'variant': var, 'seed': seed, 'factor': r.factor, 'text': r.text()})
+    return out
 
 
 def run(name, learner, budget, every, sst, out, extra=(), seed=0):
@@ -117,10 +143,12 @@ def main(argv=None):
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     detail = ['| row | variant | seed | samples needed | final training / testing error [m] | relations | '
               'discovery settles | wall [s] |', '|---|---|---|---|---|---|---|---|']
-    cmds, table = [], []
+    cmds, table, factors = [], [], []
     for name in args.rows:
+        curves = {}
         task = TABLE1[name]
-        budget = BUDGET.get(args.learner, {}).get(task.robot, GOAL[task.robot])
+        budget = (defaults.for_task(name, 'llm')['budget'] if args.learner == 'llm'
+                  else BUDGET.get(args.learner, {}).get(task.robot, GOAL[task.robot]))
         cells = {}
         for var in args.variants:
             if var.startswith('analytic') and task.robot not in ANALYTIC:
@@ -131,16 +159,17 @@ def main(argv=None):
                 out = os.path.join(out_root, name, f"{var.replace('/', '_')}_s{seed}")
                 llm = args.learner == 'llm'
                 every = args.every or (EVERY_LLM if llm else EVERY)[task.robot]
-                sst = args.sst_samples or (SST_LLM if llm else SST)[task.robot]
-                extra = VARIANTS[var] + (LLM_PARAMS[task.robot] if llm else [])
+                sst = args.sst_samples or (defaults.sst_samples(task.robot) if llm else SST[task.robot])
+                extra = VARIANTS[var] + (llm_params(task.robot) if llm else [])
                 rows, m, need, cmd = run(name, args.learner, budget, every, sst, out, extra, seed)
+                curves[(var, seed)] = curve_of(rows)
                 if seed == args.seeds[0]:
                     cmds.append(cmd)
                 needs.append(need if need is not None else 10 * budget)   # 'not reached' sorts last
                 disc = ((m.get('run', {}).get('symmetries') or {}).get('discovery') or {})
                 settles = (disc.get('settled', '') if var.startswith('discovered') else
                            f"{disc.get('holds', '')} holds" if var.startswith('feedback') else '')
-                detail.append(f"| {name} | {var} | {seed} | {need if need is not None else f'> {budget}'} | "
+                detail.append(f"| {name} | {var} | {seed} | {need if need is not None else f'not reached in {budget}'} | "
                               f"{m['task_rmse_m']:.1e} / {m['test_task_rmse_m']:.1e} | "
                               f"{describe_relations(m) if var != 'none' else '-'} | {settles} | "
                               f"{m['run']['wall_s']:.0f} |")
@@ -153,11 +182,12 @@ def main(argv=None):
             if v is None:
                 return 'n/a'
             med = v[len(v) // 2]
-            show = lambda x: f'> {budget}' if x > budget else str(x)      # noqa: E731
+            show = lambda x: f'not reached in {budget}' if x > budget else str(x)      # noqa: E731
             rng = f' ({show(v[0])}–{show(v[-1])})' if len(v) > 1 else ''
             return f"{show(med)}{rng}{' ✓' if med < goal else ''}"
         lines.append(f"| {name} | < {GOAL[task.robot]} | {task.paper_samples:.0e} | "
                      + ' | '.join(cell(cells[v]) for v in args.variants) + ' |')
+        factors.extend(equal_accuracy_factors(name, task, curves, args.variants, args.seeds))
 
     with open(os.path.join(out_root, 'sample_efficiency.csv'), 'w', newline='') as f:
         w = csv.DictWriter(f, fieldnames=list(table[0]))
@@ -186,9 +216,12 @@ def main(argv=None):
     fig.savefig(os.path.join(out_root, 'sample_efficiency.png'), dpi=110)
     lines.append('')
     lines.append(f'Median over seeds {args.seeds} (range in brackets); ✓ = median below the goal.')
-    text = '\n'.join(lines + ['', *detail, '', 'Commands:'] + [f'- `{c}`' for c in cmds])
-    with open(os.path.join(out_root, 'sample_efficiency.md'), 'w') as f:
-        f.write(text + '\n')
+    ftab = ['| row | variant | seed | factor against none, at the paper\'s errors |', '|---|---|---|---|']
+    ftab += [f"| {f['row']} | {f['variant']} | {f['seed']} | {f['text']} |" for f in factors]
+    text = '\n'.join(lines + ['', *detail, '', *ftab, '', 'Commands:'] + [f'- `{c}`' for c in cmds])
+    from isl_ros.results import write_result
+    write_result(os.path.join(out_root, 'sample_efficiency'), {'learner': args.learner, 'factors': factors},
+                 table, title=f'Samples to the paper\'s errors, learner {args.learner}', table=text)
     print(text)
 
 

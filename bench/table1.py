@@ -18,19 +18,20 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..'))
 
+from isl_ros import defaults  # noqa: E402
+from isl_ros.report import meets_paper  # noqa: E402
 from isl_ros.targets import TABLE1  # noqa: E402
 
-# Sample budgets and LLM radius per row (the LLM's radius is the one
-# hyper-parameter that must follow the task's size; see EXPERIMENTS.md).
-LLM = {
-    '2r_6x3': dict(samples=40000, radius=0.05),
-    '2r_15x12': dict(samples=20000, radius=0.05),
-    '3r_17x11': dict(samples=80000, radius=0.08),
-    '3r_6x5x1.8': dict(samples=40000, radius=0.08),
-    '3r_17x4x11': dict(samples=40000, radius=0.08),
-    '4r_16x16x2.5': dict(samples=50000, radius=0.1),
-}
-TRIG = {name: dict(samples={'2r': 300, '3r': 600, '4r': 1500}[t.robot], sst=200) for name, t in TABLE1.items()}
+# Budgets, SST samples and the LLM's parameters per row: the one table isl_ros.defaults.
+# The learner parameters are also passed explicitly, so each command below is the exact run.
+LLM_KEYS = ('radius', 'sigma', 'local_fit')
+
+
+def plan(name, learner):
+    d = defaults.for_task(name, learner)
+    cfg = {'samples': d['budget'], 'sst': d['sst_samples']}
+    cfg.update({k: d['hyper'][k] for k in LLM_KEYS if k in d['hyper']})
+    return cfg
 
 
 def run_row(name, learner, samples, extra, out_root, in_process=True):
@@ -58,29 +59,37 @@ def run_row(name, learner, samples, extra, out_root, in_process=True):
     return m
 
 
+def _outcome(m, part):
+    t = (m.get('targets') or {}).get(part)
+    return '-' if not t else f"{t['settled']} / {t['joint_limit']} / {t['timeout']}"
+
+
 def fmt(v, digits=1):
     return '-' if v is None or v != v else f'{v:.{digits}e}'
 
 
 def table(rows, learner):
     lines = ['| row | targets (train/test) | training error [m] (paper) | testing error [m] (paper) | '
-             'samples (paper) | torque RMSE on targets [Nm] | not holdable open loop | wall [s] |',
-             '|---|---|---|---|---|---|---|---|']
+             'samples (paper) | training targets settled / limit / timeout | testing targets settled / limit / '
+             'timeout | torque RMSE on targets [Nm] | not holdable open loop | wall [s] |',
+             '|---|---|---|---|---|---|---|---|---|---|']
     for m in rows:
         if 'error' in m:
-            lines.append(f"| {m['task']} | failed: {m['error']} |||||||")
+            lines.append(f"| {m['task']} | failed: {m['error']} |||||||||")
             continue
         p = m['paper']
         uns = sum(len(v) for v in m['unstable_targets'].values())
-        ok = m['task_rmse_m'] <= p['train_m'] and m['test_task_rmse_m'] <= p['test_m'] \
-            and m['samples'] < p['samples']
+        ok = bool(meets_paper(m)) and m['samples'] < p['samples']      # errors over ALL targets
         lines.append(
             f"| {m['task']}{' ✓' if ok else ''} | {m['n_train_targets']}/{m['n_test_targets']} | "
             f"{fmt(m['task_rmse_m'])} ({p['train_m']:.0e}) | {fmt(m['test_task_rmse_m'])} ({p['test_m']:.0e}) | "
-            f"{m['samples']} ({p['samples']:.0e}) | {fmt(m['torque_rmse_targets_nm'])} | {uns} | "
+            f"{m['samples']} ({p['samples']:.0e}) | {_outcome(m, 'train')} | {_outcome(m, 'test')} | "
+            f"{fmt(m['torque_rmse_targets_nm'])} | {uns} | "
             f"{m['run']['wall_s']:.0f} |")
     lines.append('')
-    lines.append(f'learner: `{learner}`; ✓ = training and testing error at or below the paper\'s with fewer samples.')
+    lines.append(f'learner: `{learner}`; errors are RMSEs over every target (a target that hits a limit or still '
+                 'creeps at the time limit counts where the arm ended); ✓ = training and testing error at or below '
+                 'the paper\'s with fewer samples.')
     lines.append('Commands:')
     for m in rows:
         if 'command' in m:
@@ -96,15 +105,13 @@ def main(argv=None):
     ap.add_argument('--out', default='runs/table1')
     ap.add_argument('--separate-processes', action='store_true', help='nodes as separate processes')
     args = ap.parse_args(argv)
-    plan = LLM if args.learner == 'llm' else TRIG
     overrides = dict(s.split('=') for s in args.samples)
     out_root = os.path.join(args.out, args.learner)
     os.makedirs(out_root, exist_ok=True)
     rows = []
     for name in args.rows:
-        cfg = dict(plan[name])
+        cfg = plan(name, args.learner)
         samples = int(overrides.get(name, cfg.pop('samples')))
-        cfg.pop('samples', None)
         print(f'[table1] {name}: {args.learner}, {samples} samples ...', flush=True)
         m = run_row(name, args.learner, samples, cfg, out_root, not args.separate_processes)
         rows.append(m)
@@ -112,8 +119,12 @@ def main(argv=None):
             print(f"[table1] {name}: train {m['task_rmse_m']:.2e} m, test {m['test_task_rmse_m']:.2e} m "
                   f"({m['run']['wall_s']:.0f} s)", flush=True)
     text = table(rows, args.learner)
-    with open(os.path.join(out_root, 'table1.md'), 'w') as f:
-        f.write(text + '\n')
+    from isl_ros.results import write_result
+    keep = ('task', 'samples', 'task_rmse_m', 'test_task_rmse_m', 'meets_paper', 'targets', 'torque_rmse_targets_nm',
+            'torque_rmse_full_range_nm', 'unstable_targets', 'paper', 'command', 'wall_total_s', 'error')
+    write_result(os.path.join(out_root, 'table1'), {'learner': args.learner},
+                 [{k: m[k] for k in keep if k in m} for m in rows], title=f'Table 1, learner {args.learner}',
+                 table=text)
     print(text)
 
 

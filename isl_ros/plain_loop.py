@@ -22,8 +22,10 @@ def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_sampl
         epsilon=0.05, callback=None, every=0):
     """Learn for ``max_samples`` samples; returns (model, samples array, stats dict).
 
-    ``callback(model, n_samples)`` is called every ``every`` samples (e.g. to
-    record a learning curve).
+    ``goals`` None: Goal Babbling's goals are chosen from the configurations the
+    arm settled at during the SST exploration (``goal_sets.choose_goals``, as the
+    babbler does without goals; ``stats['goals']``).  ``callback(model,
+    n_samples)`` is called every ``every`` samples (e.g. to record a learning curve).
     """
     n = spec.n
     rng = np.random.default_rng(seed)
@@ -69,6 +71,10 @@ def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_sampl
     span = np.ptp(sst.points, axis=0)
     noise = ExploratoryNoise(n, scale_b=noise_amplitude * span, scale_A=noise_slope * span,
                              delta=noise_step, rng=rng)
+    if mode == 'goal_babbling' and goals is None:
+        from isl_ros.goal_sets import choose_goals
+        goals = choose_goals(np.array(explorer.valid_q), lower=spec.lower, upper=spec.upper)
+    stats['goals'] = goals
     if mode == 'goal_babbling':
         scheme = GoalBabbling(goals, q_home=q_home, tau_home=tau_home, L=L, p_home=p_home, noise=noise,
                               sst=sst, rng=rng)

@@ -107,19 +107,21 @@ def _clean(v):
     return v
 
 
-def write_result(path, metrics, rows=None, *, command=None, title=None, notes='', date=None):
+def write_result(path, metrics, rows=None, *, command=None, title=None, notes='', table='', date=None):
     """Write ``PATH.json`` and ``PATH.md`` (``path`` may end in .json or .md); returns both paths.
 
     ``metrics`` a dict of figures, ``rows`` a list of dicts (one table: per seed,
     per run), ``command`` default: this process's command line, ``notes`` free
-    text (markdown) printed under the title.
+    text (markdown) printed under the title, ``table`` a script's own markdown
+    table(s) of the rows, printed instead of the generic rows table (the JSON
+    keeps the rows).
     """
     stem = re.sub(r'\.(json|md)$', '', os.fspath(path))
     doc = {'schema': SCHEMA, 'title': title or os.path.basename(stem),
            'command': command if command is not None else command_line(),
            **git_state(), 'machine': machine(),
            'date': (date or datetime.datetime.now(datetime.timezone.utc)).isoformat(timespec='seconds'),
-           'metrics': _clean(metrics or {}), 'rows': _clean(rows or []), 'notes': notes}
+           'metrics': _clean(metrics or {}), 'rows': _clean(rows or []), 'notes': notes, 'table': table}
     os.makedirs(os.path.dirname(os.path.abspath(stem)), exist_ok=True)
     with open(stem + '.json', 'w') as f:
         json.dump(doc, f, indent=1, sort_keys=False, allow_nan=False)
@@ -163,11 +165,13 @@ def result_markdown(doc):
     lines += [f"Command: `{doc['command']}`", '',
               f"Revision: {doc.get('revision') or 'unknown'}{dirty}; machine: {machine_text(doc['machine'])}; "
               f"date: {doc['date']}.", '']
+    if doc.get('table'):
+        lines += [doc['table'].rstrip(), '']
     if doc['metrics']:
         lines += ['| metric | value |', '|---|---|']
         lines += [f'| {k} | {_cell(v)} |' for k, v in _flat(doc['metrics'])]
         lines.append('')
-    if doc['rows']:
+    if doc['rows'] and not doc.get('table'):          # a script's own table shows its rows
         cols = []
         for r in doc['rows']:
             cols += [k for k in r if k not in cols]

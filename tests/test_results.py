@@ -1,0 +1,65 @@
+"""Result files (one writer) and the check that each number a page quotes is in its result file."""
+import json
+import os
+
+import pytest
+
+from isl_ros import results
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_writer_records_metrics_rows_command_revision_machine_date(tmp_path):
+    js, md = results.write_result(tmp_path / 'sub' / 'r', {'task_rmse_m': 1.0712e-4, 'nan': float('nan'),
+                                                           'nested': {'n': 25}},
+                                  [{'seed': 0, 'samples': 40000}, {'seed': 1, 'samples': 60000}],
+                                  command='python bench/x.py --seed 0', title='T')
+    doc = results.read_result(js)
+    assert doc['metrics'] == {'task_rmse_m': 1.0712e-4, 'nan': None, 'nested': {'n': 25}}
+    assert doc['rows'][1] == {'seed': 1, 'samples': 60000} and doc['command'] == 'python bench/x.py --seed 0'
+    assert len(doc['revision']) == 40 and doc['dirty'] in (True, False)
+    assert doc['machine']['cores'] == os.cpu_count() and doc['machine']['python'] and doc['date'][:2] == '20'
+    text = open(md).read()
+    assert '| nested.n | 25 |' in text and '| 1 | 60000 |' in text and '`python bench/x.py --seed 0`' in text
+    with pytest.raises(ValueError):
+        (tmp_path / 'bad.json').write_text(json.dumps({'metrics': {}}))
+        results.read_result(tmp_path / 'bad.json')
+
+
+def test_command_line_is_what_a_person_types():
+    assert results.command_line(['bench/table1.py', '--rows', '2r_6x3']).endswith('--rows 2r_6x3')
+    assert "'a b'" in results.command_line(['x.py', 'a b'])
+
+
+def _page(tmp_path, body, metrics):
+    results.write_result(tmp_path / 'res', metrics, command='python bench/x.py')
+    page = tmp_path / 'PAGE.md'
+    page.write_text('# Title\n\nintro 12345 not checked\n\n## 1. A section\n\n<!-- results: res.json -->\n'
+                    + body + '\n## 2. Next\n\nunchecked 999\n')
+    return results.check_page(str(page))
+
+
+def test_page_check_tolerates_formatting_but_not_other_values(tmp_path):
+    m = {'train_m': 0.00010712, 'samples': 40000, 'factor': 12.34, 'coverage': 0.621}
+    ok = ('| row | error |\n|---|---|\n| 2r_6x3 ✓ | 1.07e-4 |\n\nAlso 0.000107 m and 1.1e-04 m, 40,000 samples '
+          '(`--max-samples 99999` is a command), 12.3× fewer, 62 % of the BCTS, see Alg. 3 and section 2.5, '
+          'on the 2R.\n')
+    checked, problems = _page(tmp_path, ok, m)
+    assert checked == 1 and problems == []
+    for wrong in ('1.2e-4', '0.000108', '40,500', '12.4×', '63 %'):
+        checked, problems = _page(tmp_path, f'The error is {wrong} here.\n', m)
+        assert len(problems) == 1 and wrong.rstrip('×% ') in problems[0], wrong
+
+
+def test_page_check_names_a_missing_result_file(tmp_path):
+    page = tmp_path / 'P.md'
+    page.write_text('## S\n<!-- results: nowhere.json -->\n1.5 mm\n')
+    checked, problems = results.check_page(str(page))
+    assert checked == 1 and any('does not exist' in p for p in problems)
+
+
+def test_numbers_quoted_in_experiments_md_are_in_their_result_files():
+    """Phase 1 of issue 11: applies to the sections of EXPERIMENTS.md that declare result files
+    (``<!-- results: ... -->``); phase 2 declares one in every section that quotes a number."""
+    checked, problems = results.check_page(os.path.join(ROOT, 'EXPERIMENTS.md'), root=ROOT)
+    assert not problems, '\n'.join(problems)
