@@ -13,11 +13,12 @@ is done three ways, one after the other in this one run:
 
 samples/s counts the babbling phase (after SST exploration, which is the same
 in all three), measured in a live run that evaluates only at the end (as the
-plain loop does); the learner hyper-parameters are the node's defaults in all
-three (``learners.llm.ONLINE_DEFAULTS``).  The ROS overhead is the plain loop's rate divided by the live
-graph's.  Also: wall-clock time until the learning curve first reaches the
-paper's Table 1 error (a second live run, with a learning curve every
-samples/20).  Writes bench/results/learning.md.
+plain loop does); the LLM's hyper-parameters are the published runs' in all
+of them (``isl_ros.defaults.llm_hyper``).  The ROS overhead is the plain loop's
+rate divided by the live graph's.  Also: wall-clock time until the training
+error over all targets reaches the paper's Table 1 figure and stays there (a
+second live run, with a learning curve every samples/20).  Writes
+bench/results/learning.{json,md}.
 
     python bench/bench_learning.py [--samples 5000] [--learners trig llm]
 """
@@ -49,8 +50,8 @@ def plain(task_name, learner, samples, seed):
     spec = load_spec(task.robot)
     ev = Evaluator(spec)
     ts = task_targets(task, spec)
-    from isl_ros.learners.llm import ONLINE_DEFAULTS
-    hyper = dict(ONLINE_DEFAULTS) if learner == 'llm' else None      # the learner node's defaults
+    from isl_ros import defaults
+    hyper = defaults.llm_hyper(spec.name) if learner == 'llm' else None      # the published runs' parameters
     model, S, st = plain_loop.run(spec, ArmSim(spec), ts.train_q, learner=learner, max_samples=samples,
                                   sst_samples=200, seed=seed, hyper=hyper)
     n_babble = len(S) - 200          # the first 200 samples come from the SST exploration
@@ -65,6 +66,10 @@ def _learn(task_name, learner, samples, seed, way, out, eval_every):
            '--robot', task_name.split('_')[0], '--learner', learner, '--max-samples', str(samples),
            '--seed', str(seed), '--out', out, '--quiet', '--sst-samples', '200', '--eval-every', str(eval_every)]
     cmd += {'in-process': ['--in-process'], 'arm process': ['--arm-process'], 'processes': []}[way]
+    if learner == 'llm':                 # the same LLM parameters as the plain loop (isl_ros.defaults)
+        from isl_ros import defaults
+        h = defaults.llm_hyper(task_name.split('_')[0])
+        cmd += [a for k in ('radius', 'sigma', 'local_fit') for a in ('--param', f'learner.{k}:={h[k]}')]
     t0 = time.monotonic()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     wall = time.monotonic() - t0

@@ -9,8 +9,21 @@ T --max-samples N`` gives without extra ``--param`` flags.
   vertex, so a hull from too few points starves targets whose torque lies
   outside it (3R: 200 points -> 3.8 mm, 1000 -> 0.4 mm).
 * ``LLM``: the Local Linear Map's hyper-parameters per robot (the radius must
-  follow the task's size), on top of ``learners.llm.ONLINE_DEFAULTS``.
-* ``BUDGET``: the documented sample budget per Table 1 row and learner.
+  follow the task's size), on top of ``learners.llm.ONLINE_DEFAULTS``.  The
+  published runs fit each prototype's local linear model exactly
+  (``local_fit='rls'``: weighted recursive least squares over all its samples,
+  i.e. the 1/n-decaying step of the exact Gauss-Newton update) instead of the
+  paper's constant-rate gradient step (Eq. 4).  With the gradient step the
+  late error keeps fluctuating around the paper's figure, so a tick depended
+  on where a run stopped (2r_6x3: 7.8e-5 m at 40,000 samples, 1.07e-4 m at
+  60,000); with the exact fit it settles and stays (``bench/llm_schedule.py``,
+  ``bench/results/llm_schedule/``).
+* ``BUDGET``: the documented sample budget per Table 1 row and learner.  The
+  LLM's are about 2-5x the samples from which its plain-loop learning curve
+  meets the row and stays there (``bench/results/llm_schedule/``: 2r_6x3 from
+  3,000-6,000 in three seeds, 2r_15x12 from 1,500, the 3R rows from
+  3,000-6,000, the 4R from 3,750), and ``bench/llm_budgets.py`` checks the live
+  graph at the budget and at 1.5x it (``bench/results/llm_budgets.md``).
 """
 from isl_ros.learners.llm import ONLINE_DEFAULTS
 
@@ -18,14 +31,14 @@ SST_SAMPLES = {'2r': 200, '3r': 1000, '4r': 1000}
 SST_SAMPLES_TRIG = 200
 
 LLM = {
-    '2r': {'radius': 0.05, 'sigma': 0.025},
-    '3r': {'radius': 0.08, 'sigma': 0.04},
-    '4r': {'radius': 0.1, 'sigma': 0.05},
+    '2r': {'radius': 0.05, 'sigma': 0.025, 'local_fit': 'rls'},
+    '3r': {'radius': 0.08, 'sigma': 0.04, 'local_fit': 'rls'},
+    '4r': {'radius': 0.1, 'sigma': 0.05, 'local_fit': 'rls'},
 }
 
 BUDGET = {
-    'llm': {'2r_6x3': 40000, '2r_15x12': 20000, '3r_17x11': 80000, '3r_6x5x1.8': 40000,
-            '3r_17x4x11': 40000, '4r_16x16x2.5': 50000},
+    'llm': {'2r_6x3': 15000, '2r_15x12': 5000, '3r_17x11': 20000, '3r_6x5x1.8': 15000,
+            '3r_17x4x11': 15000, '4r_16x16x2.5': 15000},
     'trig': {'2r_6x3': 300, '2r_15x12': 300, '3r_17x11': 600, '3r_6x5x1.8': 600,
              '3r_17x4x11': 600, '4r_16x16x2.5': 1500},
 }

@@ -154,7 +154,13 @@ def format_table(m):
         lines.append(f"| still creeping at the time limit (counted where they were) | {', '.join(creeping)} | - |")
     uns = sum(len(v) for v in m['unstable_targets'].values())
     if uns:
-        lines.append(f"| targets not holdable open loop (counted; named in metrics.json) | {uns} | - |")
+        lines.append(f"| targets not holdable open loop (counted above where the arm ended; named in "
+                     f"metrics.json) | {uns} | - |")
+        for label, t in tg.items():
+            if t.get('unstable_targets'):
+                k = t['n_targets'] - len(t['unstable_targets'])
+                lines.append(f"| {label}: task RMSE over the {k} holdable targets only [m] | "
+                             f"{_f(t.get('task_rmse_holdable_m'))} | - |")
     return '\n'.join(lines)
 
 

@@ -65,3 +65,34 @@ def test_box_goals_by_ik_on_the_urdf_kinematics():
     assert len(dropped2) == 2 and len(Q2) == 0
     with pytest.raises(ValueError):
         box_goals(kin, c, [0.06], [3], 'xz', q_start=q0)
+
+
+def test_plain_loop_without_goals_babbles_towards_goals_it_chose_itself():
+    """The reference loop (what the babbler will do with no goals): goals from its own SST exploration."""
+    from isl_ros import plain_loop
+    from isl_ros.sim.arm_sim import ArmSim
+    spec = load_spec('2r')
+    sim = ArmSim(spec)
+    try:
+        model, S, st = plain_loop.run(spec, sim, None, learner='trig', max_samples=60, sst_samples=30, seed=0)
+    finally:
+        sim.close()
+    goals = st['goals']
+    sst_q = S[:30, 4:]                       # the exploration's settled samples come first (seq, w, tau, q)
+    assert 2 <= len(goals) <= 25
+    assert all(np.abs(sst_q - g).max(axis=1).min() < 1e-12 for g in goals), 'each goal is a settled configuration'
+    assert len(S) == 60
+
+
+def test_defaults_table_covers_every_table1_row():
+    from isl_ros import defaults
+    from isl_ros.targets import TABLE1
+    for name, task in TABLE1.items():
+        for learner in ('llm', 'trig'):
+            d = defaults.for_task(name, learner)
+            assert d['budget'] > 0 and d['sst_samples'] > 0
+        h = defaults.for_task(name, 'llm')['hyper']
+        assert h['local_fit'] == 'rls' and h['sigma'] == pytest.approx(h['radius'] / 2)
+        assert defaults.for_task(name, 'llm')['budget'] < task.paper_samples
+    with pytest.raises(ValueError):
+        defaults.for_task('nope', 'llm')

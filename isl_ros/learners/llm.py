@@ -40,8 +40,11 @@ KIND = 'llm'
 LOCAL_FITS = ('gradient', 'rls')
 
 
-# The hyper-parameters the learner node uses by default for online Goal Babbling
-# (tuned for Table 1, EXPERIMENTS.md 1a); the plain-loop reference uses the same.
+# The hyper-parameters the learner node uses by default for online Goal Babbling,
+# with the paper's gradient step (Eq. 4).  The published Table 1 runs add the
+# per-robot rows of ``isl_ros.defaults`` on top (radius, sigma and
+# local_fit='rls': the gradient step's late error keeps fluctuating around the
+# paper's figures, the exact local fit settles; bench/results/llm_schedule/).
 ONLINE_DEFAULTS = {'radius': 0.05, 'sigma': 0.025, 'learning_rate': 0.8, 'matrix_rate': 1.0,
                    'rate_decay': 300.0, 'max_prototypes': 5000}
 
