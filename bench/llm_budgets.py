@@ -62,6 +62,7 @@ def row_result(task, root, run):
             res['worst_train_from_budget_m'] = max(p['task_rmse_train_m'] for p in late)
             res['worst_test_from_budget_m'] = max(p['task_rmse_test_m'] for p in late)
             res['curve_points_from_budget'] = len(late)
+            res['curve_1.5x'] = [[p['samples'], p['task_rmse_train_m'], p['task_rmse_test_m']] for p in curve]
     res['holds'] = bool(res['at_budget']['meets_paper'] and res['at_1.5x']['meets_paper']
                         and res['worst_train_from_budget_m'] <= t.paper_train_m
                         and res['worst_test_from_budget_m'] <= t.paper_test_m)
@@ -74,6 +75,7 @@ def main(argv=None):
     ap.add_argument('--out', default='runs/llm_budgets', help='run directories')
     ap.add_argument('--collect', metavar='DIR', help='read finished runs from DIR instead of running them')
     ap.add_argument('--result', default=os.path.join(HERE, 'results', 'llm_budgets'))
+    ap.add_argument('--note', default='', help='appended to the result file\'s notes (e.g. how collected runs were made)')
     a = ap.parse_args(argv)
     root = a.collect or a.out
     rows = [row_result(task, root, run=not a.collect) for task in a.rows]
@@ -86,7 +88,7 @@ def main(argv=None):
                      f"{r['paper_train_m']:.0e} / {r['paper_test_m']:.0e} | {'✓' if r['holds'] else '✗'} |")
     notes = ('Live runs (learn --in-process) with isl_ros.defaults; errors are task RMSEs over every target.  '
              '"holds": both runs meet the paper\'s two errors and so does every learning-curve point of the 1.5x '
-             'run from the budget on.')
+             'run from the budget on.' + (f'  {a.note}' if a.note else ''))
     write_result(a.result, {'rows_holding': sum(r['holds'] for r in rows), 'rows': len(rows)}, rows,
                  title='LLM Table 1 rows at the documented budget and at 1.5x', notes=notes,
                  table='\n'.join(lines))
