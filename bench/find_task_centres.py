@@ -3,8 +3,13 @@ reachable by IK, every target is open-loop stable, and no target needs a
 torque near the edge of the set of static torques (|G_j| <= 80 % of its
 maximum over the joint range): the SST is estimated as the convex hull of
 explored torques, which always lies inside the true set, so a target on its
-edge could never be commanded.  Used once to choose ``isl_ros.targets.TABLE1``
-centres; rerun to check them."""
+edge could never be commanded.
+
+Used ONCE, like choosing an experiment's design, to pick the ``centre_q``
+column of ``isl_ros.targets.TABLE1``, which has been fixed data since.  It is
+the only place where ground truth took part in choosing goals; the learning
+side never runs it, and goals for arms without a Table 1 row come from what
+the arm showed (``isl_ros.goal_sets``).  Rerun to check the centres."""
 import os
 import sys
 import numpy as np
@@ -15,7 +20,7 @@ from isl_ros.targets import TABLE1, task_targets
 
 
 def score(task, g, s, g_max):
-    ts = task_targets(task, g, s.lower, s.upper)
+    ts = task_targets(task, s)            # the grid by URDF kinematics; g judges it below
     Q = np.vstack([ts.train_q, ts.test_q])
     unstable = sum(not g.is_stable(q) for q in Q)
     unstable += int(np.sum(np.any(np.abs(g.gravity_torque(Q)) > 0.8 * g_max, axis=1)))
