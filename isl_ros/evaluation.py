@@ -27,10 +27,14 @@ from isl_ros.sim.ground_truth import GroundTruth
 
 # Sim seconds the evaluation's open-loop settle may take before a target counts
 # as 'timeout' (still creeping; its error is taken where the arm is then).
-# Measured on the Table 1 targets of the 2R/3R/4R (``python bench/settle_time.py``,
-# bench/results/settle_time.md): with the exact G plus a torque error of 1e-3 or
-# 1e-2 Nm in 8 directions, the slowest target settles (|qd| < 1e-6 rad/s for
-# 0.2 s) after 30.5 s; the former limit of 20 s left weakly stable targets creeping.
+# Measured (``python bench/settle_time.py``, bench/results/settle_time.md): the
+# exact G plus a torque error of 1e-3, 1e-2 or 1e-1 Nm in 8 directions at every
+# Table 1 target of the 2R/3R/4R settles (|qd| < 1e-6 rad/s for 0.2 s) within
+# 53 s (the 4R's weakly stable targets at 0.1 Nm; within 15 s for errors up to
+# 1e-2 Nm); the former 20 s left 6 of those settles creeping, 60 s none.  The
+# random stable targets of arms without a Table 1 row (``learn --urdf``) include
+# targets with stiffness down to 0.003 Nm/rad that need up to 233 s: those are
+# reported as creeping, counted where they were.
 SETTLE_MAX_TIME = 60.0
 SETTLE_VEL_TOL = 1e-6
 SETTLE_HOLD_TIME = 0.2
