@@ -20,7 +20,9 @@ Every number written in that section's prose and tables must then appear in
 one of those files (JSON values, or numbers in their strings / markdown),
 equal at the precision the page shows it: ``1.07e-4`` and ``0.000107`` match a
 file's ``0.00010712``, ``1.2e-4`` does not match ``1.07e-4``; ``40,000``
-matches ``40000``; ``62 %`` matches ``62.1`` or ``0.621``.  Not checked:
+matches ``40000``; ``62 %`` matches ``62.1`` or ``0.621``; a factor's
+trailing ``x`` or ``×`` is allowed (``4.7x``).  Signs are not compared
+(a hyphen in prose is no minus).  Not checked:
 headings, code spans and blocks (commands, identifiers), links and image
 paths, HTML comments, numbers glued to letters (``2R``, ``1a``, ``v2``) and
 references (``Alg. 3``, ``Eq. 4``, ``Sec. V``, ``section 2.5``, ``Table 1``).
@@ -185,7 +187,7 @@ def result_markdown(doc):
 DECLARATION = re.compile(r'<!--\s*results:\s*(.*?)-->', re.S)
 _NUMBER = re.compile(
     r'(?<![\w.])(?P<num>\d{1,3}(?:,\d{3})+(?:\.\d+)?|\d+(?:\.\d+)?|\.\d+)'
-    r'(?:[eE](?P<exp>[+-]?\d+)|·10\^(?P<pow>[+-]?\d+))?(?P<pct>\s?%)?(?![\w])')
+    r'(?:[eE](?P<exp>[+-]?\d+)|·10\^(?P<pow>[+-]?\d+))?(?P<pct>\s?%)?(?:x(?!\w))?(?!\.?\w)')
 _REFERENCE = re.compile(r'(?:\b(?:Alg|Eq|Sec|Fig|Table|Tables|section|sections|Section|issue|Issue|l|line|lines|'
                         r'step|steps|Python|py)\.?|§)\s*$')
 
@@ -194,7 +196,7 @@ def _strip(text):
     """Prose without code, comments, links' targets, image paths and headings."""
     text = re.sub(r'```.*?```', ' ', text, flags=re.S)
     text = re.sub(r'<!--.*?-->', ' ', text, flags=re.S)
-    text = re.sub(r'`[^`\n]*`', ' ', text)
+    text = re.sub(r'`[^`]*`', ' ', text)
     text = re.sub(r'!\[[^\]]*\]\([^)]*\)', ' ', text)
     text = re.sub(r'\]\([^)]*\)', '] ', text)
     return '\n'.join(line for line in text.splitlines() if not line.lstrip().startswith('#'))
