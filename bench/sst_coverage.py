@@ -9,9 +9,12 @@ estimate, for estimates of 60 torques (what ``learn_ds`` uses) and 300 (the
 babbler's default).  Near the stability boundary dG/dq is singular, so those
 configurations need torques in a thin shell at the SST's edge.
 
+Writes ``bench/results/sst_coverage.{json,md}``.
+
     python bench/sst_coverage.py
 """
 import math
+import os
 import sys
 
 import numpy as np
@@ -35,16 +38,21 @@ def main():
     q_home = sim.settle(tau_home).q
     ex = SSTExploration(tau_home, np.minimum(spec.torque_limits, 50.0), step=0.1, rng=rng)
     print(f'{len(Q)} stable configurations of the BCTS (60x60 grid)')
+    rows = []
     for n in (60, 300):
         while len(ex.points) < n:
             r = sim.settle(ex.next_torque())
             if ex.observe(r.tau_applied, r.status, r.q):
                 sim.reset(q_home)
         sst = SST(ex.points)
-        print(f'SST estimate from {n} torques: holds the gravity torque of {100 * np.mean(sst.contains(G)):.1f} % '
-              f'of them')
+        share = 100 * float(np.mean(sst.contains(G)))
+        rows.append({'sst_torques': n, 'stable_bcts_configurations': int(len(Q)), 'share_held_percent': share})
+        print(f'SST estimate from {n} torques: holds the gravity torque of {share:.1f} % of them')
     sim.close()
     gt.close()
+    from isl_ros.results import write_result
+    write_result(os.path.join(os.path.dirname(os.path.abspath(__file__)), 'results', 'sst_coverage'),
+                 {'grid': '60x60', 'seed': 0}, rows, title="Share of the 2R's stable BCTS the SST estimate holds")
     return 0
 
 

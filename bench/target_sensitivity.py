@@ -7,8 +7,11 @@ this is evaluation, not learning), lets the arm settle as ``ds_row`` does, and
 prints the outcome and the tip error.  The same for the stiffest target, for
 comparison.
 
+Writes ``bench/results/target_sensitivity.{json,md}``.
+
     python bench/target_sensitivity.py
 """
+import os
 import sys
 
 import numpy as np
@@ -25,12 +28,13 @@ def main():
     Q = np.concatenate(se.ds_targets(bcts))
     stable = [q for q in Q if gt.is_stable(q)]
     k = [gt.stiffness_eigenvalues(q).min() for q in stable]
+    rows, text = [], []
     for name, q in (('least stiff', stable[int(np.argmin(k))]), ('stiffest', stable[int(np.argmax(k))])):
         G = gt.gravity_torque(q[None])[0]
-        print(f'{name} stable target q = {np.round(q, 3).tolist()}, smallest stiffness eigenvalue '
-              f'{gt.stiffness_eigenvalues(q).min():.3f} Nm/rad, G = {np.round(G, 3).tolist()} Nm')
-        print('| torque offset [Nm] | outcome: tip error [mm], 8 directions |')
-        print('|---|---|')
+        k_min = float(gt.stiffness_eigenvalues(q).min())
+        text += [f'{name} stable target q = {np.round(q, 3).tolist()}, smallest stiffness eigenvalue '
+                 f'{k_min:.3f} Nm/rad, G = {np.round(G, 3).tolist()} Nm', '',
+                 '| torque offset [Nm] | outcome: tip error [mm], 8 directions |', '|---|---|']
         for mag in MAGNITUDES:
             cells = []
             for ang in np.linspace(0, 2 * np.pi, 8, endpoint=False):
@@ -38,10 +42,18 @@ def main():
                 r = sim.settle(G + mag * np.array([np.cos(ang), np.sin(ang)]), vel_tol=1e-6, max_time=20.0)
                 e = np.linalg.norm(gt.ee_position(r.q[None]) - gt.ee_position(q[None])) * 1e3
                 cells.append(f'{r.status}: {e:.1f}')
-            print(f"| {mag} | {', '.join(cells)} |")
-        print()
+                rows.append({'target': name, 'k_min': k_min, 'offset_nm': mag, 'direction_rad': float(ang),
+                             'status': r.status, 'tip_error_mm': float(e)})
+            text.append(f"| {mag} | {', '.join(cells)} |")
+        text.append('')
     sim.close()
     gt.close()
+    print('\n'.join(text))
+    from isl_ros.results import write_result
+    write_result(os.path.join(os.path.dirname(os.path.abspath(__file__)), 'results', 'target_sensitivity'),
+                 {'magnitudes_nm': list(MAGNITUDES), 'settle_max_time_s': 20.0}, rows,
+                 title='Torque error the DS row\'s least and most stiff stable targets tolerate open loop',
+                 table='\n'.join(text))
     return 0
 
 

@@ -48,9 +48,13 @@ def robot_of(task):
     return task.split('_')[0]
 
 
+# any other arm (e.g. learn --urdf): the exact local fit, the node's radius
+LLM_ANY = {'local_fit': 'rls'}
+
+
 def llm_hyper(robot):
-    """The LLM's constructor arguments for ``robot`` (ONLINE_DEFAULTS with the robot's row)."""
-    return {**ONLINE_DEFAULTS, **LLM.get(robot, {})}
+    """The LLM's constructor arguments for ``robot`` (ONLINE_DEFAULTS with the robot's row, or LLM_ANY)."""
+    return {**ONLINE_DEFAULTS, **LLM.get(robot, LLM_ANY)}
 
 
 def sst_samples(robot, learner='llm'):

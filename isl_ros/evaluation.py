@@ -133,7 +133,11 @@ class Evaluator:
                 rmse(tau_hat, self.gt.gravity_torque(Q)))
 
     def evaluate_targets(self, predict, Q, label):
-        """Everything about one target set: errors, stability, statuses, counts (a dict)."""
+        """Everything about one target set: errors, stability, statuses, counts (a dict).
+
+        ``task_rmse_m`` and ``summary`` (:func:`outcome_summary`) count every target;
+        ``held`` (stable and settled) only marks targets, it is no measure.
+        """
         Q = np.atleast_2d(Q)
         tau_hat = predict(Q)
         G = self.gt.gravity_torque(Q)

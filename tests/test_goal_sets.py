@@ -96,3 +96,12 @@ def test_defaults_table_covers_every_table1_row():
         assert defaults.for_task(name, 'llm')['budget'] < task.paper_samples
     with pytest.raises(ValueError):
         defaults.for_task('nope', 'llm')
+
+
+def test_defaults_for_an_arm_without_a_row_use_the_exact_local_fit():
+    from isl_ros import defaults
+    from isl_ros.learners import make_learner
+    h = defaults.learner_params('my_urdf_arm')
+    assert h['local_fit'] == 'rls' and h['radius'] > 0
+    assert defaults.learner_params('2r', 'trig') == {}
+    assert make_learner('llm', 2, **defaults.learner_params('2r')).local_fit == 'rls'
