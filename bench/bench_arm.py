@@ -60,7 +60,7 @@ def direct(name, T, G):
 def ros_client(graph_or_ctx, n_joints, T, G, batch):
     """Send settle batches and wait for each reply; returns samples/s."""
     from std_msgs.msg import Float64MultiArray
-    from isl_ros.nodes.common import encode_rows
+    from isl_ros.wire import SETTLE_REQ
     graph = graph_or_ctx
     c = graph.node('bench_client')
     replies = []
@@ -69,7 +69,7 @@ def ros_client(graph_or_ctx, n_joints, T, G, batch):
     assert graph.spin_until(lambda: pub.get_subscription_count() > 0 and c.count_publishers('/arm/settled') > 0, 30)
     graph.spin_for(0.5)
     # warm-up one request
-    pub.publish(encode_rows('isl_ros/settle_request/v1', np.r_[0.0, G[0]][None]))
+    pub.publish(SETTLE_REQ.encode(np.r_[0.0, G[0]][None]))
     assert graph.spin_until(lambda: replies, 30), 'no reply from arm'
     replies.clear()
     t = time.perf_counter()
@@ -77,7 +77,7 @@ def ros_client(graph_or_ctx, n_joints, T, G, batch):
     while k < len(T):
         rows = np.c_[np.arange(k, min(k + batch, len(T))), G[k:k + batch]]
         want = len(replies) + 1
-        pub.publish(encode_rows('isl_ros/settle_request/v1', rows))
+        pub.publish(SETTLE_REQ.encode(rows))
         assert graph.spin_until(lambda: len(replies) >= want, 30), 'reply lost'
         k += len(rows)
     return len(T) / (time.perf_counter() - t)

@@ -72,7 +72,7 @@ def ros_ping(n, domain, in_process, work):
     import rclpy
     from rclpy.experimental import EventsExecutor
     from std_msgs.msg import Float64MultiArray
-    from isl_ros.nodes.common import encode_rows
+    from isl_ros.wire import SAMPLE
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     ex = EventsExecutor(context=ctx)
@@ -102,7 +102,7 @@ def ros_ping(n, domain, in_process, work):
         while time.monotonic() < t_warm:
             ex.spin_once(timeout_sec=0.05)
         t = time.perf_counter()
-        pub.publish(encode_rows('isl_ros/sample/v1', [[1.0, 0.7, 0.1, 0.2, -1.5, 0.3]]))
+        pub.publish(SAMPLE.encode([[0.0, 1.0, 0.7, 0.1, 0.2, -1.5, 0.3]]))
         while count[0] < n:
             ex.spin_once(timeout_sec=0.1)
         return (time.perf_counter() - t) / n

@@ -27,6 +27,8 @@ from typing import Optional
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from isl_ros import wire
+
 TWO_PI = 2.0 * math.pi
 
 
@@ -1046,46 +1048,27 @@ def analytic_primary_relations_3r_hanging(include_identity=True):
 
 
 # ----------------------------------------------------------------------------
-# wire format of a relation set (topic /isl/primary_relations, msgs_doc/symmetry.md)
+# relation sets as rows (topic isl/primary_relations; the layout is wire.RELATIONS)
 # ----------------------------------------------------------------------------
-RELATIONS_SCHEMA = 'isl_ros/primary_relations/v1'
-SOURCE_CODES = {'analytic': 0, 'regression': 1, 'snapped': 2, 'composed': 3, 'identity': 4}
-SOURCE_NAMES = {v: k for k, v in SOURCE_CODES.items()}
-
-
-def relation_columns(n):
-    """Row width of ``isl_ros/primary_relations/v1`` for n joints: n^2 + 4n + 4 = (n + 2)^2."""
-    return (n + 2) ** 2
-
-
-def _n_from_columns(cols):
-    for n in range(1, 33):
-        if relation_columns(n) == cols:
-            return n
-    raise ValueError(f'{cols} columns is not (n + 2)^2 for any n (row: '
-                     '[upsilon(n), A(n*n), d(n), lower(n), upper(n), exact, rms, support, source])')
-
-
 def relations_to_rows(relations, lower, upper):
-    """Encode relations + joint limits as rows of ``isl_ros/primary_relations/v1``.
+    """Relations + joint limits as rows of :data:`isl_ros.wire.RELATIONS` (identity relations left out).
 
-    Row: ``[upsilon_1..n, A (n*n, row-major), d_1..n, lower_1..n, upper_1..n,
-    exact, rms, support, source_code]``.  The limits are the same in every row
-    (augmentation drops related configurations outside them).  An empty set is
-    a (0, columns) array.  Identity relations are left out.
+    The limits are the same in every row (augmentation drops related
+    configurations outside them).  An empty set is a (0, columns) array.
     """
     lower = np.asarray(lower, dtype=float).ravel()
     upper = np.asarray(upper, dtype=float).ravel()
     n = lower.size
-    rows = []
-    for r in relations:
+    rels = [r for r in relations if not r.is_identity()]
+    for r in rels:
         if r.n != n:
             raise ValueError(f'relation for {r.n} joints, limits for {n}')
-        if r.is_identity():
-            continue
-        rows.append(np.concatenate([np.asarray(r.upsilon, float), r.A.ravel(), r.d, lower, upper,
-                                    [float(r.exact), r.rms, r.support, SOURCE_CODES.get(r.source, 1)]]))
-    return np.array(rows).reshape(-1, relation_columns(n))
+    if not rels:
+        return np.zeros((0, wire.RELATIONS.columns(n)))
+    return wire.RELATIONS.pack(
+        n, upsilon=[r.upsilon for r in rels], A=[r.A.ravel() for r in rels], d=[r.d for r in rels],
+        lower=lower, upper=upper, exact=[float(r.exact) for r in rels], rms=[r.rms for r in rels],
+        support=[r.support for r in rels], source=[wire.RELATION_SOURCES.get(r.source, 1) for r in rels])
 
 
 def check_relations(relations, det_tol=1e-3, tol=1e-6):
@@ -1112,7 +1095,7 @@ def check_relations(relations, det_tol=1e-3, tol=1e-6):
 
 
 def relations_from_rows(rows):
-    """Decode ``isl_ros/primary_relations/v1`` rows -> (relations, lower, upper).
+    """Rows of :data:`isl_ros.wire.RELATIONS` -> (relations, lower, upper).
 
     Raises ValueError with a clear reason for a malformed table (column count,
     Upsilon entries not +-1, limits not increasing or differing between rows)
@@ -1123,25 +1106,25 @@ def relations_from_rows(rows):
         raise ValueError('relation rows must be a 2-D table')
     if rows.shape[0] == 0:
         return [], None, None
-    n = _n_from_columns(rows.shape[1])
+    try:
+        n = wire.RELATIONS.joints(rows.shape[1])
+    except wire.BadMessage as exc:
+        raise ValueError(str(exc)) from None
     if not np.all(np.isfinite(rows)):
         raise ValueError('NaN or infinite values')
-    ups = rows[:, :n]
-    if not np.all(np.isin(ups, (-1.0, 1.0))):
+    f = wire.RELATIONS.unpack(rows, n)
+    if not np.all(np.isin(f['upsilon'], (-1.0, 1.0))):
         raise ValueError('Upsilon entries must be +1 or -1')
-    o = n + n * n
-    lower, upper = rows[:, o + n:o + 2 * n], rows[:, o + 2 * n:o + 3 * n]
+    lower, upper = f['lower'], f['upper']
     if np.any(lower != lower[0]) or np.any(upper != upper[0]):
         raise ValueError('joint limits differ between rows')
     lower, upper = lower[0].copy(), upper[0].copy()
     if np.any(lower >= upper):
         raise ValueError('joint limits: lower must be < upper')
-    rels = []
-    for r in rows:
-        meta = r[o + 3 * n:]
-        rels.append(PrimaryRelation(tuple(int(u) for u in r[:n]), r[n:o].reshape(n, n), r[o:o + n],
-                                    rms=float(meta[1]), support=int(meta[2]), exact=bool(meta[0] > 0.5),
-                                    source=SOURCE_NAMES.get(int(meta[3]), 'regression')))
+    rels = [PrimaryRelation(tuple(int(u) for u in ups), A, d, rms=float(rms), support=int(sup), exact=bool(ex > 0.5),
+                            source=wire.RELATION_SOURCE_NAMES.get(int(src), 'regression'))
+            for ups, A, d, ex, rms, sup, src in zip(f['upsilon'], f['A'], f['d'], f['exact'], f['rms'],
+                                                    f['support'], f['source'])]
     bad = check_relations(rels)
     if bad:
         raise ValueError('; '.join(bad))

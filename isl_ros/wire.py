@@ -15,12 +15,15 @@ people.  Nothing here knows about a node.
 * **Status codes** of the arm's replies (and of settle detection on the standard
   topics): :data:`SETTLED`, :data:`JOINT_LIMIT`, :data:`TIMEOUT`, :data:`MOVING`.
 * **QoS profiles** and **request-id ranges** of the requesters that share a reply topic.
+
+The algorithm modules take row layouts from here too (``symmetry.relations`` packs
+relation rows with :data:`RELATIONS`) and must import no ROS, so rclpy and std_msgs
+are imported only where a QoS profile or a message is built.
 """
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 
 class BadMessage(ValueError):
@@ -55,20 +58,44 @@ is the bytes of a model file (the same npz the learner checkpoints), LATCHED; se
 checkpoint and at most ``model_period`` apart while learning."""
 
 # ---------------------------------------------------------------------------- QoS
-RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-"""Requests, replies and samples: nothing may be dropped, bursts are queued."""
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                     history=HistoryPolicy.KEEP_LAST)
-"""The last value for late joiners (SST, primary relations, robot description)."""
-STATE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-"""Streams of the current state: joint states, clock, commands, diagnostics."""
-ARM_REQUESTS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-"""The arm's accelerator requests and replies."""
+# name -> (depth, transient_local); every profile is RELIABLE and KEEP_LAST
+QOS = {
+    'RELIABLE': (1000, False),      # requests, replies and samples: nothing may be dropped, bursts are queued
+    'LATCHED': (1, True),           # the last value for late joiners (SST, primary relations, robot description)
+    'STATE': (10, False),           # streams of the current state: joint states, clock, commands, diagnostics
+    'ARM_REQUESTS': (100, False),   # the arm's accelerator requests and replies
+}
+
+
+def __getattr__(name):
+    """``wire.RELIABLE``, ``wire.LATCHED``, ``wire.STATE``, ``wire.ARM_REQUESTS``: rclpy QoS profiles
+    (built on first use, see the module docstring)."""
+    if name not in QOS:
+        raise AttributeError(f"module 'isl_ros.wire' has no attribute '{name}'")
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    depth, latched = QOS[name]
+    profile = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    globals()[name] = profile
+    return profile
 
 # ---------------------------------------------------------------------------- status codes
 SETTLED, JOINT_LIMIT, TIMEOUT, MOVING = 0, 1, 2, 3
 STATUS_NAMES = {SETTLED: 'settled', JOINT_LIMIT: 'joint_limit', TIMEOUT: 'timeout', MOVING: 'moving'}
 STATUS_CODES = {v: k for k, v in STATUS_NAMES.items()}
+
+
+def status_name(code):
+    """The name of a status code of ``arm/settled`` (raises :class:`BadMessage` for an unknown one)."""
+    try:
+        return STATUS_NAMES[int(code)]
+    except (KeyError, ValueError):
+        raise BadMessage(f'unknown status code {code!r}') from None
+
+
+# how a primary relation was obtained: the 'source' column of RELATIONS
+RELATION_SOURCES = {'analytic': 0, 'regression': 1, 'snapped': 2, 'composed': 3, 'identity': 4}
+RELATION_SOURCE_NAMES = {v: k for k, v in RELATION_SOURCES.items()}
 
 # ---------------------------------------------------------------------------- request ids
 # Every requester sees every reply on a shared reply topic and keeps only its own ids.
@@ -84,7 +111,6 @@ def source_id(fully_qualified_name):
 
     Exact in a float64 column; the same node name gives the same id after a restart.
     """
-    import zlib
     return zlib.crc32(fully_qualified_name.encode()) & 0x7FFFFFFF
 
 
@@ -141,6 +167,7 @@ class Table:
 
         With ``n`` given, the width is checked (an empty table gets the right width).
         """
+        from std_msgs.msg import Float64MultiArray, MultiArrayDimension
         rows = np.asarray(rows, dtype=float)
         if n is not None:
             rows = rows.reshape(-1, self.columns(n))

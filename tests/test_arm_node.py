@@ -7,8 +7,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from isl_ros import wire
 from isl_ros.nodes.arm import ArmNode
-from isl_ros.nodes.common import ParameterError, decode_rows, encode_rows
+from isl_ros.ros.params import ParameterError
 from isl_ros.sim.ground_truth import GroundTruth
 from isl_ros.sim.robots import ROBOTS
 
@@ -18,11 +19,11 @@ GT = GroundTruth(ROBOTS['2r'])
 def _client(ros_graph):
     c = ros_graph.node()
     got = {'js': [], 'settled': [], 'diag': []}
-    c.create_subscription(JointState, '/joint_states', got['js'].append, 100)
-    c.create_subscription(Float64MultiArray, '/arm/settled', got['settled'].append, 100)
-    c.create_subscription(DiagnosticArray, '/diagnostics', got['diag'].append, 10)
+    c.create_subscription(JointState, wire.JOINT_STATES, got['js'].append, 100)
+    c.create_subscription(Float64MultiArray, wire.ARM_SETTLED, got['settled'].append, 100)
+    c.create_subscription(DiagnosticArray, wire.DIAGNOSTICS, got['diag'].append, 10)
     pubs = {t: c.create_publisher(Float64MultiArray, t, 100)
-            for t in ('/effort_controller/commands', '/arm/settle_request', '/arm/reset')}
+            for t in (wire.EFFORT_COMMANDS, wire.ARM_SETTLE_REQUEST, wire.ARM_RESET)}
     ros_graph.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), 5)
     return c, pubs, got
 
@@ -32,7 +33,7 @@ def test_command_G_settles_and_zero_hangs(ros_graph):
     _, pubs, got = _client(ros_graph)
     q_star = np.array([-1.3, 0.4])
     assert GT.is_stable(q_star)
-    pubs['/effort_controller/commands'].publish(Float64MultiArray(data=GT.gravity_torque(q_star).tolist()))
+    pubs[wire.EFFORT_COMMANDS].publish(Float64MultiArray(data=GT.gravity_torque(q_star).tolist()))
 
     def settled_at(q):
         return bool(got['js']) and np.abs(np.array(got['js'][-1].position) - q).max() < 1e-4 \
@@ -41,7 +42,7 @@ def test_command_G_settles_and_zero_hangs(ros_graph):
     js = got['js'][-1]
     assert list(js.name) == ['joint1', 'joint2']
     np.testing.assert_allclose(js.effort, GT.gravity_torque(q_star))
-    pubs['/effort_controller/commands'].publish(Float64MultiArray(data=[0.0, 0.0]))
+    pubs[wire.EFFORT_COMMANDS].publish(Float64MultiArray(data=[0.0, 0.0]))
     assert ros_graph.spin_until(lambda: settled_at(np.array([-math.pi / 2, 0.0])), 20)
     assert arm.cmd_received == 2
 
@@ -50,7 +51,7 @@ def test_malformed_commands_rejected_last_valid_kept(ros_graph):
     arm = ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
     _, pubs, got = _client(ros_graph)
     good = GT.gravity_torque([-1.4, 0.2])
-    pub = pubs['/effort_controller/commands']
+    pub = pubs[wire.EFFORT_COMMANDS]
     pub.publish(Float64MultiArray(data=good.tolist()))
     for bad in ([1.0], [1.0, 2.0, 3.0], [float('nan'), 0.0], [0.0, float('inf')]):
         pub.publish(Float64MultiArray(data=bad))
@@ -68,9 +69,9 @@ def test_settle_batch_limit_and_clamp(ros_graph):
     targets = np.array([[-1.5, 0.1], [-1.45, 0.15], [-1.4, 0.2]])
     rows = np.c_[np.arange(3) + 10, GT.gravity_torque(targets)]
     rows = np.vstack([rows, [99, 25.0, 0.0]])        # clamped to 20 and driven over the top
-    pubs['/arm/settle_request'].publish(encode_rows('isl_ros/settle_request/v1', rows))
+    pubs[wire.ARM_SETTLE_REQUEST].publish(wire.SETTLE_REQ.encode(rows))
     assert ros_graph.spin_until(lambda: got['settled'], 20)
-    out = decode_rows(got['settled'][0], 'isl_ros/settled/v1', columns=4 + 3 * 2)
+    out, _ = wire.SETTLED_REP.decode(got['settled'][0], 2)
     assert out.shape == (4, 10)
     assert out[:, 0].tolist() == [10, 11, 12, 99]
     assert out[:3, 1].tolist() == [0, 0, 0] and out[:3, 2].tolist() == [0, 0, 0]
@@ -80,18 +81,18 @@ def test_settle_batch_limit_and_clamp(ros_graph):
     assert np.all(np.diff(out[:, 3]) > 0)               # sim time advances
     assert arm.clamped_count == 1 and arm.limit_hits == 1
     # go home
-    pubs['/arm/reset'].publish(Float64MultiArray(data=[]))
+    pubs[wire.ARM_RESET].publish(Float64MultiArray(data=[]))
     assert ros_graph.spin_until(
         lambda: got['js'] and np.abs(np.array(got['js'][-1].position) - ROBOTS['2r'].home).max() < 1e-9, 5)
     # bad settle request is rejected (wrong columns)
-    pubs['/arm/settle_request'].publish(encode_rows('isl_ros/settle_request/v1', [[1.0, 2.0]]))
+    pubs[wire.ARM_SETTLE_REQUEST].publish(wire.SETTLE_REQ.encode([[1.0, 2.0]]))
     assert ros_graph.spin_until(lambda: arm.rejects.total == 1, 5)
 
 
 def test_joint_limit_in_diagnostics(ros_graph):
     ros_graph.add(ArmNode, parameters={'robot': '3r', 'real_time_factor': 0.0})
     _, pubs, got = _client(ros_graph)
-    pubs['/effort_controller/commands'].publish(Float64MultiArray(data=[0.0, 0.0, -20.0]))
+    pubs[wire.EFFORT_COMMANDS].publish(Float64MultiArray(data=[0.0, 0.0, -20.0]))
 
     def at_limit():
         return any(d.status[0].level == DiagnosticStatus.WARN and 'elbow_flexion' in d.status[0].message for d in got['diag'])

@@ -75,12 +75,12 @@ def test_yaml_clock():
 
 
 def test_yaml_float64_multi_array():
-    from isl_ros.nodes.common import encode_rows
-    m = encode_rows('isl_ros/sample/v1', [[1.0, 2.5, 1e-05], [float('nan'), float('inf'), -3.0]])
+    from isl_ros import wire
+    m = wire.SAMPLE.encode([[1.0, 2.5, 1e-05], [float('nan'), float('inf'), -3.0]])
     assert message_to_yaml(m) == textwrap.dedent("""\
         layout:
           dim:
-          - label: isl_ros/sample/v1
+          - label: isl_ros/sample/v2
             size: 2
             stride: 6
           - label: columns
@@ -137,7 +137,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from isl_ros.nodes.common import run_node
+from isl_ros.ros.runtime import run_node
 
 
 class FakeArm(Node):
@@ -544,7 +544,7 @@ def test_launch_graph_node_failure_stops_the_others(tmp_path):
 HANGING_NODE = """\
 import sys, time
 from rclpy.node import Node
-from isl_ros.nodes.common import run_node
+from isl_ros.ros.runtime import run_node
 
 
 class Hangs(Node):

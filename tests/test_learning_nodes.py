@@ -6,9 +6,9 @@ import pytest
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from isl_ros.nodes.common import ParameterError, decode_rows, encode_rows
-from isl_ros.nodes.learner import (RELIABLE, REPLY_SCHEMA, REQUEST_SCHEMA, SAMPLE_SCHEMA,
-                                   LearnerNode)
+from isl_ros import wire
+from isl_ros.nodes.learner import LearnerNode
+from isl_ros.ros.params import ParameterError
 
 
 def closed_form_2r(Q):
@@ -21,38 +21,42 @@ def closed_form_2r(Q):
 class Client:
     """Publishes samples/requests to the learner and collects its replies."""
 
-    def __init__(self, graph):
+    def __init__(self, graph, name='client'):
         self.graph = graph
-        self.node = graph.node('client')
+        self.node = graph.node(name)
+        self.source = wire.source_id(self.node.get_fully_qualified_name())
         self.replies = []
         self.learned = []
-        self.pub_samples = self.node.create_publisher(Float64MultiArray, '/isl/samples', RELIABLE)
-        self.pub_req = self.node.create_publisher(Float64MultiArray, '/isl/predict_request', RELIABLE)
-        self.pub_js = self.node.create_publisher(JointState, '/joint_states', 10)
-        self.node.create_subscription(Float64MultiArray, '/isl/predict_reply',
-                                      lambda m: self.replies.append(decode_rows(m, REPLY_SCHEMA)), RELIABLE)
-        self.node.create_subscription(JointState, '/learned_torque', self.learned.append, 10)
+        self.pub_samples = self.node.create_publisher(Float64MultiArray, wire.SAMPLES, wire.RELIABLE)
+        self.pub_req = self.node.create_publisher(Float64MultiArray, wire.PREDICT_REQUEST, wire.RELIABLE)
+        self.pub_js = self.node.create_publisher(JointState, wire.JOINT_STATES, wire.STATE)
+        self.node.create_subscription(Float64MultiArray, wire.PREDICT_REPLY,
+                                      lambda m: self.replies.append(wire.PREDICT_REP.decode(m)[0]), wire.RELIABLE)
+        self.node.create_subscription(JointState, wire.LEARNED_TORQUE, self.learned.append, wire.STATE)
         self.seq = 0
 
     def wait_connected(self):
         assert self.graph.spin_until(lambda: self.pub_samples.get_subscription_count() > 0
                                      and self.pub_req.get_subscription_count() > 0
-                                     and len(self.node.get_subscriptions_info_by_topic('/isl/predict_reply')) > 0
-                                     and self.node.count_publishers('/isl/predict_reply') > 0, 10)
+                                     and len(self.node.get_subscriptions_info_by_topic(wire.PREDICT_REPLY)) > 0
+                                     and self.node.count_publishers(wire.PREDICT_REPLY) > 0, 10)
+
+    def sample_rows(self, Q, T, w=None):
+        Q = np.atleast_2d(Q)
+        seq = self.seq + 1 + np.arange(len(Q))
+        self.seq += len(Q)
+        return wire.SAMPLE.pack(Q.shape[1], source=self.source, seq=seq, w=np.ones(len(Q)) if w is None else w,
+                                tau=T, q=Q)
 
     def send(self, Q, T, w=None):
-        rows = []
-        for q, t, wi in zip(Q, T, np.ones(len(Q)) if w is None else w):
-            self.seq += 1
-            rows.append(np.concatenate([[self.seq, wi], t, q]))
-        self.pub_samples.publish(encode_rows(SAMPLE_SCHEMA, np.array(rows)))
+        self.pub_samples.publish(wire.SAMPLE.encode(self.sample_rows(Q, T, w)))
 
     def predict(self, Q, rid=1, after=None):
         Q = np.atleast_2d(Q)
         after = self.seq if after is None else after
         n0 = len(self.replies)
-        self.pub_req.publish(encode_rows(REQUEST_SCHEMA, np.column_stack(
-            [np.full(len(Q), rid), np.full(len(Q), after), Q])))
+        rows = wire.PREDICT_REQ.pack(Q.shape[1], id=rid, source=self.source, after_seq=after, q=Q)
+        self.pub_req.publish(wire.PREDICT_REQ.encode(rows))
         assert self.graph.spin_until(lambda: any(r[0, 0] == rid for r in self.replies[n0:]), 10)
         return [r for r in self.replies[n0:] if r[0, 0] == rid][-1][:, 1:]
 
@@ -78,6 +82,44 @@ def test_learner_learns_from_samples_and_answers_after_the_named_sample(ros_grap
     assert learner.sequence_gaps == 0
 
 
+def test_learner_tracks_sequences_per_source_gaps_and_restarts(ros_graph, tmp_path):
+    """Two sample sources: seq counts per source; a jump is a gap, a seq that starts again at 1 is a
+    restarted source (not a gap); a request waits for the sample of the source it names; the
+    checkpoint keeps every source's last seq."""
+    path = str(tmp_path / 'model.npz')
+    learner = trig_learner(ros_graph, model_path=path)
+    a, b = Client(ros_graph, 'source_a'), Client(ros_graph, 'source_b')
+    a.wait_connected()
+    b.wait_connected()
+    Q = np.random.default_rng(5).uniform(-1, 1, (12, 2))
+    a.send(Q[:5], closed_form_2r(Q[:5]))
+    b.send(Q[5:8], closed_form_2r(Q[5:8]))
+    b.predict(Q[:1], rid=1)                     # waits for b's seq 3, whatever a sent
+    assert ros_graph.spin_until(lambda: learner.samples_applied == 8, 10)
+    a.seq += 1                                  # a's seq 6 is lost on the way
+    a.send(Q[8:9], closed_form_2r(Q[8:9]))
+    b.seq = 0                                   # b restarts: its seq begins at 1 again
+    b.send(Q[9:11], closed_form_2r(Q[9:11]))
+    a.predict(Q[:1], rid=2)
+    b.predict(Q[:1], rid=3)
+    st_a, st_b = learner.sources[a.source], learner.sources[b.source]
+    assert (st_a['last_seq'], st_a['gaps'], st_a['restarts']) == (7, 1, 0)
+    assert (st_b['last_seq'], st_b['gaps'], st_b['restarts']) == (2, 0, 1)
+    assert learner.sequence_gaps == 1 and learner.samples_applied == 11
+    assert learner.checkpoint()
+    again = LearnerNode(context=ros_graph.context, node_name='learner_again', parameter_overrides=[
+        rclpy_param('learner', 'trig'), rclpy_param('model_path', path), rclpy_param('checkpoint_period', 0.0)])
+    try:
+        assert again.sources == learner.sources
+    finally:
+        again.destroy_node()
+
+
+def rclpy_param(name, value):
+    from rclpy.parameter import Parameter
+    return Parameter(name, value=value)
+
+
 def test_learner_rejects_malformed_samples_and_keeps_its_state(ros_graph):
     learner = trig_learner(ros_graph)
     c = Client(ros_graph)
@@ -85,20 +127,22 @@ def test_learner_rejects_malformed_samples_and_keeps_its_state(ros_graph):
     Q = np.random.default_rng(1).uniform(-1, 1, (20, 2))
     c.send(Q, closed_form_2r(Q))
     ref = c.predict(Q[:3], rid=1)
+    src = c.source
     bad = [
-        encode_rows(SAMPLE_SCHEMA, [[99, 1.0, 1.0, np.nan, 0.1, 0.2]]),          # NaN
-        encode_rows(SAMPLE_SCHEMA, [[99, -1.0, 1.0, 1.0, 0.1, 0.2]]),            # negative weight
-        encode_rows(SAMPLE_SCHEMA, [[99, 1.0, 1.0, 1.0, 0.1, 0.2, 0.3, 0.4]]),   # 3 joints
-        encode_rows('isl_ros/other/v1', [[99, 1.0, 1.0, 1.0, 0.1, 0.2]]),        # wrong schema
-        Float64MultiArray(data=[1.0, 2.0, 3.0]),                                  # no layout
+        wire.SAMPLE.encode([[src, 99, 1.0, 1.0, np.nan, 0.1, 0.2]]),          # NaN
+        wire.SAMPLE.encode([[src, 99, -1.0, 1.0, 1.0, 0.1, 0.2]]),            # negative weight
+        wire.SAMPLE.encode([[src, 99, 1.0, 1.0, 1.0, 1.0, 0.1, 0.2, 0.3]]),   # 3 joints
+        wire.SAMPLE.encode([[99, 1.0, 1.0, 1.0, 0.1, 0.2]]),                  # the v1 layout (no source)
+        wire.SST_TABLE.encode([[99, 1.0, 1.0, 1.0, 0.1, 0.2, 0.3]]),          # wrong schema
+        Float64MultiArray(data=[1.0, 2.0, 3.0]),                               # no layout
     ]
     for m in bad:
         c.pub_samples.publish(m)
-    assert ros_graph.spin_until(lambda: learner.rejects.counts.get('/isl/samples', 0) == len(bad), 10)
+    assert ros_graph.spin_until(lambda: learner.rejects.counts.get(wire.SAMPLES, 0) == len(bad), 10)
     assert learner.samples_applied == 20
     assert np.array_equal(c.predict(Q[:3], rid=2), ref)
-    c.pub_req.publish(encode_rows(REQUEST_SCHEMA, [[5, -1, np.inf, 0.0]]))
-    assert ros_graph.spin_until(lambda: learner.rejects.counts.get('/isl/predict_request', 0) == 1, 10)
+    c.pub_req.publish(wire.PREDICT_REQ.encode([[5, src, -1, np.inf, 0.0]]))
+    assert ros_graph.spin_until(lambda: learner.rejects.counts.get(wire.PREDICT_REQUEST, 0) == 1, 10)
 
 
 def test_learned_torque_follows_joint_states(ros_graph):
@@ -128,7 +172,7 @@ def test_learner_resumes_from_its_checkpoint_after_a_kill(ros_graph, tmp_path):
     ros_graph.executor.remove_node(learner)
     ros_graph.nodes.remove(learner)
     learner2 = trig_learner(ros_graph, model_path=path, robot='2r')
-    assert learner2.samples_applied == 25 and learner2.last_seq == 25
+    assert learner2.samples_applied == 25 and learner2.sources[c.source]['last_seq'] == 25
     c.replies.clear()
     assert np.allclose(c.predict(Q[:4], rid=2), ref)
     # learning goes on from there: the next sample is seq 26, no gap is reported
@@ -269,3 +313,38 @@ def test_babbler_recovers_an_arm_left_against_a_joint_limit(ros_graph):
     assert ros_graph.spin_until(lambda: babbler.q_home is not None, 30), (babbler.state, babbler.counts)
     assert babbler.counts['homed'] >= 1
     assert np.allclose(babbler.q_home, [-np.pi / 2, 0.0], atol=1e-3)
+
+
+def test_two_namespaced_graphs_in_one_process_never_cross_talk(ros_graph):
+    """arm + learner + babbler in /arm1 and in /arm2 on one executor: relative names keep them apart."""
+    from isl_ros.nodes.arm import ArmNode
+    from isl_ros.nodes.babbler import BabblerNode
+    from isl_ros.ros.graph import published_by, subscribed_by
+    graphs = {}
+    for ns, seed in (('/arm1', 1), ('/arm2', 2)):
+        arm = ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0}, namespace=ns)
+        learner = ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0},
+                                namespace=ns)
+        babbler = ros_graph.add(BabblerNode, namespace=ns, parameters={
+            'mode': 'direction_sampling', 'n_joints': 2, 'max_samples': 25, 'sst_samples': 10,
+            'sst_torque_box': [20.0, 8.0], 'seed': seed})
+        graphs[ns] = (arm, learner, babbler)
+    assert ros_graph.spin_until(lambda: all(b.state == 'done' for _, _, b in graphs.values()), 120), \
+        {ns: (b.state, b.counts) for ns, (_, _, b) in graphs.items()}
+    for ns, (arm, learner, babbler) in graphs.items():
+        assert ros_graph.spin_until(lambda: learner.samples_applied == babbler.counts['samples'], 10)
+        assert set(learner.sources) == {wire.source_id(f'{ns}/babbler')}, (ns, learner.sources)
+        assert babbler.counts['resent'] == 0
+        assert arm.settle_requests == babbler.counts['settles'], (ns, arm.settle_requests, babbler.counts)
+        assert arm.resolve_topic_name(wire.JOINT_STATES) == f'{ns}/joint_states'
+        assert published_by(learner, wire.LEARNED_TORQUE, 'learner')
+        assert subscribed_by(arm, wire.EFFORT_COMMANDS, 'arm')
+    # a command on /arm1's effort topic reaches /arm1's arm only
+    node = ros_graph.node('commander')
+    pub = node.create_publisher(Float64MultiArray, '/arm1/' + wire.EFFORT_COMMANDS, wire.STATE)
+    arm1, arm2 = graphs['/arm1'][0], graphs['/arm2'][0]
+    assert ros_graph.spin_until(lambda: pub.get_subscription_count() == 1, 10)
+    pub.publish(Float64MultiArray(data=[0.0, 0.0]))
+    assert ros_graph.spin_until(lambda: arm1.cmd_received == 1, 10)
+    ros_graph.spin_for(0.2)
+    assert arm2.cmd_received == 0

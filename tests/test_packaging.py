@@ -64,7 +64,7 @@ def test_install_layout(ws):
     for graph in ('arm.yaml', 'learn.yaml'):
         assert (share / 'graphs' / graph).is_file()
     site = prefix / 'lib' / PY / 'site-packages' / 'isl_ros'
-    for module in ('__init__.py', 'nodes/common.py', 'tools/ros2.py', 'tools/launch_graph.py',
+    for module in ('__init__.py', 'ros/runtime.py', 'wire.py', 'tools/ros2.py', 'tools/launch_graph.py',
                    'graphs/learn.yaml', 'sim/__init__.py'):
         assert (site / module).is_file(), f'{module} not installed'
     assert not (site / 'sim').is_symlink()      # the ../sim link was followed and copied

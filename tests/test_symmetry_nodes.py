@@ -7,8 +7,9 @@ import pytest
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import symmetry as sym
-from isl_ros.nodes.common import decode_rows, encode_rows
-from isl_ros.nodes.learner import LATCHED, RELIABLE, LearnerNode
+from isl_ros import wire
+from isl_ros.nodes.learner import LearnerNode
+from isl_ros.ros.params import ParameterError
 
 from test_learning_nodes import Client
 
@@ -58,11 +59,15 @@ def test_augment_batch_gives_exact_partners():
 
 
 # ---------------------------------------------------------------------------- learner
-def publish_relations(graph, rows, schema=sym.RELATIONS_SCHEMA):
+def publish_relations(graph, rows):
     node = graph.node('relations_pub')
-    pub = node.create_publisher(Float64MultiArray, '/isl/primary_relations', LATCHED)
-    pub.publish(encode_rows(schema, rows))
+    pub = node.create_publisher(Float64MultiArray, wire.PRIMARY_RELATIONS, wire.LATCHED)
+    pub.publish(wire.RELATIONS.encode(rows))
     return pub
+
+
+def relations_of(msg):
+    return wire.RELATIONS.decode(msg)[0]
 
 
 def test_live_learner_teaches_partner_configurations(ros_graph):
@@ -103,20 +108,22 @@ def test_bad_relation_messages_are_rejected_counted_and_learning_goes_on(ros_gra
     c = Client(ros_graph)
     c.wait_connected()
     node = ros_graph.node('bad_pub')
-    pub = node.create_publisher(Float64MultiArray, '/isl/primary_relations', LATCHED)
+    pub = node.create_publisher(Float64MultiArray, wire.PRIMARY_RELATIONS, wire.LATCHED)
     assert ros_graph.spin_until(lambda: pub.get_subscription_count() > 0, 10)
     good = sym.relations_to_rows(sym.analytic_primary_relations_2r(False)[6:], *LIM)   # (pi - q1, -q2), -I
     singular = good.copy()
     singular[0, 2:6] = [1, 1, 1, 1]
     nan = good.copy()
     nan[0, 3] = float('nan')
-    pub.publish(encode_rows(sym.RELATIONS_SCHEMA, good))
+    pub.publish(wire.RELATIONS.encode(good))
     assert ros_graph.spin_until(lambda: len(learner.relations_obj) == 1, 10)
-    bads = (encode_rows('isl_ros/wrong/v1', good), encode_rows(sym.RELATIONS_SCHEMA, singular),
-            encode_rows(sym.RELATIONS_SCHEMA, good[:, :15]), encode_rows(sym.RELATIONS_SCHEMA, nan))
+    wrong_schema = wire.RELATIONS.encode(good)
+    wrong_schema.layout.dim[0].label = 'isl_ros/wrong/v1'
+    bads = (wrong_schema, wire.RELATIONS.encode(singular), wire.RELATIONS.encode(good[:, :15]),
+            wire.RELATIONS.encode(nan))
     for k, bad in enumerate(bads, 1):       # latched, depth 1: one at a time
         pub.publish(bad)
-        assert ros_graph.spin_until(lambda: learner.rejects.counts.get('/isl/primary_relations', 0) == k, 10)
+        assert ros_graph.spin_until(lambda: learner.rejects.counts.get(wire.PRIMARY_RELATIONS, 0) == k, 10)
     assert len(learner.relations_obj) == 1, 'the last good relation set is kept'
     Q = np.array([[-1.0, 0.2]])
     c.send(Q, gravity(Q))
@@ -158,7 +165,6 @@ def test_trig_basis_mode_confines_the_coefficients_and_rejects_bad_relations(ros
 
 
 def test_basis_mode_needs_the_trig_learner(ros_graph):
-    from isl_ros.nodes.common import ParameterError
     with pytest.raises(ParameterError, match="'relation_mode'"):
         ros_graph.add(LearnerNode, parameters={'learner': 'llm', 'relation_mode': 'basis'})
     with pytest.raises(ParameterError, match="'relation_mode'"):
@@ -167,26 +173,26 @@ def test_basis_mode_needs_the_trig_learner(ros_graph):
 
 # ---------------------------------------------------------------------------- arm + discovery
 def test_arm_step_request_applies_a_profile_and_reports_each_row(ros_graph):
-    from isl_ros.nodes.arm import ArmNode, STEP_REQUEST
+    from isl_ros.nodes.arm import ArmNode
     arm = ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
     node = ros_graph.node('stepper')
     replies = []
-    pub = node.create_publisher(Float64MultiArray, '/arm/step_request', RELIABLE)
-    node.create_subscription(Float64MultiArray, '/arm/settled',
-                             lambda m: replies.append(decode_rows(m, 'isl_ros/settled/v1')), RELIABLE)
+    pub = node.create_publisher(Float64MultiArray, wire.ARM_STEP_REQUEST, wire.RELIABLE)
+    node.create_subscription(Float64MultiArray, wire.ARM_SETTLED,
+                             lambda m: replies.append(wire.SETTLED_REP.decode(m)[0]), wire.RELIABLE)
     assert ros_graph.spin_until(lambda: pub.get_subscription_count() > 0, 10)
     t0 = arm.sim.time
     rows = np.array([[7, 0.2, 3.0, 0.5], [8, 0.2, 3.0, 0.0], [9, 0.4, 0.0, 0.0]])
-    pub.publish(encode_rows(STEP_REQUEST, rows))
+    pub.publish(wire.STEP_REQ.encode(rows))
     assert ros_graph.spin_until(lambda: replies, 10)
     r = replies[0]
     assert r[:, 0].tolist() == [7, 8, 9] and set(r[:, 1]) == {3}
     assert np.allclose(r[:, 3] - t0, [0.2, 0.4, 0.8], atol=1e-6)
     assert abs(r[0, 4] - (-math.pi / 2)) > 1e-3, 'the arm moved'
-    pub.publish(encode_rows(STEP_REQUEST, np.array([[1, -1.0, 0.0, 0.0]])))      # negative duration
-    assert ros_graph.spin_until(lambda: arm.rejects.counts.get('/arm/step_request', 0) == 1, 10)
+    pub.publish(wire.STEP_REQ.encode(np.array([[1, -1.0, 0.0, 0.0]])))      # negative duration
+    assert ros_graph.spin_until(lambda: arm.rejects.counts.get(wire.ARM_STEP_REQUEST, 0) == 1, 10)
     # a torque that throws the arm against a limit: status 1, the rest not executed
-    pub.publish(encode_rows(STEP_REQUEST, np.array([[20, 5.0, 30.0, 10.0], [21, 5.0, 30.0, 10.0]])))
+    pub.publish(wire.STEP_REQ.encode(np.array([[20, 5.0, 30.0, 10.0], [21, 5.0, 30.0, 10.0]])))
     assert ros_graph.spin_until(lambda: len(replies) == 2, 10)
     assert replies[1][:, 1].tolist() == [1, 1]
 
@@ -201,9 +207,9 @@ def test_discovery_node_finds_the_physically_discoverable_2r_relation(ros_graph)
     # a late subscriber still gets the latched set
     late = ros_graph.node('late')
     got, sst = [], []
-    late.create_subscription(Float64MultiArray, '/isl/primary_relations',
-                             lambda m: got.append(decode_rows(m, sym.RELATIONS_SCHEMA)), LATCHED)
-    late.create_subscription(Float64MultiArray, '/isl/sst', lambda m: sst.append(m), LATCHED)
+    late.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, lambda m: got.append(relations_of(m)),
+                             wire.LATCHED)
+    late.create_subscription(Float64MultiArray, wire.SST, lambda m: sst.append(m), wire.LATCHED)
     assert ros_graph.spin_until(lambda: got and sst, 10)
     rels, lo, hi = sym.relations_from_rows(got[0])
     assert len(rels) == 1
@@ -262,8 +268,9 @@ def test_babbler_explores_only_the_bcts_when_asked(ros_graph, bcts):
     ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
     spy = ros_graph.node('spy')
     targets = []
-    spy.create_subscription(Float64MultiArray, '/isl/predict_request',
-                            lambda m: targets.append(decode_rows(m, 'isl_ros/predict_request/v1')[0, 2:]), RELIABLE)
+    spy.create_subscription(Float64MultiArray, wire.PREDICT_REQUEST,
+                            lambda m: targets.append(wire.PREDICT_REQ.unpack(*wire.PREDICT_REQ.decode(m))['q'][0]),
+                            wire.RELIABLE)
     ref = [-1.4, -0.5]
     publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
     babbler = ros_graph.add(BabblerNode, parameters={
@@ -306,9 +313,9 @@ def test_babbler_bcts_rejects_bad_relation_messages_and_keeps_exploring_everywhe
     bad = good.copy()
     bad[0, 0] = 0.5                                       # Upsilon entry not +-1
     pub = publish_relations(ros_graph, bad)
-    assert ros_graph.spin_until(lambda: babbler.rejects.counts.get('/isl/primary_relations', 0) == 1, 10)
+    assert ros_graph.spin_until(lambda: babbler.rejects.counts.get(wire.PRIMARY_RELATIONS, 0) == 1, 10)
     assert babbler.bcts is None and babbler._relations is None, 'nothing half-applied'
-    pub.publish(encode_rows(sym.RELATIONS_SCHEMA, good))
+    pub.publish(wire.RELATIONS.encode(good))
     assert ros_graph.spin_until(lambda: babbler._relations is not None and len(babbler._relations) == 7, 10)
     assert babbler.bcts is None, 'the BCTS is built once q_home is known (after homing)'
 
@@ -324,8 +331,8 @@ def test_feedback_discovery_finds_the_whole_analytic_2r_group(ros_graph):
     assert ros_graph.spin_until(lambda: sd.state == 'done', 240), (sd.state, sd.counts)
     got = []
     late = ros_graph.node('late_fb')
-    late.create_subscription(Float64MultiArray, '/isl/primary_relations',
-                             lambda m: got.append(decode_rows(m, sym.RELATIONS_SCHEMA)), LATCHED)
+    late.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, lambda m: got.append(relations_of(m)),
+                             wire.LATCHED)
     assert ros_graph.spin_until(lambda: got, 10)
     rels, lo, hi = sym.relations_from_rows(got[0])
     analytic = [r for r in sym.analytic_primary_relations_2r(include_identity=False)]
@@ -341,7 +348,6 @@ def test_feedback_discovery_finds_the_whole_analytic_2r_group(ros_graph):
 
 def test_feedback_discovery_bad_limits_stop_the_node_idle(ros_graph):
     from isl_ros.nodes.arm import ArmNode
-    from isl_ros.nodes.common import ParameterError
     from isl_ros.nodes.symmetry_discovery import SymmetryDiscoveryNode
     with pytest.raises(ParameterError, match="'method'"):
         ros_graph.add(SymmetryDiscoveryNode, parameters={'method': 'magic'})
@@ -362,8 +368,8 @@ def test_discovery_gives_up_on_an_arm_that_rejects_its_holds_and_publishes_an_em
         'joint_lower': [-4.0], 'joint_upper': [4.0], 'reply_timeout': 0.3, 'max_resends': 2})
     got = []
     late = ros_graph.node('late_gu')
-    late.create_subscription(Float64MultiArray, '/isl/primary_relations',
-                             lambda m: got.append(decode_rows(m, sym.RELATIONS_SCHEMA)), LATCHED)
+    late.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, lambda m: got.append(relations_of(m)),
+                             wire.LATCHED)
     assert ros_graph.spin_until(lambda: sd.state == 'error' and got, 60), (sd.state, sd.counts)
     assert got[0].shape[0] == 0 and 'joint_lower' in sd.reason
     assert sd.counts['resent'] == 2

@@ -13,26 +13,20 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from isl_ros.nodes.common import (BadMessage, ParameterError, RejectCounter, declare, decode_rows,
-                                  encode_rows, require, run_node)
+from isl_ros import wire
+from isl_ros.ros.diagnostics import RejectCounter
+from isl_ros.ros.params import ParameterError, declare, require
+from isl_ros.ros.runtime import run_node
 from isl_ros.sim import arm_sim
 from isl_ros.sim.arm_sim import ArmSim
 from isl_ros.sim.robots import ROBOTS, load_spec
+from isl_ros.wire import BadMessage
 
-SETTLE_REQUEST = 'isl_ros/settle_request/v1'
-SETTLED = 'isl_ros/settled/v1'
-HOLD_REQUEST = 'isl_ros/hold_request/v1'
-STEP_REQUEST = 'isl_ros/step_request/v1'
-STATUS_MOVING = 3            # step replies: the row's duration elapsed, the arm may still move
-CMD_TOPIC = '/effort_controller/commands'
 FREE_RUN_BATCH_WALL = 0.002   # s of wall time per physics timer tick when rtf = 0
-QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-QOS_SETTLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
 
 def _stamp(t):
@@ -138,19 +132,20 @@ class ArmNode(Node):
         self.settle_requests = 0
         self.settle_rows = 0
         self.limit_hits = 0
+        self.step_requests = 0
         self._next_pub = 0.0
         self._last_state_wall = 0.0
         self._last_clamped = np.zeros(n, dtype=bool)
 
-        self.pub_js = self.create_publisher(JointState, '/joint_states', QOS)
-        self.pub_clock = self.create_publisher(Clock, '/clock', QOS)
-        self.pub_settled = self.create_publisher(Float64MultiArray, '/arm/settled', QOS_SETTLE)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', QOS)
-        self.create_subscription(Float64MultiArray, CMD_TOPIC, self._on_command, QOS)
-        self.create_subscription(Float64MultiArray, '/arm/settle_request', self._on_settle, QOS_SETTLE)
-        self.create_subscription(Float64MultiArray, '/arm/reset', self._on_reset, QOS)
-        self.create_subscription(Float64MultiArray, '/arm/hold_request', self._on_hold, QOS_SETTLE)
-        self.create_subscription(Float64MultiArray, '/arm/step_request', self._on_step, QOS_SETTLE)
+        self.pub_js = self.create_publisher(JointState, wire.JOINT_STATES, wire.STATE)
+        self.pub_clock = self.create_publisher(Clock, wire.CLOCK, wire.STATE)
+        self.pub_settled = self.create_publisher(Float64MultiArray, wire.ARM_SETTLED, wire.ARM_REQUESTS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
+        self.create_subscription(Float64MultiArray, wire.EFFORT_COMMANDS, self._on_command, wire.STATE)
+        self.create_subscription(Float64MultiArray, wire.ARM_SETTLE_REQUEST, self._on_settle, wire.ARM_REQUESTS)
+        self.create_subscription(Float64MultiArray, wire.ARM_RESET, self._on_reset, wire.STATE)
+        self.create_subscription(Float64MultiArray, wire.ARM_HOLD_REQUEST, self._on_hold, wire.ARM_REQUESTS)
+        self.create_subscription(Float64MultiArray, wire.ARM_STEP_REQUEST, self._on_step, wire.ARM_REQUESTS)
 
         self._rebase()
         self._diag_wall, self._diag_sim = time.monotonic(), self.sim.time
@@ -222,99 +217,110 @@ class ArmNode(Node):
     def _on_command(self, msg):
         data = np.asarray(msg.data, dtype=float)
         if data.shape != (self.n,):
-            self.rejects.reject(CMD_TOPIC, f'expected {self.n} values, got {data.size}')
+            self.rejects.reject(wire.EFFORT_COMMANDS, f'expected {self.n} values, got {data.size}')
             return
         if not np.all(np.isfinite(data)):
-            self.rejects.reject(CMD_TOPIC, 'NaN or infinite value')
+            self.rejects.reject(wire.EFFORT_COMMANDS, 'NaN or infinite value')
             return
         self.cmd_received += 1
         self._apply(data)
 
-    def _on_settle(self, msg):
+    def _decode(self, table, msg, topic, check=None):
+        """The fields of a request table, or None (rejected and counted) if it breaks its contract."""
         try:
-            rows = decode_rows(msg, SETTLE_REQUEST, columns=1 + self.n)
+            rows, n = table.decode(msg, self.n)
+            f = table.unpack(rows, n)
+            if check is not None:
+                check(f)
         except BadMessage as exc:
-            self.rejects.reject('/arm/settle_request', str(exc))
+            self.rejects.reject(topic, str(exc))
+            return None
+        f['rows'] = len(rows)
+        return f
+
+    def _reply(self, ids, outcomes):
+        """One ``arm/settled`` message: a row (id, status, clamped, sim_time, q, qd, tau) per outcome."""
+        cols = {k: [] for k in ('status', 'clamped', 'sim_time', 'q', 'qd', 'tau')}
+        for outcome in outcomes:
+            for k, v in zip(cols, outcome):
+                cols[k].append(v)
+        rows = wire.SETTLED_REP.pack(self.n, id=np.asarray(ids, dtype=float), **cols)
+        self.pub_settled.publish(wire.SETTLED_REP.encode(rows, self.n))
+
+    def _on_settle(self, msg):
+        f = self._decode(wire.SETTLE_REQ, msg, wire.ARM_SETTLE_REQUEST)
+        if f is None:
             return
         self.settle_requests += 1
-        n = self.n
-        out = np.empty((len(rows), 4 + 3 * n))
-        for i, row in enumerate(rows):
-            self._apply(row[1:])
+        out = []
+        for tau in f['tau']:
+            self._apply(tau)
             r = self.sim.settle(self.sim.tau, vel_tol=self.vel_tol, hold_time=self.hold_time,
                                 max_time=self.max_time)
             if r.status == 'joint_limit':
                 self.limit_hits += 1
-            out[i] = self._reply_row(row[0], r.code, self._last_clamped.any(), r.q, r.qd, r.tau_applied)
-        self.settle_rows += len(rows)
-        # /joint_states + /clock for the settled state, at most publish_rate per wall second: a
+            out.append((r.code, self._last_clamped.any(), self.sim.time, r.q, r.qd, r.tau_applied))
+        self.settle_rows += f['rows']
+        # joint_states + clock for the settled state, at most publish_rate per wall second: a
         # skipped state goes out on the physics timer's next tick (its sim time is already due).
         if time.monotonic() - self._last_state_wall >= self.pub_period:
             self._publish_state()
-        if len(rows):
-            self.pub_settled.publish(encode_rows(SETTLED, out))
+        if out:
+            self._reply(f['id'], out)
         self._rebase()
 
-    def _reply_row(self, rid, code, clamped, q, qd, tau):
-        """One row of 'isl_ros/settled/v1': [id, status, clamped, sim_time, q, qd, tau_applied]."""
-        return np.concatenate([[rid, code, float(clamped), self.sim.time], q, qd, tau])
+    def _inside_limits(self, f):
+        if np.any(f['q'] < self.sim.lower) or np.any(f['q'] > self.sim.upper):
+            raise BadMessage('target outside the joint limits')
 
     def _on_hold(self, msg):
-        """Rows [id, teleport, q*(n), tau_ff(n)]: PD hold of q* (+ feed-forward) until still.
+        """Rows (id, teleport, q*, tau_ff): PD hold of q* (+ feed-forward) until still.
 
-        teleport = 1 puts the arm at q* at rest first.  The reply on /arm/settled has
+        teleport = 1 puts the arm at q* at rest first.  The reply on arm/settled has
         the settled q and the torque that holds it (PD + feed-forward, clamped).
         """
-        n = self.n
-        try:
-            rows = decode_rows(msg, HOLD_REQUEST, columns=2 + 2 * n)
-            for row in rows:
-                if np.any(row[2:2 + n] < self.sim.lower) or np.any(row[2:2 + n] > self.sim.upper):
-                    raise BadMessage('target outside the joint limits')
-        except BadMessage as exc:
-            self.rejects.reject('/arm/hold_request', str(exc))
+        f = self._decode(wire.HOLD_REQ, msg, wire.ARM_HOLD_REQUEST, self._inside_limits)
+        if f is None:
             return
-        out = np.empty((len(rows), 4 + 3 * n))
         kd = self.hold_kd or None
-        for i, row in enumerate(rows):
-            q_t, ff = row[2:2 + n], row[2 + n:]
-            if row[1] > 0.5:
+        out = []
+        for teleport, q_t, ff in zip(f['teleport'], f['q'], f['tau_ff']):
+            if teleport > 0.5:
                 self.sim.reset(q_t)
             r = self.sim.hold(q_t, kp=self.hold_kp, kd=kd, tau_ff=ff, vel_tol=self.vel_tol,
                               hold_time=self.hold_time, max_time=self.max_time)
             if r.status == 'joint_limit':
                 self.limit_hits += 1
-            out[i] = self._reply_row(row[0], r.code, r.clamped.any(), r.q, r.qd, r.tau_applied)
+            out.append((r.code, r.clamped.any(), self.sim.time, r.q, r.qd, r.tau_applied))
         self.sim.set_torque(self.sim.tau)      # keep applying the last torque, PD off
-        self.pub_settled.publish(encode_rows(SETTLED, out))
+        self._reply(f['id'], out)
         self._publish_state()
         self._rebase()
 
+    def _durations_ok(self, f):
+        if np.any(f['duration'] < 0) or np.any(f['duration'] > self.max_time):
+            raise BadMessage(f'durations must be in [0, settle_max_time = {self.max_time:g}] s')
+
     def _on_step(self, msg):
-        """Rows [id, duration, tau(n)]: apply each tau for duration sim s, in order (no settling).
+        """Rows (id, duration, tau): apply each tau for duration sim s, in order (no settling).
 
         A whole torque profile in one message (Alg. 3 l. 7-9).  One reply row per request
-        row on /arm/settled: status 3 (moving) after the row's duration, or 1 (joint_limit)
-        as soon as a joint is at a limit and not moving away (the remaining rows are not
-        executed and repeat that state with status 1).  The last torque stays applied.
+        row on arm/settled: status MOVING after the row's duration, or JOINT_LIMIT as soon
+        as a joint is at a limit and not moving away (the remaining rows are not executed
+        and repeat that state with JOINT_LIMIT).  The last torque stays applied.
         """
-        n = self.n
-        try:
-            rows = decode_rows(msg, STEP_REQUEST, columns=2 + n)
-            if np.any(rows[:, 1] < 0) or np.any(rows[:, 1] > self.max_time):
-                raise BadMessage(f'durations must be in [0, settle_max_time = {self.max_time:g}] s')
-        except BadMessage as exc:
-            self.rejects.reject('/arm/step_request', str(exc))
+        f = self._decode(wire.STEP_REQ, msg, wire.ARM_STEP_REQUEST, self._durations_ok)
+        if f is None:
             return
         sim = self.sim
         lo, hi = sim.lower + sim.limit_margin, sim.upper - sim.limit_margin
         vt = self.vel_tol
-        out = np.empty((len(rows), 4 + 3 * n))
+        out = []
         hit = False
-        for i, row in enumerate(rows):
+        for duration, tau in zip(f['duration'], f['tau']):
             if not hit:
-                self._apply(row[2:])
-                for _ in range(int(round(row[1] * sim.physics_rate))):
+                self._apply(tau)
+                for _ in range(int(round(duration * sim.physics_rate))):
                     sim.step(1)
                     q, qd = sim.state()
                     if np.any(((q <= lo) & (qd < vt)) | ((q >= hi) & (qd > -vt))):
@@ -322,10 +328,10 @@ class ArmNode(Node):
                         self.limit_hits += 1
                         break
             q, qd = sim.state()
-            out[i] = self._reply_row(row[0], 1 if hit else STATUS_MOVING, self._last_clamped.any(), q, qd, sim.tau)
-        self.step_requests = getattr(self, 'step_requests', 0) + 1
-        if len(rows):
-            self.pub_settled.publish(encode_rows(SETTLED, out))
+            out.append((wire.JOINT_LIMIT if hit else wire.MOVING, self._last_clamped.any(), sim.time, q, qd, sim.tau))
+        self.step_requests += 1
+        if out:
+            self._reply(f['id'], out)
         self._publish_state()
         self._rebase()
 
@@ -334,10 +340,10 @@ class ArmNode(Node):
         if data.size == 0:
             q = self.spec.home
         elif data.shape != (self.n,) or not np.all(np.isfinite(data)):
-            self.rejects.reject('/arm/reset', f'expected 0 or {self.n} finite values, got {data.size}')
+            self.rejects.reject(wire.ARM_RESET, f'expected 0 or {self.n} finite values, got {data.size}')
             return
         elif np.any(data < self.sim.lower) or np.any(data > self.sim.upper):
-            self.rejects.reject('/arm/reset', 'configuration outside the joint limits')
+            self.rejects.reject(wire.ARM_RESET, 'configuration outside the joint limits')
             return
         else:
             q = data

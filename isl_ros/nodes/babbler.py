@@ -21,14 +21,17 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from isl_ros.nodes.common import (BadMessage, RejectCounter, declare, decode_rows,
-                                  encode_rows, require, run_node, subscribed_by)
-from isl_ros.nodes.learner import (LATCHED, RELIABLE, REPLY_SCHEMA, REQUEST_SCHEMA,
-                                   SAMPLE_SCHEMA, SST_SCHEMA)
-
-SETTLE_REQUEST_SCHEMA = 'isl_ros/settle_request/v1'
-SETTLED_SCHEMA = 'isl_ros/settled/v1'
-STATUS = {0: 'settled', 1: 'joint_limit', 2: 'timeout'}
+from isl_ros import symmetry as sym
+from isl_ros import wire
+from isl_ros.direction_sampling import DirectionSampling
+from isl_ros.goal_babbling import ExploratoryNoise, GoalBabbling
+from isl_ros.ros.diagnostics import RejectCounter
+from isl_ros.ros.graph import subscribed_by
+from isl_ros.ros.params import declare, require
+from isl_ros.ros.runtime import run_node
+from isl_ros.sst import SST
+from isl_ros.sst_exploration import SSTExploration
+from isl_ros.wire import BadMessage
 
 
 class BabblerNode(Node):
@@ -88,24 +91,25 @@ class BabblerNode(Node):
 
         self.rng = np.random.default_rng(p['seed'])
         self.rejects = RejectCounter(self)
-        self.pub_settle = self.create_publisher(Float64MultiArray, '/arm/settle_request', RELIABLE)
-        self.pub_predict = self.create_publisher(Float64MultiArray, '/isl/predict_request', RELIABLE)
-        self.pub_samples = self.create_publisher(Float64MultiArray, '/isl/samples', RELIABLE)
-        self.pub_sst = self.create_publisher(Float64MultiArray, '/isl/sst', LATCHED)
-        self.pub_reset = self.create_publisher(Float64MultiArray, '/arm/reset', RELIABLE)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Float64MultiArray, '/arm/settled', self._on_settled, RELIABLE)
-        self.create_subscription(Float64MultiArray, '/isl/predict_reply', self._on_reply, RELIABLE)
-        self.create_subscription(Float64MultiArray, '/isl/sst', self._on_sst, LATCHED)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10)
+        self.source = wire.source_id(self.get_fully_qualified_name())
+        self.pub_settle = self.create_publisher(Float64MultiArray, wire.ARM_SETTLE_REQUEST, wire.RELIABLE)
+        self.pub_predict = self.create_publisher(Float64MultiArray, wire.PREDICT_REQUEST, wire.RELIABLE)
+        self.pub_samples = self.create_publisher(Float64MultiArray, wire.SAMPLES, wire.RELIABLE)
+        self.pub_sst = self.create_publisher(Float64MultiArray, wire.SST, wire.LATCHED)
+        self.pub_reset = self.create_publisher(Float64MultiArray, wire.ARM_RESET, wire.RELIABLE)
+        self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
+        self.create_subscription(Float64MultiArray, wire.ARM_SETTLED, self._on_settled, wire.RELIABLE)
+        self.create_subscription(Float64MultiArray, wire.PREDICT_REPLY, self._on_reply, wire.RELIABLE)
+        self.create_subscription(Float64MultiArray, wire.SST, self._on_sst, wire.LATCHED)
+        self.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_states, wire.STATE)
         self.bcts = None
         self._relations = None
         if p['bcts']:
-            self.create_subscription(Float64MultiArray, '/isl/primary_relations', self._on_relations, LATCHED)
+            self.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self._on_relations, wire.LATCHED)
 
         self.state = 'wait_graph'
         self.n = p['n_joints'] or None
-        self.next_id = 1
+        self.next_id = wire.BABBLER_IDS
         self.outstanding = None      # (kind, id, message, t_sent, callback)
         self.seq = 0                 # last sample sequence number sent
         self.counts = {'samples': 0, 'settles': 0, 'joint_limit': 0, 'timeouts': 0, 'moved_to_sst': 0,
@@ -158,23 +162,19 @@ class BabblerNode(Node):
             self._per_joint(k, n)
 
     # ---------------------------------------------------------- request plumbing
-    def _send(self, kind, rows, callback):
+    def _send(self, kind, table, pub, callback, **fields):
         rid = self.next_id
         self.next_id += 1
-        rows = np.atleast_2d(rows)
-        rows[:, 0] = rid
-        if kind == 'settle':
-            msg, pub = encode_rows(SETTLE_REQUEST_SCHEMA, rows), self.pub_settle
-        else:
-            msg, pub = encode_rows(REQUEST_SCHEMA, rows), self.pub_predict
+        msg = table.encode(table.pack(self.n, id=rid, **fields), self.n)
         self.outstanding = (kind, rid, msg, time.monotonic(), callback)
         pub.publish(msg)
 
     def _settle(self, tau, callback):
-        self._send('settle', np.concatenate([[0.0], tau]), callback)
+        self._send('settle', wire.SETTLE_REQ, self.pub_settle, callback, tau=tau)
 
     def _predict(self, q, callback):
-        self._send('predict', np.concatenate([[0.0, float(self.seq)], q]), callback)
+        self._send('predict', wire.PREDICT_REQ, self.pub_predict, callback, source=self.source,
+                   after_seq=self.seq, q=q)
 
     def _take(self, kind, rid):
         if self.outstanding is None or self.outstanding[0] != kind or self.outstanding[1] != rid:
@@ -185,37 +185,29 @@ class BabblerNode(Node):
 
     def _on_settled(self, msg):
         try:
-            rows = decode_rows(msg, SETTLED_SCHEMA)
-            n = (rows.shape[1] - 4) // 3
-            if n < 1 or rows.shape[1] != 4 + 3 * n:
-                raise BadMessage(f'{rows.shape[1]} columns is not 4 + 3n')
-            if n != self.n:
-                raise BadMessage(f'{n} joints, expected {self.n}')
-            status = int(rows[0, 1])
-            if status not in STATUS:
-                raise BadMessage(f'unknown status code {status}')
+            rows, n = wire.SETTLED_REP.decode(msg, self.n)
+            f = wire.SETTLED_REP.unpack(rows, n)
+            status = wire.status_name(f['status'][0])
         except BadMessage as exc:
-            self.rejects.reject('/arm/settled', str(exc))
+            self.rejects.reject(wire.ARM_SETTLED, str(exc))
             return
-        cb = self._take('settle', int(rows[0, 0]))
+        cb = self._take('settle', int(f['id'][0]))
         if cb is None:
             return  # a reply to somebody else's request, or a stale one
-        r = rows[0]
         self.counts['settles'] += 1
-        cb(STATUS[status], r[4:4 + n].copy(), r[4 + 2 * n:4 + 3 * n].copy(), bool(r[2]))
+        cb(status, f['q'][0].copy(), f['tau'][0].copy(), bool(f['clamped'][0]))
         self._continue()
 
     def _on_reply(self, msg):
         try:
-            rows = decode_rows(msg, REPLY_SCHEMA)
-            if self.n is not None and rows.shape[1] != 1 + self.n:
-                raise BadMessage(f'{rows.shape[1] - 1} torques, expected {self.n}')
+            rows, n = wire.PREDICT_REP.decode(msg, self.n)
         except BadMessage as exc:
-            self.rejects.reject('/isl/predict_reply', str(exc))
+            self.rejects.reject(wire.PREDICT_REPLY, str(exc))
             return
-        cb = self._take('predict', int(rows[0, 0]))
+        f = wire.PREDICT_REP.unpack(rows, n)
+        cb = self._take('predict', int(f['id'][0]))
         if cb is not None:
-            cb(rows[0, 1:].copy())
+            cb(f['tau'][0].copy())
             self._continue()
 
     def _continue(self):
@@ -227,25 +219,22 @@ class BabblerNode(Node):
         if self.sst is not None:
             return
         try:
-            from isl_ros.sst import SST
-            self.sst = SST(decode_rows(msg, SST_SCHEMA))
-            self.get_logger().info('using the SST received on /isl/sst')
+            self.sst = SST(wire.SST_TABLE.decode(msg, self.n)[0])
+            self.get_logger().info(f'using the SST received on {wire.SST}')
         except (BadMessage, ValueError) as exc:
-            self.rejects.reject('/isl/sst', str(exc))
+            self.rejects.reject(wire.SST, str(exc))
 
     def _on_relations(self, msg):
-        from isl_ros import symmetry as sym
         try:
-            rels, _, _ = sym.relations_from_rows(decode_rows(msg, sym.RELATIONS_SCHEMA))
+            rels, _, _ = sym.relations_from_rows(wire.RELATIONS.decode(msg, self.n)[0])
         except (BadMessage, ValueError) as exc:
-            self.rejects.reject('/isl/primary_relations', str(exc))
+            self.rejects.reject(wire.PRIMARY_RELATIONS, str(exc))
             return
         self._relations = rels
         self._update_bcts()
 
     def _update_bcts(self):
         """Build the BCTS once relations and q_home are known; apply it to the running scheme."""
-        from isl_ros import symmetry as sym
         if self._relations is None or self.q_home is None:
             return
         if not self._relations:
@@ -295,9 +284,9 @@ class BabblerNode(Node):
             sample_readers = [self.p['learner_node']] + [x for x in self.p['sample_subscribers'] if x]
             # the graph shows a subscription before its reader is matched to our writer (across
             # processes, up to seconds): wait for both, or the first samples are lost to that reader
-            if self.n and subscribed_by(self, '/arm/settle_request', self.p['arm_node']) \
-                    and subscribed_by(self, '/isl/predict_request', self.p['learner_node']) \
-                    and all(subscribed_by(self, '/isl/samples', name) for name in sample_readers) \
+            if self.n and subscribed_by(self, wire.ARM_SETTLE_REQUEST, self.p['arm_node']) \
+                    and subscribed_by(self, wire.PREDICT_REQUEST, self.p['learner_node']) \
+                    and all(subscribed_by(self, wire.SAMPLES, name) for name in sample_readers) \
                     and self.pub_settle.get_subscription_count() >= 1 \
                     and self.pub_predict.get_subscription_count() >= 1 \
                     and self.pub_samples.get_subscription_count() >= len(sample_readers):
@@ -379,7 +368,6 @@ class BabblerNode(Node):
 
     # SST exploration ---------------------------------------------------------
     def _start_sst(self):
-        from isl_ros.sst_exploration import SSTExploration
         self.explorer = SSTExploration(self.tau_home, self._per_joint('sst_torque_box', self.n),
                                        step=self.p['sst_step'], rng=self.rng)
         self.state = 'sst'
@@ -404,32 +392,28 @@ class BabblerNode(Node):
         self._settle(tau, done)
 
     def _finish_sst(self):
-        from isl_ros.sst import SST
         try:
             self.sst = SST(self.explorer.points)
         except ValueError as exc:
             self.get_logger().error(f'SST estimate failed ({exc}); exploring more')
             self.p['sst_samples'] += 50
             return
-        self.pub_sst.publish(encode_rows(SST_SCHEMA, self.explorer.points))
+        self.pub_sst.publish(wire.SST_TABLE.encode(self.explorer.points, self.n))
         self.get_logger().info(f"SST estimated from {len(self.explorer.points)} torques "
                                f"({self.counts['sst_invalid']} outside)")
         self._start_babbling()
 
     # babbling ----------------------------------------------------------------
     def _start_babbling(self):
-        from isl_ros.goal_babbling import ExploratoryNoise
         span = self.sst.span if hasattr(self.sst, 'span') else np.ptp(self.sst.points, axis=0)
         noise = ExploratoryNoise(self.n, scale_b=self.p['noise_amplitude'] * span,
                                  scale_A=self.p['noise_slope'] * span, delta=self.p['noise_step'], rng=self.rng)
         if self.p['mode'] == 'goal_babbling':
-            from isl_ros.goal_babbling import GoalBabbling
             goals = np.asarray(self.p['goals'], dtype=float).reshape(-1, self.n)
             self.scheme = GoalBabbling(goals, q_home=self.q_home, tau_home=self.tau_home, L=self.p['L'],
                                        p_home=self.p['p_home'], noise=noise, sst=self.sst, rng=self.rng,
                                        sst_margin=self.p['sst_margin'])
         else:
-            from isl_ros.direction_sampling import DirectionSampling
             lower = self._limits('lower', -np.pi)
             upper = self._limits('upper', np.pi)
             self.scheme = DirectionSampling(q_home=self.q_home, tau_home=self.tau_home,
@@ -489,7 +473,7 @@ class BabblerNode(Node):
         if grown == self._sst_grown_published or (not force and now - self._t_sst_published < 1.0):
             return
         self._sst_grown_published, self._t_sst_published = grown, now
-        self.pub_sst.publish(encode_rows(SST_SCHEMA, self.scheme.sst.points))
+        self.pub_sst.publish(wire.SST_TABLE.encode(self.scheme.sst.points, self.n))
 
     def _after_home(self, status, q, tau, clamped):
         """Back home physically (τ_home) after a dropped sample: babbling restarts from there."""
@@ -498,7 +482,8 @@ class BabblerNode(Node):
     def _emit(self, tau, q, w):
         self.seq += 1
         self.counts['samples'] += 1
-        self.pub_samples.publish(encode_rows(SAMPLE_SCHEMA, np.concatenate([[self.seq, w], tau, q])))
+        rows = wire.SAMPLE.pack(self.n, source=self.source, seq=self.seq, w=w, tau=tau, q=q)
+        self.pub_samples.publish(wire.SAMPLE.encode(rows, self.n))
 
     # ------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self):

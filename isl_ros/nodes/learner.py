@@ -12,26 +12,18 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, HistoryPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from isl_ros import wire
 from isl_ros.learners import load_learner, make_learner
 from isl_ros.learners.llm import LOCAL_FITS, ONLINE_DEFAULTS as LLM
-from isl_ros.nodes.common import (BadMessage, RejectCounter, declare, decode_rows,
-                                  encode_rows, require, run_node)
-
-SAMPLE_SCHEMA = 'isl_ros/sample/v1'
-REQUEST_SCHEMA = 'isl_ros/predict_request/v1'
-REPLY_SCHEMA = 'isl_ros/predict_reply/v1'
-SST_SCHEMA = 'isl_ros/sst/v1'
-RELATIONS_SCHEMA = 'isl_ros/primary_relations/v1'
-
-RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                      history=HistoryPolicy.KEEP_LAST)
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                     history=HistoryPolicy.KEEP_LAST)
+from isl_ros.learners.trig import relation_subspaces
+from isl_ros.ros.diagnostics import RejectCounter
+from isl_ros.ros.params import declare, require
+from isl_ros.ros.runtime import run_node
+from isl_ros.symmetry import augment_batch, relations_from_rows
+from isl_ros.wire import BadMessage
 
 
 class LearnerNode(Node):
@@ -116,8 +108,7 @@ class LearnerNode(Node):
         self.samples_received = 0
         self.samples_applied = 0
         self.augmented_samples = 0
-        self.sequence_gaps = 0
-        self.last_seq = None
+        self.sources = {}          # sample source id -> {'last_seq', 'gaps', 'restarts'}
         self.pending = []          # prediction requests waiting for a sample
         self.late_replies = 0
         self.sst_rows = None
@@ -133,21 +124,21 @@ class LearnerNode(Node):
         if self.model is None and p['n_joints'] > 0:
             self._create_model(p['n_joints'])
 
-        self.pub_reply = self.create_publisher(Float64MultiArray, '/isl/predict_reply', RELIABLE)
-        self.pub_learned = self.create_publisher(JointState, '/learned_torque', 10)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.pub_sst = self.create_publisher(Float64MultiArray, '/isl/sst', LATCHED)
-        self.create_subscription(Float64MultiArray, '/isl/samples', self._on_samples, RELIABLE)
-        self.create_subscription(Float64MultiArray, '/isl/predict_request', self._on_request, RELIABLE)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10)
-        self.create_subscription(Float64MultiArray, '/isl/sst', self._on_sst, LATCHED)
-        self.create_subscription(Float64MultiArray, '/isl/primary_relations', self._on_relations, LATCHED)
+        self.pub_reply = self.create_publisher(Float64MultiArray, wire.PREDICT_REPLY, wire.RELIABLE)
+        self.pub_learned = self.create_publisher(JointState, wire.LEARNED_TORQUE, wire.STATE)
+        self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
+        self.pub_sst = self.create_publisher(Float64MultiArray, wire.SST, wire.LATCHED)
+        self.create_subscription(Float64MultiArray, wire.SAMPLES, self._on_samples, wire.RELIABLE)
+        self.create_subscription(Float64MultiArray, wire.PREDICT_REQUEST, self._on_request, wire.RELIABLE)
+        self.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_states, wire.STATE)
+        self.create_subscription(Float64MultiArray, wire.SST, self._on_sst, wire.LATCHED)
+        self.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self._on_relations, wire.LATCHED)
         self.create_timer(0.05, self._check_pending)
         self.create_timer(1.0, self._publish_diagnostics)
         if p['checkpoint_period'] > 0 and p['model_path']:
             self.create_timer(p['checkpoint_period'], self.checkpoint)
         if self.sst_rows is not None:
-            self.pub_sst.publish(encode_rows(SST_SCHEMA, self.sst_rows))
+            self.pub_sst.publish(wire.SST_TABLE.encode(self.sst_rows))
         self.get_logger().info(
             f"learner ready: kind={p['learner']} "
             f"{'resumed ' + str(self.samples_applied) + ' samples from ' + p['model_path'] if self.samples_applied else 'from scratch'}")
@@ -199,11 +190,10 @@ class LearnerNode(Node):
         self.n = int(meta.get('n_joints', len(names) or 0)) or self._infer_n(model)
         self.joint_names = list(names) or self.joint_names
         self.samples_applied = int(meta.get('samples_applied', 0))
-        self.last_seq = meta.get('last_seq')
+        self.sources = {int(k): dict(v) for k, v in (meta.get('sources') or {}).items()}
         if meta.get('sst') is not None:
             self.sst_rows = np.asarray(meta['sst'], dtype=float)
         if meta.get('relations'):
-            from isl_ros.symmetry import relations_from_rows
             try:
                 rels, lo, hi = relations_from_rows(np.asarray(meta['relations'], dtype=float))
                 self.relations = list(meta['relations'])
@@ -219,7 +209,8 @@ class LearnerNode(Node):
 
     def _meta(self):
         return {'robot': self.p['robot'], 'task': self.p['task'], 'joint_names': self.joint_names, 'n_joints': self.n,
-                'samples_applied': self.samples_applied, 'last_seq': self.last_seq,
+                'samples_applied': self.samples_applied,
+                'sources': {str(k): v for k, v in self.sources.items()},
                 'learner': self.p['learner'],
                 'sst': None if self.sst_rows is None else self.sst_rows.tolist(),
                 'relations': [r for r in self.relations]}
@@ -241,30 +232,37 @@ class LearnerNode(Node):
 
     def _on_samples(self, msg):
         try:
-            rows = decode_rows(msg, SAMPLE_SCHEMA)
-            cols = rows.shape[1]
-            if cols < 4 or (cols - 2) % 2:
-                raise BadMessage(f'{cols} columns is not 2 + 2n')
-            n = (cols - 2) // 2
-            if not self._ensure_model(n, '/isl/samples'):
+            rows, n = wire.SAMPLE.decode(msg, None if self.model is None else self.n)
+            if not self._ensure_model(n, wire.SAMPLES):
                 raise BadMessage(f'sample has {n} joints, model has {self.n}')
-            w = rows[:, 1]
-            if np.any(w < 0):
+            f = wire.SAMPLE.unpack(rows, n)
+            if np.any(f['w'] < 0):
                 raise BadMessage('negative sample weight')
         except BadMessage as exc:
-            self.rejects.reject('/isl/samples', str(exc))
+            self.rejects.reject(wire.SAMPLES, str(exc))
             return
-        seqs, tau, q = rows[:, 0], rows[:, 2:2 + n], rows[:, 2 + n:]
-        for s in seqs:
-            s = int(s)
-            if self.last_seq is not None and s > self.last_seq + 1:
-                self.sequence_gaps += s - self.last_seq - 1
-                self.get_logger().warning(f'sample sequence gap: {self.last_seq} -> {s}',
-                                          throttle_duration_sec=2.0)
-            self.last_seq = s if self.last_seq is None else max(self.last_seq, s)
+        for source, seq in zip(f['source'], f['seq']):
+            self._track(int(source), int(seq))
         self.samples_received += len(rows)
-        self._learn(q, tau, w)
+        self._learn(f['q'], f['tau'], f['w'])
         self._check_pending()
+
+    def _track(self, source, seq):
+        """Per source: the last seq seen, gaps (a seq beyond last + 1), restarts (seq 1 again)."""
+        st = self.sources.setdefault(source, {'last_seq': 0, 'gaps': 0, 'restarts': 0})
+        if seq == 1 and st['last_seq'] >= 1:
+            st['restarts'] += 1
+            st['last_seq'] = 0
+            self.get_logger().info(f'sample source {source} restarted (seq 1 again)')
+        elif seq > st['last_seq'] + 1:
+            st['gaps'] += seq - st['last_seq'] - 1
+            self.get_logger().warning(f"sample sequence gap from source {source}: {st['last_seq']} -> {seq}",
+                                      throttle_duration_sec=2.0)
+        st['last_seq'] = max(st['last_seq'], seq)
+
+    @property
+    def sequence_gaps(self):
+        return sum(st['gaps'] for st in self.sources.values())
 
     def _learn(self, q, tau, w):
         """Eq. 4 update; with primary relations, each sample also teaches its partners."""
@@ -272,7 +270,6 @@ class LearnerNode(Node):
         self.samples_applied += len(q)
         self._dirty = True
         if self.relations_obj and self.p['use_relations'] and self.p['relation_mode'] == 'augment':
-            from isl_ros.symmetry import augment_batch
             Qa, Ta, Wa = augment_batch(q, tau, w, self.relations_obj, self.lower, self.upper)
             if len(Qa):
                 self.model.partial_fit(Qa, Ta, sample_weight=Wa)
@@ -280,35 +277,36 @@ class LearnerNode(Node):
 
     def _on_request(self, msg):
         try:
-            rows = decode_rows(msg, REQUEST_SCHEMA)
-            n = rows.shape[1] - 2
-            if n < 1:
-                raise BadMessage('a request row is [id, after_seq, q_1..q_n]')
-            if not self._ensure_model(n, '/isl/predict_request'):
+            rows, n = wire.PREDICT_REQ.decode(msg, None if self.model is None else self.n)
+            if not self._ensure_model(n, wire.PREDICT_REQUEST):
                 raise BadMessage(f'request has {n} joints, model has {self.n}')
         except BadMessage as exc:
-            self.rejects.reject('/isl/predict_request', str(exc))
+            self.rejects.reject(wire.PREDICT_REQUEST, str(exc))
             return
-        self.pending.append((time.monotonic(), rows))
+        self.pending.append((time.monotonic(), wire.PREDICT_REQ.unpack(rows, n)))
         self._check_pending()
+
+    def _learned_up_to(self, f):
+        """Every row's sample (after_seq of its source) is learned (after_seq < 0: now)."""
+        return all(after < 0 or self.sources.get(int(src), {}).get('last_seq', 0) >= after
+                   for src, after in zip(f['source'], f['after_seq']))
 
     def _check_pending(self):
         if not self.pending:
             return
         now = time.monotonic()
         keep = []
-        for t0, rows in self.pending:
-            need = rows[:, 1].max()
-            ready = need < 0 or (self.last_seq is not None and self.last_seq >= need)
+        for t0, f in self.pending:
+            ready = self._learned_up_to(f)
             if not ready and now - t0 < self.p['request_timeout']:
-                keep.append((t0, rows))
+                keep.append((t0, f))
                 continue
             if not ready:
                 self.late_replies += 1
-                self.get_logger().warning(f'answering a request that waited for sample {int(need)} '
-                                          f'(last seen {self.last_seq})', throttle_duration_sec=2.0)
-            tau_hat = self.model.predict(rows[:, 2:])
-            self.pub_reply.publish(encode_rows(REPLY_SCHEMA, np.column_stack([rows[:, 0], tau_hat])))
+                self.get_logger().warning(f"answering a request that waited for sample {int(f['after_seq'].max())} "
+                                          'of its source', throttle_duration_sec=2.0)
+            rows = wire.PREDICT_REP.pack(self.n, id=f['id'], tau=self.model.predict(f['q']))
+            self.pub_reply.publish(wire.PREDICT_REP.encode(rows, self.n))
         self.pending = keep
 
     def _on_joint_states(self, msg):
@@ -320,7 +318,7 @@ class LearnerNode(Node):
         if self.model is None:
             self._create_model(n)
         if n != self.n or not np.all(np.isfinite(msg.position)):
-            self.rejects.reject('/joint_states', f'{n} positions (model has {self.n}) or non-finite values')
+            self.rejects.reject(wire.JOINT_STATES, f'{n} positions (model has {self.n}) or non-finite values')
             return
         now = time.monotonic()
         if now - self._last_state_pub < 1.0 / self.p['state_rate']:
@@ -335,21 +333,20 @@ class LearnerNode(Node):
 
     def _on_sst(self, msg):
         try:
-            rows = decode_rows(msg, SST_SCHEMA)
+            rows, _ = wire.SST_TABLE.decode(msg, None if self.model is None else self.n)
         except BadMessage as exc:
-            self.rejects.reject('/isl/sst', str(exc))
+            self.rejects.reject(wire.SST, str(exc))
             return
         if self.sst_rows is None or not np.array_equal(rows, self.sst_rows):
             self.sst_rows = rows
             self._dirty = True
 
     def _on_relations(self, msg):
-        from isl_ros.symmetry import relations_from_rows
         try:
-            rows = decode_rows(msg, RELATIONS_SCHEMA)
+            rows, _ = wire.RELATIONS.decode(msg, None if self.model is None else self.n)
             rels, lower, upper = relations_from_rows(rows)
         except (BadMessage, ValueError) as exc:
-            self.rejects.reject('/isl/primary_relations', str(exc))
+            self.rejects.reject(wire.PRIMARY_RELATIONS, str(exc))
             return
         self.relations = rows.tolist()
         self.relations_obj, self.lower, self.upper = rels, lower, upper
@@ -377,7 +374,6 @@ class LearnerNode(Node):
             self.get_logger().error(f"relation_mode 'basis': the model ({type(self.model).__name__}) has no basis "
                                     'to confine; the relations are not used')
             return
-        from isl_ros.learners.trig import relation_subspaces
         for rel in self.relations_obj:
             if any(rel.same_map(b) for b in self.basis_relations):     # same Upsilon, A, d
                 continue

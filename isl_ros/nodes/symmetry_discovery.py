@@ -29,16 +29,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import symmetry as sym
-from isl_ros.nodes.common import BadMessage, RejectCounter, declare, decode_rows, encode_rows, require, run_node
-from isl_ros.nodes.learner import LATCHED, RELIABLE, SST_SCHEMA
-
-SETTLE_REQUEST = 'isl_ros/settle_request/v1'
-STEP_REQUEST = 'isl_ros/step_request/v1'
-HOLD_REQUEST = 'isl_ros/hold_request/v1'
-SETTLED = 'isl_ros/settled/v1'
-TRAJECTORY = 'isl_ros/discovery_trajectory/v1'
-ID_BASE = 2_000_000_000          # request ids of this node (the babbler uses 1, 2, ...)
-STATUS = {0: 'settled', 1: 'joint_limit', 2: 'timeout', 3: 'moving'}
+from isl_ros import wire
+from isl_ros.level_set_search import LevelSetSearch
+from isl_ros.ros.diagnostics import RejectCounter
+from isl_ros.ros.params import declare, require
+from isl_ros.ros.runtime import run_node
+from isl_ros.sst_exploration import SSTExploration
+from isl_ros.wire import BadMessage
 
 
 class SymmetryDiscoveryNode(Node):
@@ -96,20 +93,20 @@ class SymmetryDiscoveryNode(Node):
         require(p['feedback_max_iter'] >= 1, 'feedback_max_iter', 'must be >= 1')
         self.rng = np.random.default_rng(p['seed'])
         self.rejects = RejectCounter(self)
-        self.pub_settle = self.create_publisher(Float64MultiArray, '/arm/settle_request', RELIABLE)
-        self.pub_step = self.create_publisher(Float64MultiArray, '/arm/step_request', RELIABLE)
-        self.pub_hold = self.create_publisher(Float64MultiArray, '/arm/hold_request', RELIABLE)
-        self.pub_rel = self.create_publisher(Float64MultiArray, '/isl/primary_relations', LATCHED)
-        self.pub_sst = self.create_publisher(Float64MultiArray, '/isl/sst', LATCHED)
-        self.pub_traj = self.create_publisher(Float64MultiArray, '/isl/discovery_trajectory', RELIABLE)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Float64MultiArray, '/arm/settled', self._on_settled, RELIABLE)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10)
+        self.pub_settle = self.create_publisher(Float64MultiArray, wire.ARM_SETTLE_REQUEST, wire.RELIABLE)
+        self.pub_step = self.create_publisher(Float64MultiArray, wire.ARM_STEP_REQUEST, wire.RELIABLE)
+        self.pub_hold = self.create_publisher(Float64MultiArray, wire.ARM_HOLD_REQUEST, wire.RELIABLE)
+        self.pub_rel = self.create_publisher(Float64MultiArray, wire.PRIMARY_RELATIONS, wire.LATCHED)
+        self.pub_sst = self.create_publisher(Float64MultiArray, wire.SST, wire.LATCHED)
+        self.pub_traj = self.create_publisher(Float64MultiArray, wire.DISCOVERY_TRAJECTORY, wire.RELIABLE)
+        self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
+        self.create_subscription(Float64MultiArray, wire.ARM_SETTLED, self._on_settled, wire.RELIABLE)
+        self.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_states, wire.STATE)
         self.state = 'wait_graph'
         self.n = None
         self.lower = self.upper = None
         self.q_home = None
-        self.next_id = ID_BASE
+        self.next_id = wire.DISCOVERY_IDS
         self._resends = 0
         self.outstanding = None     # (id, message, publisher, t_sent, callback)
         self.counts = {'profiles': 0, 'settled': 0, 'joint_limit': 0, 'timeouts': 0, 'sst_valid': 0,
@@ -131,12 +128,10 @@ class SymmetryDiscoveryNode(Node):
             raise ValueError(f"parameter '{name}': needs 1 or {self.n} values, got {v.size}")
         return v
 
-    def _send(self, pub, schema, rows, callback):
+    def _send(self, pub, table, callback, **fields):
         rid = self.next_id
         self.next_id += 1
-        rows = np.atleast_2d(np.asarray(rows, dtype=float)).copy()
-        rows[:, 0] = rid
-        msg = encode_rows(schema, rows)
+        msg = table.encode(table.pack(self.n, id=rid, **fields), self.n)
         self.outstanding = (rid, msg, pub, time.monotonic(), callback)
         self._resends = 0
         pub.publish(msg)
@@ -148,32 +143,29 @@ class SymmetryDiscoveryNode(Node):
         self.reason = reason
         self.published = []
         self.get_logger().error(f'symmetry discovery gives up: {reason}; publishing an empty relation set')
-        self.pub_rel.publish(_empty(sym.RELATIONS_SCHEMA, sym.relation_columns(self.n)))
+        self.pub_rel.publish(wire.RELATIONS.encode([], self.n))
         self._publish_diagnostics()
 
     def _settle(self, tau, cb):
-        self._send(self.pub_settle, SETTLE_REQUEST, np.concatenate([[0.0], tau]), cb)
+        self._send(self.pub_settle, wire.SETTLE_REQ, cb, tau=tau)
 
     def _home(self, cb):
         self.counts['homed'] += 1
-        self._send(self.pub_hold, HOLD_REQUEST, np.concatenate([[0.0, 1.0], self.q_home, self.tau_home]), cb)
+        self._send(self.pub_hold, wire.HOLD_REQ, cb, teleport=1.0, q=self.q_home, tau_ff=self.tau_home)
 
     def _on_settled(self, msg):
         try:
-            rows = decode_rows(msg, SETTLED)
-            n = (rows.shape[1] - 4) // 3
-            if self.n is None or rows.shape[1] != 4 + 3 * self.n:
-                raise BadMessage(f'{rows.shape[1]} columns is not 4 + 3n for n = {self.n}')
+            rows, n = wire.SETTLED_REP.decode(msg, self.n)
+            f = wire.SETTLED_REP.unpack(rows, n)
+            status = [wire.status_name(c) for c in f['status']]
         except BadMessage as exc:
-            self.rejects.reject('/arm/settled', str(exc))
+            self.rejects.reject(wire.ARM_SETTLED, str(exc))
             return
-        if self.outstanding is None or int(rows[0, 0]) != self.outstanding[0]:
+        if self.outstanding is None or int(f['id'][0]) != self.outstanding[0]:
             return               # somebody else's reply
         cb = self.outstanding[4]
         self.outstanding = None
-        n = self.n
-        cb([STATUS.get(int(s), 'timeout') for s in rows[:, 1]], rows[:, 4:4 + n].copy(),
-           rows[:, 4 + 2 * n:].copy(), rows[:, 3].copy())
+        cb(status, f['q'].copy(), f['tau'].copy(), f['sim_time'].copy())
         if self.outstanding is None:
             self._tick()
 
@@ -225,7 +217,6 @@ class SymmetryDiscoveryNode(Node):
             self._settle(self.tau_home, self._after_first_home)
             return
         self.q_home = Q[0]
-        from isl_ros.sst_exploration import SSTExploration
         self.explorer = SSTExploration(self.tau_home, self.box, step=self.p['sst_step'], rng=self.rng)
         self.state = 'sst'
         self.get_logger().info(f'home {np.round(self.q_home, 4).tolist()}; exploring the SST '
@@ -249,13 +240,12 @@ class SymmetryDiscoveryNode(Node):
     def _start_discovery(self):
         pts = np.asarray(self.explorer.points, dtype=float)
         self.sst_points = pts
-        self.pub_sst.publish(encode_rows(SST_SCHEMA, pts))
+        self.pub_sst.publish(wire.SST_TABLE.encode(pts, self.n))
         k = min(self.p['n_targets'], len(pts))
         targets = pts[self.rng.choice(len(pts), size=k, replace=False)]
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         c, h = (lo + hi) / 2, (hi - lo) / 2 * self.p['via_scale']
         if self.p['method'] == 'feedback':
-            from isl_ros.level_set_search import LevelSetSearch
             self.sd = LevelSetSearch(list(targets), self.lower, self.upper, n_starts=self.p['feedback_starts'],
                                      tol=self.p['feedback_tol'], max_iter=self.p['feedback_max_iter'],
                                      dedup_tol=self.p['dedup_tol'], rng=self.rng)
@@ -277,7 +267,6 @@ class SymmetryDiscoveryNode(Node):
     def _feedback_step(self):
         """One round of the feedback search: every pending Newton hold in one hold request."""
         Q, F = self.sd.next_holds()
-        rows = np.column_stack([np.zeros(len(Q)), np.ones(len(Q)), Q, F])
 
         def done(status, Qs, T, t):
             self.counts['holds'] += len(status)
@@ -285,7 +274,7 @@ class SymmetryDiscoveryNode(Node):
                 key = {'settled': 'settled', 'joint_limit': 'joint_limit'}.get(s, 'timeouts')
                 self.counts[key] += 1
             self.sd.observe(Qs, T, status)
-        self._send(self.pub_hold, HOLD_REQUEST, rows, done)
+        self._send(self.pub_hold, wire.HOLD_REQ, done, teleport=1.0, q=Q, tau_ff=F)
 
     def _discover_step(self):
         sd = self.sd
@@ -303,21 +292,20 @@ class SymmetryDiscoveryNode(Node):
             self._home(lambda status, Q, T, t: (sd.observe(self.q_home, 'settled')))
         elif act.kind == 'apply':
             prof = sd.remaining_profile()
-            rows = np.column_stack([np.zeros(len(prof)), np.full(len(prof), self.p['step_duration']), prof])
             self.counts['profiles'] += 1
             self.counts['steps_sent'] += len(prof)
             info = (act.target_index, act.profile_index, act.upsilon)
 
             def done(status, Q, T, t):
                 self.trajectories.append((info, Q, T, t, status))
-                self.pub_traj.publish(encode_rows(TRAJECTORY, np.column_stack(
-                    [np.full(len(Q), info[0]), np.full(len(Q), info[1]), t, Q, T])))
+                rows = wire.TRAJECTORY.pack(self.n, target=info[0], profile=info[1], sim_time=t, q=Q, tau=T)
+                self.pub_traj.publish(wire.TRAJECTORY.encode(rows, self.n))
                 for s, q in zip(status, Q):
                     sd.observe(q, 'joint_limit' if s == 'joint_limit' else 'moving')
                     if s == 'joint_limit':
                         self.counts['joint_limit'] += 1
                         break
-            self._send(self.pub_step, STEP_REQUEST, rows, done)
+            self._send(self.pub_step, wire.STEP_REQ, done, duration=self.p['step_duration'], tau=prof)
         else:  # settle
             def done(status, Q, T, t):
                 s = status[0]
@@ -369,8 +357,7 @@ class SymmetryDiscoveryNode(Node):
                                       '(learning goes on without symmetries)')
         rows = sym.relations_to_rows(rels, self.lower, self.upper)
         self.published = rels
-        self.pub_rel.publish(encode_rows(sym.RELATIONS_SCHEMA, rows)
-                             if len(rows) else _empty(sym.RELATIONS_SCHEMA, sym.relation_columns(self.n)))
+        self.pub_rel.publish(wire.RELATIONS.encode(rows, self.n))
         self.state = 'done'
         n_pts = sum(len(v) for s in sets for v in s.values())
         self.get_logger().info(f'done: {n_pts} level-set points over {len(sets)} tau*, '
@@ -397,14 +384,6 @@ class SymmetryDiscoveryNode(Node):
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
-
-
-def _empty(schema, columns):
-    from std_msgs.msg import MultiArrayDimension
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=schema, size=0, stride=0),
-                      MultiArrayDimension(label='columns', size=columns, stride=columns)]
-    return msg
 
 
 NODE_CLASS = SymmetryDiscoveryNode

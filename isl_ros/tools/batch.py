@@ -33,15 +33,13 @@ import time
 
 import numpy as np
 
+from isl_ros import wire
 from isl_ros.procutil import die_with_parent
 
 ROBOTS = ('2r', '3r')
 KINDS = ('mlp', 'trig', 'trig_basis', 'llm', 'knn', 'gp')
 # trig_basis: trig with its basis confined by the robot's analytic relations (learners.trig.restrict);
 # without --symmetries the samples are still the plain lattice, only the basis uses the relations
-HOLD_REQUEST = 'isl_ros/hold_request/v1'
-SETTLED = 'isl_ros/settled/v1'
-STATUS = {0: 'settled', 1: 'joint_limit', 2: 'timeout'}
 
 
 def parse_args(argv=None):
@@ -179,13 +177,11 @@ class HoldClient:
 
     def __init__(self, node, spin_once, rows=64):
         from std_msgs.msg import Float64MultiArray
-
-        from isl_ros.nodes.arm import QOS_SETTLE
         self.node, self.spin_once, self.rows = node, spin_once, int(rows)
-        self.pub = node.create_publisher(Float64MultiArray, '/arm/hold_request', QOS_SETTLE)
+        self.pub = node.create_publisher(Float64MultiArray, wire.ARM_HOLD_REQUEST, wire.ARM_REQUESTS)
         self.replies = {}
         self.n = None
-        node.create_subscription(Float64MultiArray, '/arm/settled', self._on_settled, QOS_SETTLE)
+        node.create_subscription(Float64MultiArray, wire.ARM_SETTLED, self._on_settled, wire.ARM_REQUESTS)
         # request ids from a random base: replies to anyone else's requests (other clients of the
         # same arm, or another graph on the same domain id) are never mistaken for ours
         self.next_id = int(np.random.default_rng().integers(1, 2 ** 40)) * 1024
@@ -194,10 +190,9 @@ class HoldClient:
         self.resent = 0
 
     def _on_settled(self, msg):
-        from isl_ros.nodes.common import BadMessage, decode_rows
         try:
-            rows = decode_rows(msg, SETTLED, columns=None if self.n is None else 4 + 3 * self.n)
-        except BadMessage:
+            rows, _ = wire.SETTLED_REP.decode(msg, self.n)
+        except wire.BadMessage:
             self.ignored += 1
             return
         for r in rows:
@@ -206,14 +201,14 @@ class HoldClient:
     def wait_for_arm(self, timeout=20.0):
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            if self.pub.get_subscription_count() > 0 and self.node.count_publishers('/arm/settled') > 0:
+            if self.pub.get_subscription_count() > 0 and \
+                    self.node.count_publishers(self.node.resolve_topic_name(wire.ARM_SETTLED)) > 0:
                 return True
             self.spin_once(0.05)
         return False
 
     def hold(self, Q, tau_ff=None, teleport=True, timeout_per_row=30.0, progress=None):
         """Hold every row of Q; returns (q settled, tau applied, status codes, clamped flags)."""
-        from isl_ros.nodes.common import encode_rows
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
         n = self.n = Q.shape[1]
         ff = np.zeros_like(Q) if tau_ff is None else np.atleast_2d(np.asarray(tau_ff, dtype=float))
@@ -221,8 +216,8 @@ class HoldClient:
         self.next_id += len(Q)
         for s in range(0, len(Q), self.rows):
             sl = slice(s, s + self.rows)
-            rows = np.column_stack([ids[sl], np.full(len(ids[sl]), 1.0 if teleport else 0.0), Q[sl], ff[sl]])
-            msg = encode_rows(HOLD_REQUEST, rows)
+            rows = wire.HOLD_REQ.pack(n, id=ids[sl], teleport=1.0 if teleport else 0.0, q=Q[sl], tau_ff=ff[sl])
+            msg = wire.HOLD_REQ.encode(rows, n)
             self.pub.publish(msg)
             self.messages += 1
             t0 = time.monotonic()

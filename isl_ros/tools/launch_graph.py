@@ -409,7 +409,7 @@ def run_in_process(graph):
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
-    from isl_ros.nodes.common import ParameterError
+    from isl_ros.ros.params import ParameterError
     classes = [(spec, node_class(spec)) for spec in graph.nodes]
     for spec, _ in classes:
         if spec.arguments:

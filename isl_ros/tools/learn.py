@@ -21,10 +21,12 @@ import time
 
 import numpy as np
 
+from isl_ros import wire
 from isl_ros.procutil import die_with_parent
+from isl_ros.ros.graph import published_by, subscribed_by
+from isl_ros.wire import BadMessage
 from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME, random_stable_task
 
-EVAL_ID_BASE = 1_000_000_000
 # Valid torques collected to estimate the SST.  The SST is explored before
 # bootstrapping and never grows afterwards (a τ+ outside it goes to its nearest
 # vertex), so a hull from too few points starves targets whose torque lies
@@ -114,12 +116,10 @@ class Monitor:
     def __init__(self, node, evaluator, targets, n, eval_every, budget, quiet):
         from diagnostic_msgs.msg import DiagnosticArray
         from std_msgs.msg import Float64MultiArray
-        from isl_ros.nodes.learner import LATCHED, RELIABLE
-        from isl_ros.nodes.common import encode_rows
         self.node, self.ev, self.targets, self.n = node, evaluator, targets, n
         self.eval_every, self.budget, self.quiet = eval_every, budget, quiet
-        self.encode_rows = encode_rows
-        self.samples = []
+        self.samples = []            # rows (seq, w, tau, q) of the babbler's samples, in arrival order
+        self.last = (-1, -1)         # (source, seq) of the latest sample
         self.sst_points = None
         self.curve = []
         self.babbler = {}
@@ -128,12 +128,12 @@ class Monitor:
         self.pending_eval = None
         self.t0 = time.monotonic()
         self.last_print = 0.0
-        self.pub_req = node.create_publisher(Float64MultiArray, '/isl/predict_request', RELIABLE)
-        node.create_subscription(Float64MultiArray, '/isl/samples', self._on_samples, RELIABLE)
-        node.create_subscription(Float64MultiArray, '/isl/predict_reply', self._on_reply, RELIABLE)
-        node.create_subscription(Float64MultiArray, '/isl/sst', self._on_sst, LATCHED)
-        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
-        node.create_subscription(Float64MultiArray, '/isl/primary_relations', self._on_relations, LATCHED)
+        self.pub_req = node.create_publisher(Float64MultiArray, wire.PREDICT_REQUEST, wire.RELIABLE)
+        node.create_subscription(Float64MultiArray, wire.SAMPLES, self._on_samples, wire.RELIABLE)
+        node.create_subscription(Float64MultiArray, wire.PREDICT_REPLY, self._on_reply, wire.RELIABLE)
+        node.create_subscription(Float64MultiArray, wire.SST, self._on_sst, wire.LATCHED)
+        node.create_subscription(DiagnosticArray, wire.DIAGNOSTICS, self._on_diag, 50)
+        node.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self._on_relations, wire.LATCHED)
         self.relation_rows = None
         self.discovery = {}
         node.create_timer(0.5, self._progress)
@@ -143,22 +143,25 @@ class Monitor:
         return self.babbler.get('state') == 'done' and self.pending_eval is None
 
     def _on_samples(self, msg):
-        from isl_ros.nodes.common import BadMessage, decode_rows
         try:
-            self.samples.extend(decode_rows(msg, 'isl_ros/sample/v1').tolist())
+            rows, n = wire.SAMPLE.decode(msg, self.n)
         except BadMessage:
             return
+        f = wire.SAMPLE.unpack(rows, n)
+        self.samples.extend(np.column_stack([f['seq'], f['w'], f['tau'], f['q']]).tolist())
+        self.last = (int(f['source'][-1]), int(f['seq'][-1]))
         if len(self.samples) >= self.next_eval and self.pending_eval is None:
             self._request_eval()
 
     def _on_sst(self, msg):
-        from isl_ros.nodes.common import decode_rows
-        self.sst_points = decode_rows(msg, 'isl_ros/sst/v1')
+        try:
+            self.sst_points = wire.SST_TABLE.decode(msg, self.n)[0]
+        except BadMessage:
+            return
 
     def _on_relations(self, msg):
-        from isl_ros.nodes.common import BadMessage, decode_rows
         try:
-            self.relation_rows = decode_rows(msg, 'isl_ros/primary_relations/v1')
+            self.relation_rows = wire.RELATIONS.decode(msg, self.n)[0]
         except BadMessage:
             return
 
@@ -173,33 +176,31 @@ class Monitor:
                 self.learner = kv
 
     def _request_eval(self):
-        from isl_ros.nodes.common import subscribed_by
-        if not subscribed_by(self.node, '/isl/predict_request', 'learner'):
+        if not subscribed_by(self.node, wire.PREDICT_REQUEST, 'learner'):
             return                       # not discovered yet: _progress asks again
         Q = np.vstack([self.targets.train_q, self.targets.test_q])
-        rid = EVAL_ID_BASE + len(self.curve)
-        seq = self.samples[-1][0] if self.samples else -1
-        rows = np.column_stack([np.full(len(Q), rid), np.full(len(Q), seq), Q])
+        rid = wire.EVAL_IDS + len(self.curve)
+        source, seq = self.last
+        rows = wire.PREDICT_REQ.pack(self.n, id=rid, source=source, after_seq=seq, q=Q)
         self.pending_eval = (rid, len(self.samples))
-        self._eval_msg = self.encode_rows('isl_ros/predict_request/v1', rows)
+        self._eval_msg = wire.PREDICT_REQ.encode(rows, self.n)
         self._eval_sent = time.monotonic()
         self.pub_req.publish(self._eval_msg)
 
     def _on_reply(self, msg):
-        from isl_ros.nodes.common import BadMessage, decode_rows
         if self.pending_eval is None:
             return
         try:
-            rows = decode_rows(msg, 'isl_ros/predict_reply/v1')
+            rows, n = wire.PREDICT_REP.decode(msg, self.n)
         except BadMessage:
             return
+        f = wire.PREDICT_REP.unpack(rows, n)
         rid, count = self.pending_eval
-        if int(rows[0, 0]) != rid:
+        if int(f['id'][0]) != rid:
             return
         k = len(self.targets.train_q)
-        tau_hat = rows[:, 1:]
         Q = np.vstack([self.targets.train_q, self.targets.test_q])
-        train, test, torque = self.ev.curve_point(Q, tau_hat, k)
+        train, test, torque = self.ev.curve_point(Q, f['tau'], k)
         self.curve.append([count, train, test, torque,
                            time.monotonic() - self.t0])
         self.pending_eval = None
@@ -263,10 +264,8 @@ def _stop_processes(procs, timeout=10.0):
 
 def _publish_analytic_relations(node, spec):
     """Publish the robot's ANALYTIC primary relation set latched (an upper bound, not discovered)."""
-    from std_msgs.msg import Float64MultiArray  # noqa: F401
+    from std_msgs.msg import Float64MultiArray
     from isl_ros import symmetry as sym
-    from isl_ros.nodes.common import encode_rows
-    from isl_ros.nodes.learner import LATCHED
     table = {'2r': (sym.analytic_primary_relations_2r, 'analytic 2R set S_A (8, upper bound)'),
              '3r': (sym.analytic_primary_relations_3r_hanging,
                     'analytic 3R set for sim/urdf/3r.urdf (16, assumes link COMs on the link axes; upper bound)')}
@@ -274,8 +273,8 @@ def _publish_analytic_relations(node, spec):
         raise SystemExit(f"--relations analytic: no analytic relation set for robot '{spec.name}' (2r, 3r)")
     fn, label = table[spec.name]
     rows = sym.relations_to_rows(fn(include_identity=False), spec.lower, spec.upper)
-    node._analytic_pub = node.create_publisher(Float64MultiArray, '/isl/primary_relations', LATCHED)
-    node._analytic_pub.publish(encode_rows(sym.RELATIONS_SCHEMA, rows))
+    node._analytic_pub = node.create_publisher(Float64MultiArray, wire.PRIMARY_RELATIONS, wire.LATCHED)
+    node._analytic_pub.publish(wire.RELATIONS.encode(rows, spec.n))
     return {'source': label}
 
 
@@ -393,10 +392,9 @@ def run(args):
                 print(f"[learn] relations ({relation_info['source']}): {relation_info['count']} published", flush=True)
         # the monitor must hear the learner before babbling starts, or the first
         # learning-curve points are lost to discovery (seconds across processes)
-        from isl_ros.nodes.common import published_by, subscribed_by
         t_wait = time.monotonic()
-        while not (subscribed_by(monitor_node, '/isl/predict_request', 'learner')
-                   and published_by(monitor_node, '/isl/predict_reply', 'learner')
+        while not (subscribed_by(monitor_node, wire.PREDICT_REQUEST, 'learner')
+                   and published_by(monitor_node, wire.PREDICT_REPLY, 'learner')
                    and monitor.pub_req.get_subscription_count() > 0):
             spin()
             if time.monotonic() - t_wait > 30:
