@@ -111,3 +111,26 @@ def test_joint_limit_in_diagnostics(ros_graph):
 def test_bad_parameters(ros_graph, params, name):
     with pytest.raises(ParameterError, match=f"'{name}'"):
         ros_graph.add(ArmNode, parameters=params)
+
+
+@pytest.mark.parametrize('sim_services', [True, False])
+def test_robot_description_and_sim_services(ros_graph, sim_services):
+    """The URDF is latched on robot_description; sim_services false leaves only the standard topics."""
+    from std_msgs.msg import String
+    arm = ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0, 'sim_services': sim_services})
+    late = ros_graph.node('late_viewer')
+    got = []
+    late.create_subscription(String, wire.ROBOT_DESCRIPTION, got.append, wire.LATCHED)
+    assert ros_graph.spin_until(lambda: got, 10)
+    assert got[0].data == open(ROBOTS['2r'].urdf).read() and '<robot' in got[0].data
+    ns = arm.get_namespace()
+    pubs = {t for t, _ in arm.get_publisher_names_and_types_by_node(arm.get_name(), ns)}
+    subs = {t for t, _ in arm.get_subscriber_names_and_types_by_node(arm.get_name(), ns)}
+    standard = {'/joint_states', '/clock', '/diagnostics', '/robot_description', '/effort_controller/commands'}
+    sim = {'/' + t for t in wire.SIM_TOPICS}
+    ours = (pubs | subs) - {'/rosout', '/parameter_events'}
+    if sim_services:
+        assert ours == standard | sim, ours
+    else:
+        assert ours == standard, ours
+        assert not any(t.startswith('/arm/') for t in pubs | subs)

@@ -204,18 +204,42 @@ def test_unreadable_or_foreign_model_is_moved_aside_not_lost(ros_graph, tmp_path
     ('learner', 'learner', 'gp'), ('learner', 'radius', -1.0), ('learner', 'forgetting', 2.0),
     ('babbler', 'mode', 'random'), ('babbler', 'goals', [0.1, 0.2, 0.3]), ('babbler', 'L', 0),
     ('babbler', 'sst_torque_box', [-1.0]), ('learner', 'local_fit', 'newton'), ('learner', 'rls_prior', 0.0),
-    ('babbler', 'sst_margin', -0.5),
+    ('babbler', 'sst_margin', -0.5), ('babbler', 'tau_home', [1.0, 2.0, 3.0]), ('learner', 'tau_home', [1.0, 2.0, 3.0]),
 ])
 def test_bad_parameters_stop_the_node_naming_the_parameter(ros_graph, node, name, value):
     from isl_ros.nodes.babbler import BabblerNode
     cls = LearnerNode if node == 'learner' else BabblerNode
     params = {name: value}
+    if node == 'learner' and name == 'tau_home':
+        params['n_joints'] = 2            # n known at start: a per-joint size is checked there
     if node == 'babbler':
         params.setdefault('n_joints', 2)
         if name != 'goals':
             params['goals'] = [0.1, 0.2, 0.3, 0.4]
     with pytest.raises(ParameterError, match=f"'{name}'"):
         ros_graph.add(cls, parameters=params)
+
+
+def test_per_joint_size_found_wrong_at_run_time_idles_the_learner_in_error(ros_graph):
+    """n unknown at start: a tau_home that fits neither 1 nor n is logged, the node idles in state error."""
+    learner = ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'tau_home': [1.0, 2.0, 3.0],
+                                                     'checkpoint_period': 0.0})
+    c = Client(ros_graph)
+    c.wait_connected()
+    Q = np.zeros((2, 2))
+    c.send(Q, closed_form_2r(Q))
+    assert ros_graph.spin_until(lambda: learner.rejects.counts.get(wire.SAMPLES, 0) == 1, 10)
+    assert learner.state == 'error' and "'tau_home'" in learner.error
+    assert learner.model is None and learner.samples_applied == 0
+
+
+def test_parameter_descriptors_show_ranges_and_choices(ros_graph):
+    learner = trig_learner(ros_graph)
+    d = {x.name: x for x in learner.describe_parameters(['radius', 'forgetting', 'learner', 'tau_home'])}
+    assert d['radius'].floating_point_range[0].from_value == 0.0 and '> 0' in d['radius'].additional_constraints
+    assert d['forgetting'].floating_point_range[0].to_value == 1.0
+    assert 'one of: llm, trig' in d['learner'].additional_constraints
+    assert 'one per joint' in d['tau_home'].additional_constraints
 
 
 def test_live_graph_learns_the_2r_with_trig(ros_graph):

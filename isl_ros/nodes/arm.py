@@ -1,25 +1,27 @@
 """The simulated arm as a ROS 2 node (contract: msgs_doc/arm.md).
 
-Torque commands in (ros2_control JointGroupEffortController convention),
-joint states, sim clock and diagnostics out, plus a fast settle service
-(``/arm/settle_request`` -> ``/arm/settled``) for sample-hungry learners.
-Physics runs from timers only; pybullet lives in :mod:`isl_ros.sim.arm_sim`.
+What a ros2_control arm with a joint_state_broadcaster and an effort controller
+offers: torque commands in (``effort_controller/commands``), ``joint_states``,
+``clock`` (sim time), ``diagnostics``, and the URDF on ``robot_description`` (as
+robot_state_publisher has it).  With ``sim_services`` (default) also the
+simulator's accelerator topics ``arm/*`` (settle, hold, step, reset) for
+sample-hungry learners.  Physics runs from timers only; pybullet lives in
+:mod:`isl_ros.sim.arm_sim`.  All names are relative (``__ns:=/arm1`` moves them).
 """
 import math
 import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 from isl_ros import wire
-from isl_ros.ros.diagnostics import RejectCounter
-from isl_ros.ros.params import ParameterError, declare, require
+from isl_ros.ros.diagnostics import OK, WARN, RejectCounter, status_array
+from isl_ros.ros.params import Param, ParameterError, declare_params
 from isl_ros.ros.runtime import run_node
 from isl_ros.sim import arm_sim
 from isl_ros.sim.arm_sim import ArmSim
@@ -28,10 +30,54 @@ from isl_ros.wire import BadMessage
 
 FREE_RUN_BATCH_WALL = 0.002   # s of wall time per physics timer tick when rtf = 0
 
+PARAMS = (
+    Param('robot', '2r', 'robot model (ignored if urdf is set)', choices=tuple(sorted(ROBOTS))),
+    Param('urdf', '', 'path to a URDF to simulate instead of a built-in robot ("" = use robot)'),
+    Param('real_time_factor', 1.0, 'sim seconds per wall second; 0 = as fast as possible', range=(0, None)),
+    Param('physics_rate', 0.0, 'physics steps per sim second [Hz]; 0 = robot default', range=(0, 1e5),
+          check=lambda v: v == 0 or v >= 1, message='must be 0 (default) or in [1, 1e5] Hz'),
+    Param('publish_rate', 50.0, 'joint_states and clock rate in sim time [Hz]', positive=True),
+    Param('torque_limits', [], 'per-joint torque limits [Nm]; [] = URDF effort limits', kind='floats',
+          positive=True),
+    Param('damping', [], 'viscous joint damping [Nm s/rad], one value or one per joint; [] or < 0 = robot default',
+          kind='floats'),
+    Param('friction', 0.0, 'joint friction torque f [Nm] (the arm holds where |tau - G(q)| <= f)', range=(0, None)),
+    Param('home', [], 'home configuration [rad]; [] = robot default', kind='floats'),
+    Param('settle_vel_tol', arm_sim.DEFAULT_VEL_TOL, 'settle: every |qd| below this [rad/s] counts as still',
+          positive=True),
+    Param('settle_hold_time', arm_sim.DEFAULT_HOLD_TIME, 'settle: still for this long [sim s] = settled',
+          range=(0, None)),
+    Param('settle_max_time', arm_sim.DEFAULT_MAX_TIME, 'settle: give up (timeout) after this long [sim s]',
+          positive=True),
+    Param('hold_kp', 100.0, 'hold requests: PD stiffness [Nm/rad]', positive=True),
+    Param('hold_kd', 5.0, 'hold requests: PD damping [Nm s/rad]; 0 = 2 sqrt(kp)', range=(0, None)),
+    Param('sim_services', True, 'offer the simulator accelerator topics arm/* (settle, hold, step and reset '
+          'requests); false = only what a ros2_control arm has: joint_states, effort_controller/commands, clock, '
+          'diagnostics, robot_description', read_only=True),
+)
+
 
 def _stamp(t):
     sec = math.floor(t)
     return Time(sec=int(sec), nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
+
+
+def robot_spec(cfg):
+    """The :class:`RobotSpec` the parameters name (robot or urdf, home), or ParameterError."""
+    where = 'urdf' if cfg.urdf else 'robot'
+    try:
+        spec = load_spec(robot=None if cfg.urdf else cfg.robot, urdf=cfg.urdf or None)
+        if cfg.home.size:
+            where = 'home'
+            spec = load_spec(robot=None if cfg.urdf else cfg.robot, urdf=cfg.urdf or None, home=cfg.home)
+    except ValueError as exc:
+        raise ParameterError(f"parameter '{where}': {exc}") from None
+    if cfg.torque_limits.size not in (0, spec.n):
+        raise ParameterError(f"parameter 'torque_limits': must be empty or {spec.n} values "
+                             f'(got {cfg.torque_limits.tolist()})')
+    if cfg.damping.size not in (0, 1, spec.n):
+        raise ParameterError(f"parameter 'damping': must be empty, one value or {spec.n} values")
+    return spec
 
 
 class ArmNode(Node):
@@ -41,125 +87,61 @@ class ArmNode(Node):
         kwargs.setdefault('node_name', 'arm')
         super().__init__(**kwargs)
         try:
-            self._setup()
+            self.cfg = cfg = declare_params(self, PARAMS)
+            self.spec = robot_spec(cfg)
+            self.sim = self._make_sim(cfg)
         except ParameterError:
             self.destroy_node()
             raise
-
-    # -- parameters ------------------------------------------------------
-    def _dyn(self, name, default, description):
-        """Declare a dynamically typed parameter (so 0 and 0.0, [] and [1.0] all work)."""
-        desc = ParameterDescriptor(description=description, dynamic_typing=True)
-        return self.declare_parameter(name, default, desc).value
-
-    def _num(self, name, default, description, check, message):
-        value = self._dyn(name, default, description)
-        require(isinstance(value, (int, float)) and not isinstance(value, bool)
-                and math.isfinite(value) and check(value), name, f'{message} (got {value!r})')
-        return float(value)
-
-    def _list(self, name, description):
-        value = self._dyn(name, [], description)
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            value = [float(value)]
-        require(isinstance(value, (list, tuple, bytes)) or hasattr(value, '__len__'), name,
-                f'must be a list of numbers (got {value!r})')
-        try:
-            arr = np.asarray(list(value), dtype=float)
-        except (TypeError, ValueError):
-            raise ParameterError(f"parameter '{name}': must be a list of numbers (got {value!r})") from None
-        require(np.all(np.isfinite(arr)), name, 'values must be finite')
-        return arr
-
-    def _setup(self):
-        robot = declare(self, 'robot', '2r', f'robot model: one of {", ".join(sorted(ROBOTS))} (ignored if urdf is set)')
-        urdf = declare(self, 'urdf', '', 'path to a URDF to simulate instead of a built-in robot ("" = use robot)')
-        rtf = self._num('real_time_factor', 1.0, 'sim seconds per wall second; 0 = as fast as possible',
-                        lambda v: v >= 0, 'must be >= 0')
-        rate = self._num('physics_rate', 0.0, 'physics steps per sim second [Hz]; 0 = robot default',
-                         lambda v: v == 0 or 1.0 <= v <= 100000.0, 'must be 0 (default) or in [1, 1e5] Hz')
-        pub_rate = self._num('publish_rate', 50.0, '/joint_states and /clock rate in sim time [Hz]',
-                             lambda v: v > 0, 'must be > 0')
-        limits = self._list('torque_limits', 'per-joint torque limits [Nm]; [] = URDF effort limits')
-        damping = self._list('damping', 'viscous joint damping [Nm s/rad], scalar or per joint; [] or < 0 = robot default')
-        friction = self._num('friction', 0.0, 'joint friction torque f [Nm] (arm holds where |tau - G(q)| <= f)',
-                             lambda v: v >= 0, 'must be >= 0')
-        home = self._list('home', 'home configuration [rad]; [] = robot default')
-        self.vel_tol = self._num('settle_vel_tol', arm_sim.DEFAULT_VEL_TOL,
-                                 'settle: every |qd| below this [rad/s] counts as still', lambda v: v > 0, 'must be > 0')
-        self.hold_time = self._num('settle_hold_time', arm_sim.DEFAULT_HOLD_TIME,
-                                   'settle: still for this long [sim s] = settled', lambda v: v >= 0, 'must be >= 0')
-        self.hold_kp = self._num('hold_kp', 100.0, 'hold requests: PD stiffness [Nm/rad]', lambda v: v > 0,
-                                 'must be > 0')
-        self.hold_kd = self._num('hold_kd', 5.0, 'hold requests: PD damping [Nm s/rad]; 0 = 2 sqrt(kp)',
-                                 lambda v: v >= 0, 'must be >= 0')
-        self.max_time = self._num('settle_max_time', arm_sim.DEFAULT_MAX_TIME,
-                                  'settle: give up (timeout) after this long [sim s]', lambda v: v > 0, 'must be > 0')
-
-        if urdf:
-            try:
-                spec = load_spec(robot=None, urdf=urdf)
-            except ValueError as exc:
-                raise ParameterError(f"parameter 'urdf': {exc}") from None
-        else:
-            require(robot in ROBOTS, 'robot', f'unknown robot {robot!r}; known: {", ".join(sorted(ROBOTS))}')
-            spec = load_spec(robot)
-        n = spec.n
-        if home.size:
-            try:
-                spec = load_spec(robot=spec.name if not urdf else None, urdf=urdf or None, home=home)
-            except ValueError as exc:
-                raise ParameterError(f"parameter 'home': {exc}") from None
-        require(limits.size in (0, n) and np.all(limits > 0), 'torque_limits',
-                f'must be empty or {n} positive values (got {limits.tolist()})')
-        if damping.size == 0 or np.any(damping < 0):
-            damping = None
-        else:
-            require(damping.size in (1, n), 'damping', f'must be empty, a scalar or {n} values')
-        try:
-            self.sim = ArmSim(spec, physics_rate=rate or None, damping=damping, friction=friction,
-                              torque_limits=limits if limits.size else None)
-        except ValueError as exc:
-            name = 'urdf' if urdf else 'robot'
-            raise ParameterError(f"parameter '{name}': {exc}") from None
-        self.spec = spec
-        self.n = n
-        self.rtf = rtf
-        self.pub_period = 1.0 / pub_rate
+        self.n = self.spec.n
+        self.rtf = cfg.real_time_factor
+        self.pub_period = 1.0 / cfg.publish_rate
         self.rejects = RejectCounter(self)
-        self.cmd_received = 0
-        self.clamped_count = 0
-        self.settle_requests = 0
-        self.settle_rows = 0
-        self.limit_hits = 0
-        self.step_requests = 0
+        self.cmd_received = self.clamped_count = self.limit_hits = 0
+        self.settle_requests = self.settle_rows = self.step_requests = 0
         self._next_pub = 0.0
         self._last_state_wall = 0.0
-        self._last_clamped = np.zeros(n, dtype=bool)
-
-        self.pub_js = self.create_publisher(JointState, wire.JOINT_STATES, wire.STATE)
-        self.pub_clock = self.create_publisher(Clock, wire.CLOCK, wire.STATE)
-        self.pub_settled = self.create_publisher(Float64MultiArray, wire.ARM_SETTLED, wire.ARM_REQUESTS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
-        self.create_subscription(Float64MultiArray, wire.EFFORT_COMMANDS, self._on_command, wire.STATE)
-        self.create_subscription(Float64MultiArray, wire.ARM_SETTLE_REQUEST, self._on_settle, wire.ARM_REQUESTS)
-        self.create_subscription(Float64MultiArray, wire.ARM_RESET, self._on_reset, wire.STATE)
-        self.create_subscription(Float64MultiArray, wire.ARM_HOLD_REQUEST, self._on_hold, wire.ARM_REQUESTS)
-        self.create_subscription(Float64MultiArray, wire.ARM_STEP_REQUEST, self._on_step, wire.ARM_REQUESTS)
-
+        self._last_clamped = np.zeros(self.n, dtype=bool)
+        self._create_topics(cfg.sim_services)
         self._rebase()
         self._diag_wall, self._diag_sim = time.monotonic(), self.sim.time
-        if rtf > 0:
-            period = min(0.02, max(0.001, self.pub_period / rtf))
+        if self.rtf > 0:
+            period = min(0.02, max(0.001, self.pub_period / self.rtf))
         else:
             period = 0.001
             self._batch = 64
         self.create_timer(period, self._on_physics)
         self.create_timer(1.0, self._on_diagnostics)
         self.get_logger().info(
-            f'arm {spec.name}: {n} joints {list(spec.joint_names)}, physics {self.sim.physics_rate:g} Hz, '
-            f'rtf {rtf:g}, friction {friction:g} Nm')
+            f'arm {self.spec.name}: {self.n} joints {list(self.spec.joint_names)}, physics '
+            f'{self.sim.physics_rate:g} Hz, rtf {self.rtf:g}, friction {cfg.friction:g} Nm, '
+            f"sim services {'on' if cfg.sim_services else 'off'}")
         self._publish_state()
+
+    def _make_sim(self, cfg):
+        damping = cfg.damping if cfg.damping.size and np.all(cfg.damping >= 0) else None
+        try:
+            return ArmSim(self.spec, physics_rate=cfg.physics_rate or None, damping=damping, friction=cfg.friction,
+                          torque_limits=cfg.torque_limits if cfg.torque_limits.size else None)
+        except ValueError as exc:
+            raise ParameterError(f"parameter '{'urdf' if cfg.urdf else 'robot'}': {exc}") from None
+
+    def _create_topics(self, sim_services):
+        self.pub_js = self.create_publisher(JointState, wire.JOINT_STATES, wire.STATE)
+        self.pub_clock = self.create_publisher(Clock, wire.CLOCK, wire.STATE)
+        self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
+        self.pub_description = self.create_publisher(String, wire.ROBOT_DESCRIPTION, wire.LATCHED)
+        with open(self.spec.urdf) as f:
+            self.pub_description.publish(String(data=f.read()))
+        self.create_subscription(Float64MultiArray, wire.EFFORT_COMMANDS, self._on_command, wire.STATE)
+        self.pub_settled = None
+        if not sim_services:
+            return
+        self.pub_settled = self.create_publisher(Float64MultiArray, wire.ARM_SETTLED, wire.ARM_REQUESTS)
+        self.create_subscription(Float64MultiArray, wire.ARM_SETTLE_REQUEST, self._on_settle, wire.ARM_REQUESTS)
+        self.create_subscription(Float64MultiArray, wire.ARM_RESET, self._on_reset, wire.STATE)
+        self.create_subscription(Float64MultiArray, wire.ARM_HOLD_REQUEST, self._on_hold, wire.ARM_REQUESTS)
+        self.create_subscription(Float64MultiArray, wire.ARM_STEP_REQUEST, self._on_step, wire.ARM_REQUESTS)
 
     # -- physics ---------------------------------------------------------
     def _rebase(self):
@@ -255,8 +237,8 @@ class ArmNode(Node):
         out = []
         for tau in f['tau']:
             self._apply(tau)
-            r = self.sim.settle(self.sim.tau, vel_tol=self.vel_tol, hold_time=self.hold_time,
-                                max_time=self.max_time)
+            r = self.sim.settle(self.sim.tau, vel_tol=self.cfg.settle_vel_tol, hold_time=self.cfg.settle_hold_time,
+                                max_time=self.cfg.settle_max_time)
             if r.status == 'joint_limit':
                 self.limit_hits += 1
             out.append((r.code, self._last_clamped.any(), self.sim.time, r.q, r.qd, r.tau_applied))
@@ -282,13 +264,13 @@ class ArmNode(Node):
         f = self._decode(wire.HOLD_REQ, msg, wire.ARM_HOLD_REQUEST, self._inside_limits)
         if f is None:
             return
-        kd = self.hold_kd or None
+        c = self.cfg
         out = []
         for teleport, q_t, ff in zip(f['teleport'], f['q'], f['tau_ff']):
             if teleport > 0.5:
                 self.sim.reset(q_t)
-            r = self.sim.hold(q_t, kp=self.hold_kp, kd=kd, tau_ff=ff, vel_tol=self.vel_tol,
-                              hold_time=self.hold_time, max_time=self.max_time)
+            r = self.sim.hold(q_t, kp=c.hold_kp, kd=c.hold_kd or None, tau_ff=ff, vel_tol=c.settle_vel_tol,
+                              hold_time=c.settle_hold_time, max_time=c.settle_max_time)
             if r.status == 'joint_limit':
                 self.limit_hits += 1
             out.append((r.code, r.clamped.any(), self.sim.time, r.q, r.qd, r.tau_applied))
@@ -298,8 +280,8 @@ class ArmNode(Node):
         self._rebase()
 
     def _durations_ok(self, f):
-        if np.any(f['duration'] < 0) or np.any(f['duration'] > self.max_time):
-            raise BadMessage(f'durations must be in [0, settle_max_time = {self.max_time:g}] s')
+        if np.any(f['duration'] < 0) or np.any(f['duration'] > self.cfg.settle_max_time):
+            raise BadMessage(f'durations must be in [0, settle_max_time = {self.cfg.settle_max_time:g}] s')
 
     def _on_step(self, msg):
         """Rows (id, duration, tau): apply each tau for duration sim s, in order (no settling).
@@ -314,7 +296,7 @@ class ArmNode(Node):
             return
         sim = self.sim
         lo, hi = sim.lower + sim.limit_margin, sim.upper - sim.limit_margin
-        vt = self.vel_tol
+        vt = self.cfg.settle_vel_tol
         out = []
         hit = False
         for duration, tau in zip(f['duration'], f['tau']):
@@ -357,36 +339,27 @@ class ArmNode(Node):
         rtf_achieved = (sim_t - self._diag_sim) / max(now - self._diag_wall, 1e-9)
         self._diag_wall, self._diag_sim = now, sim_t
         at_limit = self.sim.at_limit()
-        st = DiagnosticStatus()
-        st.name = f'{self.get_name()}: arm'
-        st.hardware_id = self.spec.name
+        names = [self.spec.joint_names[i] for i in np.flatnonzero(at_limit)]
         if at_limit.any():
-            st.level = DiagnosticStatus.WARN
-            st.message = f'joints at limit: {[self.spec.joint_names[i] for i in np.flatnonzero(at_limit)]}'
+            level, message = WARN, f'joints at limit: {names}'
         elif self._last_clamped.any():
-            st.level = DiagnosticStatus.WARN
-            st.message = 'last torque command was clamped'
+            level, message = WARN, 'last torque command was clamped'
         else:
-            st.level = DiagnosticStatus.OK
-            st.message = 'ok'
+            level, message = OK, 'ok'
         values = {
-            'commands_received': self.cmd_received,
-            'commands_rejected': self.rejects.total,
-            'clamped_count': self.clamped_count,
-            'joints_at_limit': ','.join(self.spec.joint_names[i] for i in np.flatnonzero(at_limit)),
-            'joints_at_limit_count': int(at_limit.sum()),
-            'settle_requests': self.settle_requests,
-            'settle_rows': self.settle_rows,
-            'settle_joint_limit_hits': self.limit_hits,
-            'sim_time': f'{sim_t:.6f}',
-            'real_time_factor_target': self.rtf,
+            'commands_received': self.cmd_received, 'commands_rejected': self.rejects.total,
+            'clamped_count': self.clamped_count, 'joints_at_limit': ','.join(names),
+            'joints_at_limit_count': int(at_limit.sum()), 'settle_requests': self.settle_requests,
+            'settle_rows': self.settle_rows, 'settle_joint_limit_hits': self.limit_hits,
+            'sim_time': f'{sim_t:.6f}', 'real_time_factor_target': self.rtf,
             'real_time_factor_achieved': f'{rtf_achieved:.3f}',
         }
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray()
+        arr = status_array(self, f'{self.get_name()}: arm', level, message, values, hardware_id=self.spec.name)
         arr.header.stamp = _stamp(sim_t)
-        arr.status = [st]
         self.pub_diag.publish(arr)
+
+
+NODE_CLASS = ArmNode
 
 
 def main(args=None):

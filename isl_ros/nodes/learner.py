@@ -3,14 +3,14 @@
 Thin shell around :mod:`isl_ros.learners`: it consumes samples (τ+, q+, w)
 from the babbler (Alg. 1 l. 20), answers requests for Ĝ(q*) (Alg. 1 l. 13),
 publishes the live estimate for the arm's current configuration on
-``/learned_torque`` and checkpoints the model atomically so that learning
+``learned_torque`` and checkpoints the model atomically so that learning
 resumes after a restart.  Topic contracts: ``msgs_doc/learning.md``.
 """
 import os
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -19,11 +19,55 @@ from isl_ros import wire
 from isl_ros.learners import load_learner, make_learner
 from isl_ros.learners.llm import LOCAL_FITS, ONLINE_DEFAULTS as LLM
 from isl_ros.learners.trig import relation_subspaces
-from isl_ros.ros.diagnostics import RejectCounter
-from isl_ros.ros.params import declare, require
+from isl_ros.ros.diagnostics import ERROR, OK, WARN, RejectCounter, status_array
+from isl_ros.ros.params import Param, ParameterError, declare_params, per_joint
 from isl_ros.ros.runtime import run_node
 from isl_ros.symmetry import augment_batch, relations_from_rows
 from isl_ros.wire import BadMessage
+
+LLM_HYPER = ('radius', 'learning_rate', 'max_prototypes', 'matrix_rate', 'rate_decay', 'local_fit', 'rls_prior',
+             'forgetting')
+PARAMS = (
+    Param('learner', 'llm', "regressor: 'llm' (Local Linear Map, online Goal Babbling) or 'trig' (recursive "
+          'least squares over the products of {1, cos q_j, sin q_j})', choices=('llm', 'trig')),
+    Param('n_joints', 0, 'number of joints; 0 = from the first sample or joint_states', range=(0, 64)),
+    Param('joint_names', [''], "joint names the model is for (checked against a loaded model); [''] = from "
+          'joint_states', kind='strs'),
+    Param('robot', '', 'robot name stored with the model (checked on load)'),
+    Param('task', '', 'task (Table 1 row) stored with the model, for evaluate'),
+    Param('tau_home', [0.0], 'initial estimate Ĝ(q) = tau_home for every q (Alg. 1 l. 2)', per_joint=True),
+    Param('radius', LLM['radius'], 'LLM: insert a prototype when an input is farther than this [rad]', positive=True),
+    Param('sigma', 0.0, 'LLM: Gaussian activation width [rad]; 0 = radius/2', range=(0, None)),
+    Param('learning_rate', LLM['learning_rate'], 'LLM: gradient step size of the weighted update (Eq. 4)',
+          range=(0, 1), positive=True),
+    Param('matrix_rate', LLM['matrix_rate'], 'LLM: step of the local linear maps relative to the offsets, in '
+          'units of 1/sigma^2 (0 = plain gradient)', range=(0, None)),
+    Param('rate_decay', LLM['rate_decay'], 'LLM: per-prototype rate eta/(1 + activity/rate_decay); 0 = constant',
+          range=(0, None)),
+    Param('max_prototypes', LLM['max_prototypes'], 'LLM: maximum number of prototypes', positive=True),
+    Param('local_fit', 'gradient', "LLM: 'gradient' (the paper's Eq. 4 step) or 'rls' (exact weighted "
+          'least-squares fit of each local linear model, by recursive least squares)', choices=LOCAL_FITS),
+    Param('rls_prior', 100.0, "LLM with local_fit 'rls': initial P of each prototype (larger = weaker pull "
+          'towards its value at insertion)', positive=True),
+    Param('forgetting', 1.0, "RLS forgetting factor (trig, and the LLM with local_fit 'rls'); 1 = none",
+          range=(0, 1), positive=True),
+    Param('model_path', '', "file the model is loaded from at start (if it exists) and checkpointed to; '' = "
+          'no persistence'),
+    Param('checkpoint_period', 5.0, 'seconds (wall clock) between atomic checkpoints; 0 = only on shutdown',
+          range=(0, None)),
+    Param('state_rate', 50.0, 'max rate (Hz, wall clock) of learned_torque, one per joint_states received',
+          positive=True),
+    Param('request_timeout', 0.5, 'seconds a prediction request waits for the sample it names before it is '
+          'answered anyway (and counted)', range=(0, None)),
+    Param('use_relations', True, 'use the primary relations that arrive on isl/primary_relations (how: '
+          'relation_mode)'),
+    Param('relation_mode', 'augment', "'augment': each sample also teaches its related configurations (n_sym "
+          "samples, Sec. IV-B; any learner); 'basis' (trig only): the relations constrain the coefficients, so "
+          'fewer of them remain to learn (exact relations only; the samples already learned are kept)',
+          choices=('augment', 'basis')),
+    Param('relation_tolerance', 0.05, "relation_mode 'basis': reject a relation that raises the weighted RMS "
+          'residual of the samples learned so far by more than this [Nm]', positive=True),
+)
 
 
 class LearnerNode(Node):
@@ -32,84 +76,20 @@ class LearnerNode(Node):
     def __init__(self, **kwargs):
         kwargs.setdefault('node_name', 'learner')
         super().__init__(**kwargs)
-        p = {}
-        p['learner'] = declare(self, 'learner', 'llm',
-                               "Regressor: 'llm' (Local Linear Map, online Goal Babbling) or "
-                               "'trig' (recursive least squares over the products of {1, cos q_j, sin q_j})")
-        p['n_joints'] = declare(self, 'n_joints', 0,
-                                'Number of joints; 0 = take it from the first sample or /joint_states')
-        p['joint_names'] = declare(self, 'joint_names', [''],
-                                   'Joint names the model is for (checked against a loaded model); '
-                                   "[''] = take them from /joint_states")
-        p['robot'] = declare(self, 'robot', '', 'Robot name stored with the model (informational and checked on load)')
-        p['task'] = declare(self, 'task', '', 'Task (Table 1 row) stored with the model, for evaluate')
-        p['tau_home'] = declare(self, 'tau_home', [0.0],
-                                'Initial estimate Ĝ(q) = tau_home for every q (Alg. 1 l. 2); one value per joint, '
-                                'or one value for all')
-        p['radius'] = declare(self, 'radius', LLM['radius'], "LLM: insert a prototype when an input is farther than this (rad)")
-        p['sigma'] = declare(self, 'sigma', 0.0, 'LLM: Gaussian activation width (rad); 0 = radius/2')
-        p['learning_rate'] = declare(self, 'learning_rate', LLM['learning_rate'], 'LLM: gradient step size of the weighted update (Eq. 4)')
-        p['matrix_rate'] = declare(self, 'matrix_rate', LLM['matrix_rate'], 'LLM: step of the local linear maps relative to the '
-                                   'offsets, in units of 1/sigma^2 (0 = plain gradient)')
-        p['rate_decay'] = declare(self, 'rate_decay', LLM['rate_decay'], 'LLM: per-prototype rate eta/(1 + activity/rate_decay); '
-                                  '0 = constant rate')
-        p['max_prototypes'] = declare(self, 'max_prototypes', LLM['max_prototypes'], 'LLM: maximum number of prototypes')
-        p['local_fit'] = declare(self, 'local_fit', 'gradient', "LLM: 'gradient' (the paper's Eq. 4 step) or 'rls' "
-                                 '(exact weighted least-squares fit of each local linear model, by recursive least squares)')
-        p['rls_prior'] = declare(self, 'rls_prior', 100.0, "LLM with local_fit 'rls': initial P of each prototype "
-                                 '(> 0; larger = weaker pull towards its value at insertion)')
-        p['forgetting'] = declare(self, 'forgetting', 1.0, "RLS forgetting factor in (0, 1] (trig, and the LLM with "
-                                  "local_fit 'rls'); 1 = none")
-        p['model_path'] = declare(self, 'model_path', '',
-                                  'File the model is loaded from at start (if it exists) and checkpointed to; '
-                                  "'' = no persistence")
-        p['checkpoint_period'] = declare(self, 'checkpoint_period', 5.0,
-                                         'Seconds (wall clock) between atomic checkpoints; 0 = only on shutdown')
-        p['state_rate'] = declare(self, 'state_rate', 50.0,
-                                  'Max rate (Hz, wall clock) of /learned_torque, one per /joint_states received')
-        p['request_timeout'] = declare(self, 'request_timeout', 0.5,
-                                       'Seconds a prediction request waits for the sample it names before it is '
-                                       'answered anyway (and counted)')
-        p['use_relations'] = declare(self, 'use_relations', True,
-                                     'Use the primary relations that arrive on /isl/primary_relations '
-                                     '(how: relation_mode)')
-        p['relation_mode'] = declare(self, 'relation_mode', 'augment',
-                                     "'augment': each sample also teaches its related configurations (n_sym "
-                                     "samples, Sec. IV-B; any learner).  'basis' (trig only): the relations "
-                                     'constrain the coefficients, so fewer of them remain to learn '
-                                     '(exact relations only; the samples already learned are kept)')
-        p['relation_tolerance'] = declare(self, 'relation_tolerance', 0.05,
-                                          "relation_mode 'basis': reject a relation that raises the weighted RMS "
-                                          'residual of the samples learned so far by more than this (Nm)')
-        self.p = p
-        require(p['learner'] in ('llm', 'trig'), 'learner', f"must be 'llm' or 'trig', got '{p['learner']}'")
-        require(p['relation_mode'] in ('augment', 'basis'), 'relation_mode',
-                f"must be 'augment' or 'basis', got '{p['relation_mode']}'")
-        require(p['relation_mode'] != 'basis' or p['learner'] == 'trig', 'relation_mode',
-                "'basis' needs learner 'trig' (the LLM has no fixed basis to shrink)")
-        require(p['relation_tolerance'] > 0, 'relation_tolerance', 'must be > 0')
-        require(p['n_joints'] >= 0, 'n_joints', 'must be >= 0')
-        require(p['radius'] > 0, 'radius', 'must be > 0')
-        require(p['sigma'] >= 0, 'sigma', 'must be >= 0')
-        require(0 < p['learning_rate'] <= 1, 'learning_rate', 'must be in (0, 1]')
-        require(p['max_prototypes'] > 0, 'max_prototypes', 'must be > 0')
-        require(p['matrix_rate'] >= 0, 'matrix_rate', 'must be >= 0')
-        require(p['rate_decay'] >= 0, 'rate_decay', 'must be >= 0')
-        require(0 < p['forgetting'] <= 1, 'forgetting', 'must be in (0, 1]')
-        require(p['local_fit'] in LOCAL_FITS, 'local_fit', f"must be one of {', '.join(LOCAL_FITS)}, got '{p['local_fit']}'")
-        require(p['rls_prior'] > 0, 'rls_prior', 'must be > 0')
-        require(p['checkpoint_period'] >= 0, 'checkpoint_period', 'must be >= 0')
-        require(p['state_rate'] > 0, 'state_rate', 'must be > 0')
-        require(all(np.isfinite(p['tau_home'])), 'tau_home', 'must be finite')
-
+        self.p = cfg = declare_params(self, PARAMS)
+        if cfg.relation_mode == 'basis' and cfg.learner != 'trig':
+            raise ParameterError("parameter 'relation_mode': 'basis' needs learner 'trig' (the LLM has no fixed "
+                                 'basis to shrink)')
+        if cfg.n_joints:
+            per_joint(cfg.tau_home, cfg.n_joints, 'tau_home')
         self.rejects = RejectCounter(self)
         self.model = None
-        self.joint_names = [n for n in p['joint_names'] if n]
-        self.samples_received = 0
-        self.samples_applied = 0
-        self.augmented_samples = 0
-        self.sources = {}          # sample source id -> {'last_seq', 'gaps', 'restarts'}
-        self.pending = []          # prediction requests waiting for a sample
+        self.n = None
+        self.error = ''                # a per-joint size that fits no joint count: the node idles
+        self.joint_names = list(cfg.joint_names)
+        self.samples_received = self.samples_applied = self.augmented_samples = 0
+        self.sources = {}              # sample source id -> {'last_seq', 'gaps', 'restarts'}
+        self.pending = []              # prediction requests waiting for a sample
         self.late_replies = 0
         self.sst_rows = None
         self.relations = []
@@ -119,11 +99,16 @@ class LearnerNode(Node):
         self.load_error = ''
         self._last_state_pub = 0.0
         self._dirty = False
-
         self._try_resume()
-        if self.model is None and p['n_joints'] > 0:
-            self._create_model(p['n_joints'])
+        if self.model is None and cfg.n_joints > 0:
+            self._create_model(cfg.n_joints)
+        self._create_topics()
+        if self.sst_rows is not None:
+            self.pub_sst.publish(wire.SST_TABLE.encode(self.sst_rows))
+        resumed = f'resumed {self.samples_applied} samples from {cfg.model_path}' if self.samples_applied else ''
+        self.get_logger().info(f'learner ready: kind={cfg.learner} {resumed or "from scratch"}')
 
+    def _create_topics(self):
         self.pub_reply = self.create_publisher(Float64MultiArray, wire.PREDICT_REPLY, wire.RELIABLE)
         self.pub_learned = self.create_publisher(JointState, wire.LEARNED_TORQUE, wire.STATE)
         self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
@@ -135,48 +120,38 @@ class LearnerNode(Node):
         self.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self._on_relations, wire.LATCHED)
         self.create_timer(0.05, self._check_pending)
         self.create_timer(1.0, self._publish_diagnostics)
-        if p['checkpoint_period'] > 0 and p['model_path']:
-            self.create_timer(p['checkpoint_period'], self.checkpoint)
-        if self.sst_rows is not None:
-            self.pub_sst.publish(wire.SST_TABLE.encode(self.sst_rows))
-        self.get_logger().info(
-            f"learner ready: kind={p['learner']} "
-            f"{'resumed ' + str(self.samples_applied) + ' samples from ' + p['model_path'] if self.samples_applied else 'from scratch'}")
+        if self.p.checkpoint_period > 0 and self.p.model_path:
+            self.create_timer(self.p.checkpoint_period, self.checkpoint)
 
     # ---------------------------------------------------------------- model
-    def _tau_home(self, n):
-        t = np.asarray(self.p['tau_home'], dtype=float)
-        return np.full(n, t[0]) if t.size == 1 else t
-
     def _create_model(self, n):
-        tau_home = self._tau_home(n)
-        if tau_home.size != n:
-            self.get_logger().error(f"parameter 'tau_home' has {tau_home.size} values for {n} joints; using zeros")
-            tau_home = np.zeros(n)
-        if self.p['learner'] == 'llm':
-            sigma = self.p['sigma'] or self.p['radius'] / 2
-            self.model = make_learner('llm', n, radius=self.p['radius'], sigma=sigma,
-                                      learning_rate=self.p['learning_rate'], tau_home=tau_home,
-                                      max_prototypes=self.p['max_prototypes'],
-                                      matrix_rate=self.p['matrix_rate'], rate_decay=self.p['rate_decay'],
-                                      local_fit=self.p['local_fit'], rls_prior=self.p['rls_prior'],
-                                      forgetting=self.p['forgetting'])
+        """A fresh model for n joints; a tau_home that fits neither 1 nor n puts the node in error."""
+        try:
+            tau_home = per_joint(self.p.tau_home, n, 'tau_home')
+        except ParameterError as exc:
+            self.error = str(exc)
+            self.get_logger().error(f'{exc}: the learner stays idle')
+            return False
+        if self.p.learner == 'llm':
+            hyper = {k: self.p[k] for k in LLM_HYPER}
+            self.model = make_learner('llm', n, sigma=self.p.sigma or self.p.radius / 2, tau_home=tau_home, **hyper)
         else:
-            self.model = make_learner('trig', n, tau_home=tau_home, forgetting=self.p['forgetting'])
+            self.model = make_learner('trig', n, tau_home=tau_home, forgetting=self.p.forgetting)
         self.n = n
         if self.relations_obj:
             self._apply_relations()
+        return True
 
     def _try_resume(self):
-        path = self.p['model_path']
+        path = self.p.model_path
         if not path or not os.path.exists(path):
             return
         try:
             model = load_learner(path)
             meta = dict(getattr(model, 'meta', {}) or {})
             names = meta.get('joint_names') or []
-            if self.p['robot'] and meta.get('robot') and meta['robot'] != self.p['robot']:
-                raise ValueError(f"model is for robot '{meta['robot']}', this learner is for '{self.p['robot']}'")
+            if self.p.robot and meta.get('robot') and meta['robot'] != self.p.robot:
+                raise ValueError(f"model is for robot '{meta['robot']}', this learner is for '{self.p.robot}'")
             if self.joint_names and names and list(names) != self.joint_names:
                 raise ValueError(f'model is for joints {names}, this learner is for {self.joint_names}')
         except (ValueError, OSError, KeyError) as exc:
@@ -208,33 +183,35 @@ class LearnerNode(Node):
         return int(getattr(model, 'n_joints', 0))
 
     def _meta(self):
-        return {'robot': self.p['robot'], 'task': self.p['task'], 'joint_names': self.joint_names, 'n_joints': self.n,
+        return {'robot': self.p.robot, 'task': self.p.task, 'joint_names': self.joint_names, 'n_joints': self.n,
                 'samples_applied': self.samples_applied,
                 'sources': {str(k): v for k, v in self.sources.items()},
-                'learner': self.p['learner'],
+                'learner': self.p.learner,
                 'sst': None if self.sst_rows is None else self.sst_rows.tolist(),
                 'relations': [r for r in self.relations]}
 
     def checkpoint(self):
         """Write the model atomically to ``model_path`` (if set and changed)."""
-        if self.model is None or not self.p['model_path'] or not self._dirty:
+        if self.model is None or not self.p.model_path or not self._dirty:
             return False
-        self.model.save(self.p['model_path'], meta=self._meta())
+        self.model.save(self.p.model_path, meta=self._meta())
         self._dirty = False
         return True
 
     # ------------------------------------------------------------ callbacks
     def _ensure_model(self, n, topic):
-        if self.model is None:
-            self._create_model(n)
+        """The model for n joints, created on first use; BadMessage if n does not fit it (or the node idles)."""
+        if self.model is None and not self.error and self._create_model(n):
             self.get_logger().info(f'model created for {n} joints (from {topic})')
-        return self.n == n
+        if self.error:
+            raise BadMessage(f'the learner is idle: {self.error}')
+        if self.n != n:
+            raise BadMessage(f'{n} joints, the model has {self.n}')
 
     def _on_samples(self, msg):
         try:
             rows, n = wire.SAMPLE.decode(msg, None if self.model is None else self.n)
-            if not self._ensure_model(n, wire.SAMPLES):
-                raise BadMessage(f'sample has {n} joints, model has {self.n}')
+            self._ensure_model(n, wire.SAMPLES)
             f = wire.SAMPLE.unpack(rows, n)
             if np.any(f['w'] < 0):
                 raise BadMessage('negative sample weight')
@@ -269,7 +246,7 @@ class LearnerNode(Node):
         self.model.partial_fit(q, tau, sample_weight=w)
         self.samples_applied += len(q)
         self._dirty = True
-        if self.relations_obj and self.p['use_relations'] and self.p['relation_mode'] == 'augment':
+        if self.relations_obj and self.p.use_relations and self.p.relation_mode == 'augment':
             Qa, Ta, Wa = augment_batch(q, tau, w, self.relations_obj, self.lower, self.upper)
             if len(Qa):
                 self.model.partial_fit(Qa, Ta, sample_weight=Wa)
@@ -278,8 +255,7 @@ class LearnerNode(Node):
     def _on_request(self, msg):
         try:
             rows, n = wire.PREDICT_REQ.decode(msg, None if self.model is None else self.n)
-            if not self._ensure_model(n, wire.PREDICT_REQUEST):
-                raise BadMessage(f'request has {n} joints, model has {self.n}')
+            self._ensure_model(n, wire.PREDICT_REQUEST)
         except BadMessage as exc:
             self.rejects.reject(wire.PREDICT_REQUEST, str(exc))
             return
@@ -298,7 +274,7 @@ class LearnerNode(Node):
         keep = []
         for t0, f in self.pending:
             ready = self._learned_up_to(f)
-            if not ready and now - t0 < self.p['request_timeout']:
+            if not ready and now - t0 < self.p.request_timeout:
                 keep.append((t0, f))
                 continue
             if not ready:
@@ -315,13 +291,15 @@ class LearnerNode(Node):
             return
         if not self.joint_names and msg.name:
             self.joint_names = list(msg.name)
-        if self.model is None:
-            self._create_model(n)
-        if n != self.n or not np.all(np.isfinite(msg.position)):
-            self.rejects.reject(wire.JOINT_STATES, f'{n} positions (model has {self.n}) or non-finite values')
+        try:
+            self._ensure_model(n, wire.JOINT_STATES)
+            if not np.all(np.isfinite(msg.position)):
+                raise BadMessage('non-finite positions')
+        except BadMessage as exc:
+            self.rejects.reject(wire.JOINT_STATES, str(exc))
             return
         now = time.monotonic()
-        if now - self._last_state_pub < 1.0 / self.p['state_rate']:
+        if now - self._last_state_pub < 1.0 / self.p.state_rate:
             return
         self._last_state_pub = now
         out = JointState()
@@ -353,9 +331,9 @@ class LearnerNode(Node):
         self._dirty = True
         if not rels:
             self.get_logger().warning('an empty primary relation set was received: nothing to exploit')
-        elif not self.p['use_relations']:
+        elif not self.p.use_relations:
             self.get_logger().info(f'{len(rels)} primary relations received; not used (use_relations false)')
-        elif self.p['relation_mode'] == 'augment':
+        elif self.p.relation_mode == 'augment':
             self.get_logger().info(f'{len(rels)} primary relations received; samples are augmented from now on')
         if self.model is not None:
             self._apply_relations()
@@ -368,7 +346,7 @@ class LearnerNode(Node):
         residual up by more than relation_tolerance) is rejected, counted and
         logged; learning goes on with the others.
         """
-        if not (self.p['use_relations'] and self.p['relation_mode'] == 'basis' and self.relations_obj):
+        if not (self.p.use_relations and self.p.relation_mode == 'basis' and self.relations_obj):
             return
         if not hasattr(self.model, 'restrict'):       # e.g. a resumed model of another kind
             self.get_logger().error(f"relation_mode 'basis': the model ({type(self.model).__name__}) has no basis "
@@ -385,9 +363,9 @@ class LearnerNode(Node):
                     subs = relation_subspaces(self.model.features, [rel], self.n)
                     info = self.model.restrict(subs, dry_run=True)
                     worst = max(i['rms_increase'] for i in info)
-                    if worst > self.p['relation_tolerance']:
+                    if worst > self.p.relation_tolerance:
                         why = (f'contradicts the samples learned so far (RMS residual +{worst:.3g} Nm '
-                               f"> relation_tolerance {self.p['relation_tolerance']})")
+                               f"> relation_tolerance {self.p.relation_tolerance})")
                 except ValueError as exc:
                     why = str(exc)
             if why:
@@ -401,24 +379,29 @@ class LearnerNode(Node):
         self.get_logger().info(f'trig basis confined by {len(self.basis_relations)} relations: '
                                f'{self.model.n_free} free coefficients per joint (of {self.model.n_features})')
 
+    @property
+    def state(self):
+        return 'error' if self.error else ('learning' if self.model is not None else 'waiting')
+
     def _publish_diagnostics(self):
-        st = DiagnosticStatus(name='isl_ros/learner', hardware_id=self.p['robot'] or 'arm')
-        st.level = DiagnosticStatus.OK if not self.rejects.total else DiagnosticStatus.WARN
-        st.message = 'learning' if self.model is not None else 'waiting for the first sample'
+        if self.error:
+            level, message = ERROR, f'error: {self.error}'
+        else:
+            level = OK if not self.rejects.total else WARN
+            message = 'learning' if self.model is not None else 'waiting for the first sample'
         kv = {
-            'samples_received': self.samples_received, 'samples_applied': self.samples_applied,
+            'state': self.state, 'samples_received': self.samples_received, 'samples_applied': self.samples_applied,
             'augmented_samples': self.augmented_samples, 'sequence_gaps': self.sequence_gaps,
+            'sources': len(self.sources), 'source_restarts': sum(st['restarts'] for st in self.sources.values()),
             'prototypes': getattr(self.model, 'n_prototypes', 0) if self.model is not None else 0,
             'rejected': self.rejects.total, 'late_replies': self.late_replies,
-            'relations': len(self.relations), 'relation_mode': self.p['relation_mode'],
+            'relations': len(self.relations), 'relation_mode': self.p.relation_mode,
             'relations_rejected': self.relations_rejected,
             'free_coefficients': (getattr(self.model, 'n_free', '') if self.model is not None else ''),
             'load_error': self.load_error,
         }
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in kv.items()]
-        arr = DiagnosticArray(status=[st])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(arr)
+        self.pub_diag.publish(status_array(self, 'isl_ros/learner', level, message, kv,
+                                           hardware_id=self.p.robot or 'arm'))
 
     def before_teardown(self):
         """Final checkpoint, before run_node bounds the ROS teardown in time."""

@@ -36,6 +36,7 @@ class Param:
     """One row of a node's parameter table.
 
     ``range`` is an inclusive ``(low, high)`` (None = open on that side);
+    ``positive`` requires every value > 0 (the descriptor shows the range from 0);
     ``choices`` lists the allowed strings; ``check`` is a further predicate on the
     typed value, with ``message`` saying what it requires.  ``kind`` is inferred
     from the default unless given (a list default needs it when empty).
@@ -52,12 +53,15 @@ class Param:
     per_joint: bool = False
     read_only: bool = False
     finite: bool = True
+    positive: bool = False
 
     def __post_init__(self):
         if self.kind is None:
             object.__setattr__(self, 'kind', _infer_kind(self.default))
         if self.kind not in KINDS:
             raise ValueError(f'Param {self.name}: kind must be one of {KINDS}')
+        if self.positive and self.range is None:
+            object.__setattr__(self, 'range', (0, None))
 
 
 def _infer_kind(default):
@@ -105,6 +109,8 @@ def describe(p):
                                                          step=0.0)]
         if p.kind == 'floats':
             notes.append(f'each value in [{_bound(lo, "-inf")}, {_bound(hi, "inf")}]')
+    if p.positive:
+        notes.append('> 0')
     if p.choices:
         notes.append('one of: ' + ', '.join(map(str, p.choices)))
     if p.per_joint:
@@ -163,6 +169,8 @@ def validate(p, value):
         if (lo is not None and np.any(v < lo)) or (hi is not None and np.any(v > hi)):
             raise ParameterError(f'{where}: must be in [{_bound(lo, "-inf")}, {_bound(hi, "inf")}] '
                                  f'(got {_show(value)})')
+    if p.positive and np.any(np.asarray(value, dtype=float) <= 0):
+        raise ParameterError(f'{where}: must be > 0 (got {_show(value)})')
     if p.choices is not None:
         items = value if p.kind == 'strs' else [value]
         for v in items:
@@ -204,9 +212,23 @@ def per_joint(cfg_or_value, n, name='value'):
     return v.copy()
 
 
+def joint_values(cfg, table, n):
+    """Every ``per_joint`` row of ``table`` expanded to n values (an empty list stays empty: 'default').
+
+    Raises :class:`ParameterError` naming the first parameter whose size fits neither 1 nor n.
+    """
+    out = Config()
+    for p in table:
+        if p.per_joint:
+            v = np.atleast_1d(np.asarray(cfg[p.name], dtype=float))
+            out[p.name] = v.copy() if v.size == 0 else per_joint(v, n, p.name)
+    return out
+
+
 def defaults(table):
     """name -> default of a table (for documentation and tests)."""
     return {p.name: p.default for p in table}
+
 
 
 def declare(node, name, default, description, *, read_only=False, **constraints):
