@@ -904,9 +904,36 @@ class BCTS:
         return float(np.sum(hit & inside) / np.sum(inside))
 
 
-def bcts_contains(Q, relations, reference=None):
-    """Convenience: BCTS(relations, reference).contains(Q)."""
-    return BCTS(relations, reference=reference).contains(Q)
+def bcts_for(relations, q_home, reference=()):
+    """The BCTS a babbler explores: around ``reference``, or (none given) q_home moved off any
+    fixed point of the relations.  Returns (BCTS or None, a note saying what it is or why not)."""
+    if not relations:
+        return None, 'an empty relation set was received; exploring the whole space'
+    ref = np.asarray(reference, dtype=float)
+    q_home = np.asarray(q_home, dtype=float)
+    candidates = [ref] if ref.size else [q_home + k * 0.05 * np.arange(1, q_home.size + 1) for k in range(4)]
+    why = ''
+    for c in candidates:
+        try:
+            b = BCTS(relations, reference=c)
+        except ValueError as exc:
+            why = str(exc)
+            continue
+        return b, (f'exploring the BCTS of {len(relations)} relations (group order {b.order}, '
+                   f'reference {np.round(b.reference, 3).tolist()})')
+    return None, f'no usable reference point ({why}); exploring the whole space'
+
+
+def restrict_to_bcts(scheme, bcts):
+    """Direction Sampling keeps its targets inside the BCTS; Goal Babbling babbles towards each
+    goal's representative inside it (duplicates merged).  Returns what was done."""
+    if hasattr(scheme, 'set_region'):
+        scheme.set_region(bcts.contains, bcts.canonical)
+        return 'Direction Sampling targets kept inside the BCTS'
+    goals = bcts.canonical(scheme.goals)
+    keep = [g for i, g in enumerate(goals) if not any(np.allclose(g, h, atol=1e-6) for h in goals[:i])]
+    scheme.set_goals(np.array(keep))
+    return f'{len(scheme.goals)} goals, each its representative in the BCTS'
 
 
 # ----------------------------------------------------------------------------
@@ -1069,6 +1096,25 @@ def relations_to_rows(relations, lower, upper):
         n, upsilon=[r.upsilon for r in rels], A=[r.A.ravel() for r in rels], d=[r.d for r in rels],
         lower=lower, upper=upper, exact=[float(r.exact) for r in rels], rms=[r.rms for r in rels],
         support=[r.support for r in rels], source=[wire.RELATION_SOURCES.get(r.source, 1) for r in rels])
+
+
+def relations_to_publish(relations, require_exact=True, close=True):
+    """What discovery publishes of the relations it learned.
+
+    ``require_exact``: only relations that snapped to the exact form (integer A, d a
+    multiple of pi); an unusable set (:func:`check_relations`) gives none; ``close``: the
+    group the (exact) relations generate, without the identity (a generator keeps its own
+    record where it is a member).  Returns (relations, inexact ones dropped, problems).
+    """
+    rels = list(relations)
+    dropped = [r for r in rels if not r.exact] if require_exact else []
+    rels = [r for r in rels if r.exact] if require_exact else rels
+    problems = check_relations(rels)
+    if problems:
+        return [], dropped, problems
+    if rels and close and all(r.exact for r in rels):
+        rels = [next((r for r in rels if r.same_map(g, 1e-9)), g) for g in close_group(rels) if not g.is_identity()]
+    return rels, dropped, []
 
 
 def check_relations(relations, det_tol=1e-3, tol=1e-6):

@@ -205,6 +205,7 @@ def test_unreadable_or_foreign_model_is_moved_aside_not_lost(ros_graph, tmp_path
     ('babbler', 'mode', 'random'), ('babbler', 'goals', [0.1, 0.2, 0.3]), ('babbler', 'L', 0),
     ('babbler', 'sst_torque_box', [-1.0]), ('learner', 'local_fit', 'newton'), ('learner', 'rls_prior', 0.0),
     ('babbler', 'sst_margin', -0.5), ('babbler', 'tau_home', [1.0, 2.0, 3.0]), ('learner', 'tau_home', [1.0, 2.0, 3.0]),
+    ('babbler', 'lower', [0.0, 0.0, 0.0]),
 ])
 def test_bad_parameters_stop_the_node_naming_the_parameter(ros_graph, node, name, value):
     from isl_ros.nodes.babbler import BabblerNode
@@ -358,7 +359,7 @@ def test_two_namespaced_graphs_in_one_process_never_cross_talk(ros_graph):
     for ns, (arm, learner, babbler) in graphs.items():
         assert ros_graph.spin_until(lambda: learner.samples_applied == babbler.counts['samples'], 10)
         assert set(learner.sources) == {wire.source_id(f'{ns}/babbler')}, (ns, learner.sources)
-        assert babbler.counts['resent'] == 0
+        assert babbler.arm.counters['resends'] == 0 and babbler.predict_resends == 0
         assert arm.settle_requests == babbler.counts['settles'], (ns, arm.settle_requests, babbler.counts)
         assert arm.resolve_topic_name(wire.JOINT_STATES) == f'{ns}/joint_states'
         assert published_by(learner, wire.LEARNED_TORQUE, 'learner')

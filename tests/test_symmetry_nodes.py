@@ -372,5 +372,5 @@ def test_discovery_gives_up_on_an_arm_that_rejects_its_holds_and_publishes_an_em
                              wire.LATCHED)
     assert ros_graph.spin_until(lambda: sd.state == 'error' and got, 60), (sd.state, sd.counts)
     assert got[0].shape[0] == 0 and 'joint_lower' in sd.reason
-    assert sd.counts['resent'] == 2
+    assert sd.arm.counters['resends'] == 2
     assert arm.rejects.total > 0                    # the arm said why, on its side

@@ -229,17 +229,3 @@ def defaults(table):
     """name -> default of a table (for documentation and tests)."""
     return {p.name: p.default for p in table}
 
-
-
-def declare(node, name, default, description, *, read_only=False, **constraints):
-    """Declare one parameter with a description and return its value (older nodes; use tables)."""
-    desc = ParameterDescriptor(description=description, read_only=read_only)
-    if 'additional_constraints' in constraints:
-        desc.additional_constraints = constraints['additional_constraints']
-    return node.declare_parameter(name, default, desc).value
-
-
-def require(condition, name, message):
-    """Raise :class:`ParameterError` naming the parameter unless ``condition``."""
-    if not condition:
-        raise ParameterError(f"parameter '{name}': {message}")

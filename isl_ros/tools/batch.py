@@ -35,6 +35,7 @@ import numpy as np
 
 from isl_ros import wire
 from isl_ros.procutil import die_with_parent
+from isl_ros.ros.arm_client import ArmClient
 
 ROBOTS = ('2r', '3r')
 KINDS = ('mlp', 'trig', 'trig_basis', 'llm', 'knn', 'gp')
@@ -171,81 +172,15 @@ def lattice_configurations(N, lower, upper, contains=None, rng=None):
     return best
 
 
-# ----------------------------------------------------------------------------- arm client
-class HoldClient:
-    """Sends /arm/hold_request messages (``rows`` per message) and collects the /arm/settled replies."""
-
-    def __init__(self, node, spin_once, rows=64):
-        from std_msgs.msg import Float64MultiArray
-        self.node, self.spin_once, self.rows = node, spin_once, int(rows)
-        self.pub = node.create_publisher(Float64MultiArray, wire.ARM_HOLD_REQUEST, wire.ARM_REQUESTS)
-        self.replies = {}
-        self.n = None
-        node.create_subscription(Float64MultiArray, wire.ARM_SETTLED, self._on_settled, wire.ARM_REQUESTS)
-        # request ids from a random base: replies to anyone else's requests (other clients of the
-        # same arm, or another graph on the same domain id) are never mistaken for ours
-        self.next_id = int(np.random.default_rng().integers(1, 2 ** 40)) * 1024
-        self.messages = 0
-        self.ignored = 0
-        self.resent = 0
-
-    def _on_settled(self, msg):
-        try:
-            rows, _ = wire.SETTLED_REP.decode(msg, self.n)
-        except wire.BadMessage:
-            self.ignored += 1
-            return
-        for r in rows:
-            self.replies[int(r[0])] = r
-
-    def wait_for_arm(self, timeout=20.0):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if self.pub.get_subscription_count() > 0 and \
-                    self.node.count_publishers(self.node.resolve_topic_name(wire.ARM_SETTLED)) > 0:
-                return True
-            self.spin_once(0.05)
-        return False
-
-    def hold(self, Q, tau_ff=None, teleport=True, timeout_per_row=30.0, progress=None):
-        """Hold every row of Q; returns (q settled, tau applied, status codes, clamped flags)."""
-        Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        n = self.n = Q.shape[1]
-        ff = np.zeros_like(Q) if tau_ff is None else np.atleast_2d(np.asarray(tau_ff, dtype=float))
-        ids = np.arange(self.next_id, self.next_id + len(Q))
-        self.next_id += len(Q)
-        for s in range(0, len(Q), self.rows):
-            sl = slice(s, s + self.rows)
-            rows = wire.HOLD_REQ.pack(n, id=ids[sl], teleport=1.0 if teleport else 0.0, q=Q[sl], tau_ff=ff[sl])
-            msg = wire.HOLD_REQ.encode(rows, n)
-            self.pub.publish(msg)
-            self.messages += 1
-            t0 = time.monotonic()
-            end = t0 + timeout_per_row * len(rows)
-            resend = t0 + 5.0 + 0.5 * len(rows)
-            last = int(ids[sl][-1])
-            while last not in self.replies:
-                now = time.monotonic()
-                if now > end:
-                    raise RuntimeError(f'no reply from the arm node for hold rows {int(ids[sl][0])}..{last}')
-                if now > resend:          # a lost message (e.g. sent just before discovery matched): the
-                    self.pub.publish(msg)  # request is idempotent (teleport), duplicate replies are harmless
-                    self.resent += 1
-                    resend = now + 5.0 + 0.5 * len(rows)
-                self.spin_once(0.01)
-            if progress:
-                progress(min(s + self.rows, len(Q)), len(Q))
-        R = np.array([self.replies.pop(int(i)) for i in ids])
-        return R[:, 4:4 + n], R[:, 4 + 2 * n:4 + 3 * n], R[:, 1].astype(int), R[:, 2] > 0.5
-
-
+# ----------------------------------------------------------------------------- the arm
 class ArmSession:
-    """The arm node, in this process (one EventsExecutor) or as a subprocess, plus a HoldClient."""
+    """The arm node, in this process (one EventsExecutor) or as a subprocess, and an ArmClient for it."""
 
     def __init__(self, robot, separate_process=False, rows=64, arm_params=None):
         import rclpy
         from rclpy.experimental import EventsExecutor
         from rclpy.parameter import Parameter
+        self.rows = int(rows)
         env_id = os.environ.get('ROS_DOMAIN_ID', '')
         self.domain_id = int(env_id) if env_id.isdigit() else int(np.random.default_rng().integers(1, 101))
         self.ctx = rclpy.Context()
@@ -270,14 +205,37 @@ class ArmSession:
             self.arm = ArmNode(context=self.ctx, parameter_overrides=[Parameter(k, value=v)
                                                                       for k, v in params.items()])
             self.executor.add_node(self.arm)
-        self.client = HoldClient(self.node, lambda t: self.executor.spin_once(timeout_sec=t), rows)
-        if not self.client.wait_for_arm(30.0):
+        # resent after 5 s + 0.5 s per row without a reply (a message lost during discovery: the
+        # request is idempotent with teleport, duplicate replies are harmless)
+        self.client = ArmClient(self.node, 'sim', ids=wire.BATCH_IDS, reply_timeout=5.0, row_timeout=0.5,
+                                max_resends=10)
+        end = time.monotonic() + 30.0
+        while not self.client.ready() and time.monotonic() < end:
+            self.spin_once(0.05)
+        if not self.client.ready():
             err = ''
             if self.proc is not None and self.proc.poll() is not None:
                 self.log.seek(0)
                 err = self.log.read().decode(errors='replace')[-500:]
             self.close()
             raise RuntimeError(f'the arm node did not come up {err}')
+
+    def spin_once(self, timeout):
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def hold(self, Q, tau_ff=None, teleport=True, progress=None):
+        """Hold every row of Q (``rows`` per message); returns (q settled, tau applied, status codes, clamped)."""
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        F = np.zeros_like(Q) if tau_ff is None else np.atleast_2d(np.asarray(tau_ff, dtype=float))
+        outs = []
+        for s in range(0, len(Q), self.rows):
+            sl = slice(s, s + self.rows)
+            outs += self.client.wait(self.spin_once,
+                                     lambda done: self.client.hold_batch(Q[sl], done, F[sl], teleport))
+            if progress:
+                progress(min(s + self.rows, len(Q)), len(Q))
+        return (np.array([o.q for o in outs]), np.array([o.tau_applied for o in outs]),
+                np.array([wire.STATUS_CODES[o.status] for o in outs]), np.array([o.clamped for o in outs]))
 
     def close(self):
         import rclpy
@@ -290,17 +248,14 @@ class ArmSession:
                 self.proc.kill()
         for node in (self.arm, self.node):
             if node is not None:
-                try:
-                    self.executor.remove_node(node)
-                    node.destroy_node()
-                except Exception:  # pragma: no cover
-                    pass
+                self.executor.remove_node(node)
+                node.destroy_node()
         self.executor.shutdown()
         rclpy.try_shutdown(context=self.ctx)
 
 
 # ----------------------------------------------------------------------------- the pipeline
-def check_relations(client, group, q, tau, lower, upper, k=8):
+def check_relations(session, group, q, tau, lower, upper, k=8):
     """Hold g(q_i) with feed-forward Upsilon_g tau_i for k measured pairs; residuals per relation.
 
     A correct relation leaves the PD idle: the arm stays at g(q_i) and measures Upsilon tau_i.
@@ -324,7 +279,7 @@ def check_relations(client, group, q, tau, lower, upper, k=8):
     out = {'pairs': int(len(idx)), 'relations': []}
     if not rows:
         return out
-    qs, ts, st, _ = client.hold(np.array(rows), np.array(ffs))
+    qs, ts, st, _ = session.hold(np.array(rows), np.array(ffs))
     dq = np.abs(qs - np.array(rows)).max(axis=1)
     dt = np.abs(ts - np.array(ffs)).max(axis=1)
     for g in range(1, len(group)):
@@ -407,16 +362,16 @@ def run(args):
     session = ArmSession(args.robot, args.separate_process, args.batch_rows)
     try:
         t_hold = time.perf_counter()
-        q, tau, status, clamped = session.client.hold(
+        q, tau, status, clamped = session.hold(
             Q_lat, progress=None if args.quiet else (lambda k, m: say(f'held {k}/{m}') if k % 640 == 0 or k == m else None))
         hold_s = time.perf_counter() - t_hold
         ok = status == 0
         say(f'{ok.sum()} settled, {(status == 1).sum()} joint limit, {(status == 2).sum()} timeout '
-            f'({hold_s:.1f} s, {session.client.messages} messages)')
+            f"({hold_s:.1f} s, {session.client.counters['requests']} messages)")
         q, tau = q[ok], tau[ok]
         check = None
         if group is not None and not args.no_check:
-            check = check_relations(session.client, group, q, tau, lower, upper)
+            check = check_relations(session, group, q, tau, lower, upper)
             say(f"relation check: max |dtau| {check.get('max_dtau_nm')} Nm, max |dq| {check.get('max_dq_rad')} rad; "
                 f"control (wrong Upsilon) min |dtau| {check.get('control_wrong_upsilon_min_dtau_nm')} Nm")
         noise = rng.normal(0.0, args.noise, size=tau.shape) if args.noise > 0 else np.zeros_like(tau)
@@ -448,13 +403,13 @@ def run(args):
         # Fig. 11: hold every test target with the learned feed-forward; the PD closes the rest.
         reached = {}
         for kind in args.kinds:
-            qr, _, st, _ = session.client.hold(Q_test, models[kind].predict(Q_test))
+            qr, _, st, _ = session.hold(Q_test, models[kind].predict(Q_test))
             reached[kind] = (qr, st)
             results[kind]['hold_offset_rms_rad'] = float(np.sqrt(np.mean(np.sum((qr - Q_test) ** 2, axis=1))))
         measured_rmse = rmse(tau, gt.gravity_torque(q))
         gt.close()
-        c = session.client
-        hold_stats = (c.messages, c.resent, c.ignored)
+        c = session.client.counters
+        hold_stats = (c['requests'], c['resends'], c['rejected'])
     finally:
         session.close()
     meta = {'robot': spec.name, 'joint_names': list(spec.joint_names), 'n_joints': n,

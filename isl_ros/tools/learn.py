@@ -23,6 +23,7 @@ import numpy as np
 
 from isl_ros import wire
 from isl_ros.procutil import die_with_parent
+from isl_ros.ros.arm_client import ArmClient
 from isl_ros.ros.graph import published_by, subscribed_by
 from isl_ros.wire import BadMessage
 from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME, random_stable_task
@@ -136,7 +137,14 @@ class Monitor:
         node.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self._on_relations, wire.LATCHED)
         self.relation_rows = None
         self.discovery = {}
+        self.arm = ArmClient(node, 'sim', ids=wire.CLIENT_IDS, n=n)   # sends nothing: sees the arm come up
         node.create_timer(0.5, self._progress)
+
+    def learner_ready(self):
+        """The learner answers predictions: it subscribes the requests and publishes the replies."""
+        return (subscribed_by(self.node, wire.PREDICT_REQUEST, 'learner')
+                and published_by(self.node, wire.PREDICT_REPLY, 'learner')
+                and self.pub_req.get_subscription_count() > 0)
 
     @property
     def done(self):
@@ -393,12 +401,11 @@ def run(args):
         # the monitor must hear the learner before babbling starts, or the first
         # learning-curve points are lost to discovery (seconds across processes)
         t_wait = time.monotonic()
-        while not (subscribed_by(monitor_node, wire.PREDICT_REQUEST, 'learner')
-                   and published_by(monitor_node, wire.PREDICT_REPLY, 'learner')
-                   and monitor.pub_req.get_subscription_count() > 0):
+        while not (monitor.learner_ready() and monitor.arm.ready()):
             spin()
             if time.monotonic() - t_wait > 30:
-                raise SystemExit(f'the learner node did not appear within 30 s; see {args.out}/learner.log')
+                who = 'learner' if not monitor.learner_ready() else 'arm'
+                raise SystemExit(f'the {who} node did not appear within 30 s; see {args.out}/{who}.log')
         start(later)
         learner_node = next((nd for nd in nodes if nd.get_name() == 'learner'), None)
         while not monitor.done and not stop['count']:
@@ -406,6 +413,8 @@ def run(args):
             dead = [k for k, p in procs.items() if p.poll() is not None]
             if dead and not stop['count']:
                 raise SystemExit(f'node(s) {dead} exited early; see {args.out}/<node>.log')
+            if monitor.babbler.get('state') == 'error':
+                raise SystemExit(f"the babbler stopped: {monitor.babbler.get('reason', '')}")
         if stop['count']:
             interrupted = True
             print(f'[learn] interrupted after {len(monitor.samples)} samples: stopping and reporting the model '
