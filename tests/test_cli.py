@@ -21,7 +21,7 @@ import time
 import pytest
 import yaml
 
-from isl_ros.tools.ros2 import message_to_yaml
+from isl_ros.tools.msg_yaml import message_to_yaml
 
 BIN = os.path.dirname(sys.executable)
 ROS2 = os.path.join(BIN, 'ros2')

@@ -27,15 +27,19 @@ import csv
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
+from rclpy.parameter import Parameter
 
 from isl_ros import wire
 from isl_ros.procutil import die_with_parent
 from isl_ros.ros.arm_client import ArmClient
+from isl_ros.ros.runtime import Runtime
 
 ROBOTS = ('2r', '3r')
 KINDS = ('mlp', 'trig', 'trig_basis', 'llm', 'knn', 'gp')
@@ -177,51 +181,33 @@ class ArmSession:
     """The arm node, in this process (one EventsExecutor) or as a subprocess, and an ArmClient for it."""
 
     def __init__(self, robot, separate_process=False, rows=64, arm_params=None):
-        import rclpy
-        from rclpy.experimental import EventsExecutor
-        from rclpy.parameter import Parameter
         self.rows = int(rows)
-        env_id = os.environ.get('ROS_DOMAIN_ID', '')
-        self.domain_id = int(env_id) if env_id.isdigit() else int(np.random.default_rng().integers(1, 101))
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=self.domain_id)
-        self.executor = EventsExecutor(context=self.ctx)
-        self.node = rclpy.create_node('batch_client', context=self.ctx)
-        self.executor.add_node(self.node)
+        self.rt = Runtime(name='batch')              # the environment's ROS_DOMAIN_ID, as every ROS tool
+        self.node = self.rt.create_node('batch_client')
         self.arm, self.proc = None, None
         params = {'robot': robot, 'real_time_factor': 1.0, **(arm_params or {})}
         if separate_process:
-            env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id))
-            env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
             cmd = [sys.executable, '-m', 'isl_ros.nodes.arm', '--ros-args', '-r', '__node:=arm']
             for k, v in params.items():
                 cmd += ['-p', f'{k}:={v}']
-            import tempfile
             self.log = tempfile.TemporaryFile()       # not a pipe: a chatty arm must never block on it
-            self.proc = subprocess.Popen(cmd, env=env, stdout=self.log, stderr=subprocess.STDOUT,
+            self.proc = subprocess.Popen(cmd, env=self.rt.env(), stdout=self.log, stderr=subprocess.STDOUT,
                                          preexec_fn=die_with_parent)
         else:
-            from isl_ros.nodes.arm import ArmNode
-            self.arm = ArmNode(context=self.ctx, parameter_overrides=[Parameter(k, value=v)
-                                                                      for k, v in params.items()])
-            self.executor.add_node(self.arm)
+            from isl_ros.nodes.arm import ArmNode     # the simulator only when it runs here
+            self.arm = self.rt.add(ArmNode(context=self.rt.context, parameter_overrides=[
+                Parameter(k, value=v) for k, v in params.items()]))
         # resent after 5 s + 0.5 s per row without a reply (a message lost during discovery: the
         # request is idempotent with teleport, duplicate replies are harmless)
         self.client = ArmClient(self.node, 'sim', ids=wire.BATCH_IDS, reply_timeout=5.0, row_timeout=0.5,
                                 max_resends=10)
-        end = time.monotonic() + 30.0
-        while not self.client.ready() and time.monotonic() < end:
-            self.spin_once(0.05)
-        if not self.client.ready():
+        if not self.rt.spin_until(self.client.ready, 30.0):
             err = ''
             if self.proc is not None and self.proc.poll() is not None:
                 self.log.seek(0)
                 err = self.log.read().decode(errors='replace')[-500:]
             self.close()
             raise RuntimeError(f'the arm node did not come up {err}')
-
-    def spin_once(self, timeout):
-        self.executor.spin_once(timeout_sec=timeout)
 
     def hold(self, Q, tau_ff=None, teleport=True, progress=None):
         """Hold every row of Q (``rows`` per message); returns (q settled, tau applied, status codes, clamped)."""
@@ -230,7 +216,7 @@ class ArmSession:
         outs = []
         for s in range(0, len(Q), self.rows):
             sl = slice(s, s + self.rows)
-            outs += self.client.wait(self.spin_once,
+            outs += self.client.wait(self.rt.spin_once,
                                      lambda done: self.client.hold_batch(Q[sl], done, F[sl], teleport))
             if progress:
                 progress(min(s + self.rows, len(Q)), len(Q))
@@ -238,20 +224,13 @@ class ArmSession:
                 np.array([wire.STATUS_CODES[o.status] for o in outs]), np.array([o.clamped for o in outs]))
 
     def close(self):
-        import rclpy
         if self.proc is not None and self.proc.poll() is None:
-            import signal
             self.proc.send_signal(signal.SIGINT)
             try:
                 self.proc.wait(10)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
-        for node in (self.arm, self.node):
-            if node is not None:
-                self.executor.remove_node(node)
-                node.destroy_node()
-        self.executor.shutdown()
-        rclpy.try_shutdown(context=self.ctx)
+        self.rt.close()
 
 
 # ----------------------------------------------------------------------------- the pipeline

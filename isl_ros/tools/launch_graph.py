@@ -31,7 +31,11 @@ import time
 
 import yaml
 
-from isl_ros.procutil import die_with_parent, teardown_watchdog
+from isl_ros.procutil import die_with_parent
+from isl_ros.ros.params import ParameterError
+from isl_ros.ros.runtime import Runtime, StopSignals
+from isl_ros.tools.packages import CliError, ament_prefix, find_launch_file, resolve_executable
+from isl_ros.tools.packages import node_class as package_node_class
 
 DEFAULT_PACKAGE = 'isl_ros'
 _SUBST = re.compile(r'\$\((\w[\w-]*)((?:\s+[^)\s]+)*)\s*\)')
@@ -152,7 +156,6 @@ def _substitute(value, values, path):
         if kind == 'dirname' and not rest:
             return os.path.dirname(os.path.abspath(path))
         if kind == 'find-pkg-share' and len(rest) == 1:
-            from isl_ros.tools.ros2 import ament_prefix
             prefix = ament_prefix(rest[0])
             if prefix is None:
                 module = importlib.import_module(rest[0])
@@ -222,7 +225,6 @@ def node_command(spec):
     if spec.command is not None:
         base = list(spec.command)
     else:
-        from isl_ros.tools.ros2 import CliError, resolve_executable
         try:
             base = resolve_executable(spec.package, spec.executable)
         except CliError as exc:
@@ -248,17 +250,10 @@ def node_class(spec):
     if spec.command is not None:
         raise GraphError(f"{spec.label}: a 'command' node cannot run --in-process "
                          "(give 'class: module:Class')")
-    from isl_ros.tools.ros2 import console_scripts
-    ep = console_scripts(spec.package).get(spec.executable)
-    if ep is None:
-        raise GraphError(f"{spec.label}: no console script '{spec.executable}' in "
-                         f"'{spec.package}' to find its node class")
-    module_name = ep.value.partition(':')[0].strip()
-    cls = getattr(_import(spec, module_name), 'NODE_CLASS', None)
-    if cls is None:
-        raise GraphError(f"{spec.label}: module {module_name} defines no NODE_CLASS, so it "
-                         "cannot run --in-process")
-    return cls
+    try:
+        return package_node_class(spec.package, spec.executable)
+    except CliError as exc:
+        raise GraphError(f'{spec.label}: {exc}') from None
 
 
 # --------------------------------------------------------------------------------------
@@ -325,18 +320,14 @@ def run_processes(graph, sigterm_timeout=5.0):
     env = dict(os.environ, PYTHONUNBUFFERED='1')
     if sys.stdout.isatty():
         env.setdefault('RCUTILS_COLORIZED_OUTPUT', '1')
-    requests = []   # signals received (appended by the handler)
-
-    def on_signal(signum, frame):
-        requests.append(signum)
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    stops = StopSignals().install()
+    seen, stop_now = 0, False       # stop signals handled so far; a node died
     failure = None
     stop_stage = 0          # 0 running, 1 SIGINT sent, 2 SIGTERM sent, 3 SIGKILL sent
     stage_time = 0.0
     try:
         for child in children:
-            if requests:
+            if stops.count:
                 break
             child.start(env)
         while True:
@@ -360,14 +351,14 @@ def run_processes(graph, sigterm_timeout=5.0):
                     why = ('a node died' if failure is not None
                            else f'required node {child.spec.label} exited')
                     _log('INFO', 'launch', f'{why}: stopping the other nodes')
-                    requests.append(signal.SIGINT)
+                    stop_now = True
             running = [c for c in children if c.proc is not None and c.proc.poll() is None]
             if not running and all(c.reported or c.proc is None for c in children):
                 break
             now = time.monotonic()
             escalate = False
-            if requests:
-                requests.clear()
+            if stops.count > seen or stop_now:
+                seen, stop_now = stops.count, False
                 escalate = True       # first request: SIGINT; a repeated Ctrl-C escalates
             elif stop_stage in (1, 2) and now - stage_time > sigterm_timeout:
                 escalate = True
@@ -387,81 +378,38 @@ def run_processes(graph, sigterm_timeout=5.0):
             if c.proc is not None and c.proc.poll() is None:
                 c.signal(signal.SIGKILL)
                 c.proc.wait()
-        for s, h in old.items():
-            signal.signal(s, h)
+        stops.restore()
     if failure is not None:
         return failure
     return 1 if stop_stage == 3 else 0
 
 
-class _Stop(Exception):
-    """Raised by the SIGINT/SIGTERM handler of in-process mode."""
-
-
 def run_in_process(graph):
-    """Run every node in this process on one EventsExecutor; return the exit code.
-
-    rclpy's own signal handlers are not installed: EventsExecutor.spin() does not
-    return when they shut the context down (it spins at 100 % CPU), so we spin in
-    short slices and stop from a Python signal handler instead.
-    """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
-    from rclpy.signals import SignalHandlerOptions
-    from isl_ros.ros.params import ParameterError
+    """Run every node in this process on one EventsExecutor (isl_ros.ros.runtime); return the exit code."""
     classes = [(spec, node_class(spec)) for spec in graph.nodes]
     for spec, _ in classes:
         if spec.arguments:
             _log('WARNING', spec.label, f'--in-process ignores arguments {spec.arguments}')
-
-    stop = {'flag': False}
-
-    def on_signal(signum, frame):       # a flag, never an exception raised inside rclpy (run_node does the same)
-        stop['flag'] = True
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    executor = EventsExecutor()
-    nodes = []
-    code = 0
+    rt = Runtime(own_context=False, name='launch')
     try:
         for spec, cls in classes:
-            node = cls(cli_args=spec.ros_args())
-            nodes.append(node)
-            executor.add_node(node)
+            node = rt.add(cls(cli_args=spec.ros_args()))
             _log('INFO', 'launch', f'{spec.label}: {node.get_fully_qualified_name()} '
                                    f'({cls.__module__}.{cls.__name__}) in process')
-        if stop['flag']:
-            raise _Stop()
-        while rclpy.ok() and not stop['flag']:
-            executor.spin_once(timeout_sec=0.1)
-        if stop['flag']:
-            raise _Stop()
+        rt.spin_until_stopped()
+        _log('INFO', 'launch', 'stopping all nodes')
     except ParameterError as exc:
         _log('ERROR', 'launch', str(exc), sys.stderr)
-        code = 2
-    except (_Stop, KeyboardInterrupt, ExternalShutdownException):
+        rt.code = 2
+    except KeyboardInterrupt:
         _log('INFO', 'launch', 'stopping all nodes')
     except Exception:
         import traceback
         traceback.print_exc()
-        code = 1
+        rt.code = 1
     finally:
-        for s, h in old.items():
-            signal.signal(s, signal.SIG_IGN)     # a second Ctrl-C must not break the cleanup
-        for node in nodes:
-            if hasattr(node, 'before_teardown'):
-                node.before_teardown()           # e.g. the learner's last checkpoint, not time-bounded
-        watchdog = teardown_watchdog('launch', code)
-        executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        watchdog.cancel()
-        for s, h in old.items():
-            signal.signal(s, h)
-    return code
+        rt.close()
+    return rt.code
 
 
 # --------------------------------------------------------------------------------------
@@ -484,7 +432,6 @@ def show_args(graph):
 
 def resolve_graph_path(words):
     """(path, remaining words) from ``GRAPH`` or ``PACKAGE GRAPH``."""
-    from isl_ros.tools.ros2 import CliError, find_graph_file
     if not words:
         raise GraphError('no graph file given')
     first = words[0]
@@ -493,10 +440,10 @@ def resolve_graph_path(words):
             return first, words[1:]
         if len(words) >= 2 and ':=' not in words[1] and not words[1].startswith('-'):
             try:
-                return find_graph_file(first, words[1]), words[2:]
+                return find_launch_file(first, words[1]), words[2:]
             except CliError:
                 pass
-        return find_graph_file(DEFAULT_PACKAGE, first), words[1:]
+        return find_launch_file(DEFAULT_PACKAGE, first), words[1:]
     except CliError as exc:
         raise GraphError(str(exc)) from None
 

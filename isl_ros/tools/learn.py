@@ -16,7 +16,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -25,6 +24,7 @@ from isl_ros import wire
 from isl_ros.procutil import die_with_parent
 from isl_ros.ros.arm_client import ArmClient
 from isl_ros.ros.graph import published_by, subscribed_by
+from isl_ros.ros.runtime import Runtime
 from isl_ros.wire import BadMessage
 from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME, random_stable_task
 
@@ -287,8 +287,6 @@ def _publish_analytic_relations(node, spec):
 
 
 def run(args):
-    import rclpy
-    from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
 
     from isl_ros.evaluation import Evaluator
@@ -321,30 +319,12 @@ def run(args):
     eval_every = args.eval_every or max(1, args.max_samples // 20)
 
     domain_id = 1 + (os.getpid() % 100)
-    ctx = rclpy.Context()
-    # Ctrl-C / SIGTERM set a flag (never an exception inside rclpy): while babbling, the first stops
-    # the run and the model so far is evaluated and reported; a second one, or one earlier, aborts
-    stop = {'count': 0}
-
-    def on_signal(signum, frame):
-        stop['count'] += 1
-
-    from rclpy.signals import SignalHandlerOptions
-    old_handlers = {}
-    if threading.current_thread() is threading.main_thread():
-        old_handlers = {sg: signal.signal(sg, on_signal) for sg in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-    executor = EventsExecutor(context=ctx)
-
-    def spin(timeout=0.05, allowed=0):
-        """One executor slice; KeyboardInterrupt (at this safe point) once more than ``allowed`` stops came."""
-        if stop['count'] > allowed:
-            raise KeyboardInterrupt()
-        executor.spin_once(timeout_sec=timeout)
-        if stop['count'] > allowed:
-            raise KeyboardInterrupt()
-    monitor_node = rclpy.create_node('learn_monitor', context=ctx)
-    executor.add_node(monitor_node)
+    # Ctrl-C / SIGTERM only count (isl_ros.ros.runtime): while babbling, the first stops the run
+    # and the model so far is evaluated and reported; a second one, or one earlier, aborts
+    rt = Runtime(domain_id=domain_id, name='learn')
+    ctx = rt.context
+    spin = rt.spin_once
+    monitor_node = rt.create_node('learn_monitor')
     monitor = Monitor(monitor_node, ev, targets, spec.n, eval_every, args.max_samples, args.quiet)
     nodes, procs = [], {}
     symmetries = bool(getattr(args, 'symmetries', False))
@@ -367,7 +347,7 @@ def run(args):
         for name in [n for n in names if n in local]:
             overrides = [Parameter(k, value=v) for k, v in params[name].items()]
             node = classes[name](context=ctx, parameter_overrides=overrides)
-            executor.add_node(node)
+            rt.add(node)
             nodes.append(node)
         remote = [n for n in names if n not in local]
         if remote:
@@ -408,20 +388,20 @@ def run(args):
                 raise SystemExit(f'the {who} node did not appear within 30 s; see {args.out}/{who}.log')
         start(later)
         learner_node = next((nd for nd in nodes if nd.get_name() == 'learner'), None)
-        while not monitor.done and not stop['count']:
-            executor.spin_once(timeout_sec=0.05)
+        while not monitor.done and not rt.stops.count:
+            rt.executor.spin_once(timeout_sec=0.05)
             dead = [k for k, p in procs.items() if p.poll() is not None]
-            if dead and not stop['count']:
+            if dead and not rt.stops.count:
                 raise SystemExit(f'node(s) {dead} exited early; see {args.out}/<node>.log')
             if monitor.babbler.get('state') == 'error':
                 raise SystemExit(f"the babbler stopped: {monitor.babbler.get('reason', '')}")
-        if stop['count']:
+        if rt.stops.count:
             interrupted = True
             print(f'[learn] interrupted after {len(monitor.samples)} samples: stopping and reporting the model '
                   'so far (Ctrl-C again to abort)', flush=True)
             babbler_node = next((nd for nd in nodes if nd.get_name() == 'babbler'), None)
             if babbler_node is not None:
-                executor.remove_node(babbler_node)
+                rt.detach(babbler_node)
             _stop_processes({k: procs.pop(k) for k in ('babbler',) if k in procs})
         if monitor.final_eval_needed() and not interrupted:
             monitor.next_eval = len(monitor.samples)
@@ -441,14 +421,8 @@ def run(args):
         else:
             _stop_processes({k: procs.pop(k) for k in ('babbler', 'symmetry_discovery', 'learner') if k in procs})
     finally:
-        for node in nodes:
-            executor.remove_node(node)
-            node.destroy_node()
         _stop_processes(procs)
-        executor.shutdown()
-        rclpy.try_shutdown(context=ctx)
-        for sg, h in old_handlers.items():
-            signal.signal(sg, h)
+        rt.close()
     from isl_ros.report import write_report
     metrics = write_report(args.out, spec, task, targets, ev, model_path, np.asarray(monitor.samples),
                            monitor.curve, monitor.sst_points,

@@ -10,24 +10,25 @@ The shim implements the verbs isl_ros needs (see ``msgs_doc/cli.md``):
   ``ros2 pkg list``
 
 Output formats follow ros2cli (Jazzy).  ``echo`` prints YAML produced by
-:func:`message_to_yaml`, our own field walk that reproduces
-``rosidl_runtime_py.message_to_yaml`` (which is not installable here).
+:func:`isl_ros.tools.msg_yaml.message_to_yaml`; package lookup is :mod:`isl_ros.tools.packages`.
 
 Set ``ISL_ROS2_SHIM=1`` to use the shim even where ros2cli is importable.
 """
 import argparse
-import importlib
-import importlib.metadata
 import math
 import os
 import shlex
 import signal
 import sys
-import sysconfig
 import threading
 import time
 
-import yaml
+from isl_ros.tools import launch_graph
+from isl_ros.tools import msg_yaml
+from isl_ros.tools.msg_yaml import is_message, message_to_yaml
+from isl_ros.tools.packages import (CliError, ament_packages, ament_prefix, console_scripts,
+                                    entry_point_command, find_launch_file, known_packages,
+                                    package_executables, resolve_executable)
 
 DEFAULT_TRUNCATE_LENGTH = 128
 # There is no daemon, so every call discovers the graph afresh.  Fast DDS participants
@@ -37,245 +38,6 @@ DEFAULT_SPIN_TIME = 3.5          # seconds: `topic list`, `node list`, `topic in
 DEFAULT_TOPIC_WAIT = 5.0         # seconds: longest wait for the topic of `echo`
 DEFAULT_HZ_WINDOW = 10000
 SHIM_NODE_PREFIX = '_ros2cli_shim_'
-
-
-class CliError(RuntimeError):
-    """A user-facing error: printed to stderr without a traceback, exit code 1."""
-
-
-# --------------------------------------------------------------------------------------
-# message -> YAML (the format of rosidl_runtime_py.message_to_yaml, written from scratch)
-# --------------------------------------------------------------------------------------
-
-class _Fields(dict):
-    """The fields of one message, in .msg order (emitted as a block mapping)."""
-
-
-class _YamlDumper(yaml.SafeDumper):
-    """SafeDumper whose message mappings carry no flow style of their own.
-
-    ros2cli's representer builds a bare MappingNode for every message, so with
-    ``--flow-style`` only sequences become ``[a, b]`` while messages stay block
-    mappings; this reproduces that.
-    """
-
-
-def _represent_fields(dumper, data):
-    items = [(dumper.represent_data(k), dumper.represent_data(v)) for k, v in data.items()]
-    return yaml.nodes.MappingNode('tag:yaml.org,2002:map', items)
-
-
-_YamlDumper.add_representer(_Fields, _represent_fields)
-
-
-def _is_message(value):
-    return hasattr(value, 'get_fields_and_field_types') and hasattr(value, 'SLOT_TYPES')
-
-
-def _type_name(value_type):
-    """Name of an element type as ros2cli prints it in ``--no-arr`` summaries."""
-    kind = type(value_type).__name__
-    if kind == 'BasicType':
-        return value_type.typename
-    if kind in ('UnboundedString', 'BoundedString'):
-        return 'string'
-    if kind in ('UnboundedWString', 'BoundedWString'):
-        return 'wstring'
-    if kind == 'NamespacedType':
-        return '/'.join(list(value_type.namespaces) + [value_type.name])
-    if kind == 'NamedType':
-        return value_type.name
-    return 'unknown'
-
-
-def _array_summary(value, field_type):
-    kind = type(field_type).__name__
-    elem = _type_name(getattr(field_type, 'value_type', None))
-    if kind == 'Array':
-        return f'<array type: {elem}[{field_type.size}]>'
-    if kind == 'BoundedSequence':
-        return f'<sequence type: {elem}[{field_type.maximum_size}], length: {len(value)}>'
-    if kind == 'UnboundedSequence':
-        return f'<sequence type: {elem}, length: {len(value)}>'
-    return 'unknown'
-
-
-def _plain(value, field_type=None, truncate_length=None, no_arr=False, no_str=False):
-    """Turn one field value into plain Python data (str/int/float/bool/list/_Fields)."""
-    import array
-    import numpy
-    if isinstance(value, bytes):                        # byte / octet fields
-        text = ''.join(chr(c) for c in value)
-        if truncate_length is not None and len(value) > truncate_length:
-            text = text[:truncate_length] + '...'
-        return text
-    if isinstance(value, str):
-        if no_str:
-            return f'<string length: <{len(value)}>>'
-        if truncate_length is not None and len(value) > truncate_length:
-            return value[:truncate_length] + '...'
-        return value
-    if isinstance(value, (list, tuple, array.array, numpy.ndarray)):
-        if no_arr and field_type is not None:
-            return _array_summary(value, field_type)
-        items = list(value)
-        cut = truncate_length is not None and len(items) > truncate_length
-        if cut:
-            items = items[:truncate_length]
-        out = [_plain(v, None, truncate_length, no_arr, no_str) for v in items]
-        if cut:
-            out.append('...')
-        return out
-    if isinstance(value, dict):
-        return {_plain(k): _plain(v, None, truncate_length, no_arr, no_str)
-                for k, v in value.items()}
-    if isinstance(value, numpy.generic) and not isinstance(value, numpy.bool_):
-        return value.item()
-    if isinstance(value, (bool, int, float)):
-        return value
-    if isinstance(value, numpy.bool_):
-        return bool(value)
-    return message_to_fields(value, truncate_length=truncate_length, no_arr=no_arr,
-                             no_str=no_str)
-
-
-def message_to_fields(msg, *, truncate_length=None, no_arr=False, no_str=False):
-    """The message as an ordered mapping field name -> plain value (nested for submessages)."""
-    fields = _Fields()
-    names = list(msg.get_fields_and_field_types())
-    for name, field_type in zip(names, msg.SLOT_TYPES):
-        fields[name] = _plain(getattr(msg, name), field_type, truncate_length, no_arr, no_str)
-    return fields
-
-
-def message_to_yaml(msg, *, truncate_length=None, no_arr=False, no_str=False, flow_style=False):
-    """YAML text of a message exactly as ``ros2 topic echo`` prints it (without ``---``)."""
-    return yaml.dump(
-        message_to_fields(msg, truncate_length=truncate_length, no_arr=no_arr, no_str=no_str),
-        Dumper=_YamlDumper, allow_unicode=True, width=sys.maxsize,
-        default_flow_style=flow_style, sort_keys=False)
-
-
-def get_message_class(type_name):
-    """'sensor_msgs/msg/JointState' (or 'sensor_msgs/JointState') -> the message class."""
-    parts = type_name.split('/')
-    if len(parts) == 2:
-        parts = [parts[0], 'msg', parts[1]]
-    if len(parts) != 3 or not all(parts):
-        raise CliError('The passed message type is invalid')
-    try:
-        module = importlib.import_module(f'{parts[0]}.{parts[1]}')
-        return getattr(module, parts[2])
-    except (ImportError, AttributeError):
-        raise CliError('The passed message type is invalid') from None
-
-
-# --------------------------------------------------------------------------------------
-# packages and executables (ament index first, then console scripts of a distribution)
-# --------------------------------------------------------------------------------------
-
-def ament_prefix(package):
-    """Install prefix of an ament package, or None if AMENT_PREFIX_PATH does not know it."""
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-    except ImportError:  # pragma: no cover - ament_index_python is a dependency
-        return None
-    try:
-        return get_package_prefix(package)
-    except (PackageNotFoundError, ValueError, LookupError, OSError):
-        return None  # OSError: AMENT_PREFIX_PATH unset (a plain venv)
-
-
-def ament_executables(package, prefix):
-    """{name: path} of the executables in <prefix>/lib/<package> (what ros2cli lists)."""
-    libdir = os.path.join(prefix, 'lib', package)
-    found = {}
-    if os.path.isdir(libdir):
-        for entry in sorted(os.listdir(libdir)):
-            path = os.path.join(libdir, entry)
-            if os.path.isfile(path) and os.access(path, os.X_OK):
-                found[entry] = path
-    return found
-
-
-def _distribution(package):
-    try:
-        return importlib.metadata.distribution(package)
-    except importlib.metadata.PackageNotFoundError:
-        return None
-
-
-def console_scripts(package):
-    """{name: EntryPoint} of the console scripts of the installed distribution ``package``."""
-    dist = _distribution(package)
-    if dist is None:
-        return {}
-    return {ep.name: ep for ep in dist.entry_points if ep.group == 'console_scripts'}
-
-
-def _script_path(name):
-    """The wrapper pip put into the environment's scripts dir, if it exists."""
-    for d in (sysconfig.get_path('scripts'), os.path.dirname(sys.executable)):
-        path = os.path.join(d, name)
-        if os.path.isfile(path) and os.access(path, os.X_OK):
-            return path
-    return None
-
-
-def entry_point_command(ep):
-    """argv prefix that runs a console-script entry point (its wrapper if there is one)."""
-    path = _script_path(ep.name)
-    if path is not None:
-        return [path]
-    module, _, attr = ep.value.partition(':')
-    attr = attr.strip() or 'main'
-    code = (f'import sys; sys.argv[0] = {ep.name!r}; from {module.strip()} import '
-            f'{attr.split(".")[0]} as _m; sys.exit(_m{attr[len(attr.split(".")[0]):]}())')
-    return [sys.executable, '-c', code]
-
-
-def package_executables(package):
-    """(source, {name: path-or-EntryPoint}) where source is 'ament' or 'python'; None if unknown."""
-    prefix = ament_prefix(package)
-    if prefix is not None:
-        return 'ament', ament_executables(package, prefix)
-    scripts = console_scripts(package)
-    if scripts:
-        return 'python', scripts
-    return None
-
-
-def ament_packages():
-    """{package: prefix} of the ament index ({} when AMENT_PREFIX_PATH is unset)."""
-    try:
-        from ament_index_python.packages import get_packages_with_prefixes
-        return dict(get_packages_with_prefixes())
-    except (ImportError, OSError):
-        return {}
-
-
-def known_packages():
-    """Packages with executables: ament packages with a lib/<pkg> dir, plus isl_ros."""
-    names = {pkg for pkg, prefix in ament_packages().items() if ament_executables(pkg, prefix)}
-    if console_scripts('isl_ros'):
-        names.add('isl_ros')
-    return sorted(names)
-
-
-def resolve_executable(package, executable):
-    """argv prefix that runs ``executable`` of ``package``, like ``ros2 run`` finds it."""
-    found = package_executables(package)
-    if found is None:
-        avail = ', '.join(known_packages()) or '(none)'
-        raise CliError(f"Package '{package}' not found (packages with executables: {avail})")
-    source, table = found
-    if executable not in table:
-        avail = ', '.join(sorted(table)) or '(none)'
-        raise CliError(f"No executable '{executable}' found in package '{package}' "
-                       f"(available: {avail})")
-    if source == 'ament':
-        return [table[executable]]
-    return entry_point_command(table[executable])
 
 
 # --------------------------------------------------------------------------------------
@@ -321,45 +83,24 @@ def cmd_run(argv):
         raise CliError(f"Failed to execute '{cmd[0]}': {exc}") from None
 
 
-def find_graph_file(package, name):
-    """Path of a graph file given as a path, or by name in the package's share/graphs."""
-    if os.path.isfile(name):
-        return name
-    candidates = [name] if name.endswith(('.yaml', '.yml')) else [name, name + '.yaml']
-    dirs = []
-    prefix = ament_prefix(package)
-    if prefix is not None:
-        share = os.path.join(prefix, 'share', package)
-        dirs += [os.path.join(share, 'graphs'), os.path.join(share, 'launch'), share]
+def _message_class(type_name):
     try:
-        module = importlib.import_module(package)
-        for base in getattr(module, '__path__', []):
-            dirs.append(os.path.join(base, 'graphs'))
-    except ImportError:
-        pass
-    for d in dirs:
-        for c in candidates:
-            path = os.path.join(d, c)
-            if os.path.isfile(path):
-                return path
-    if prefix is None and not dirs:
-        raise CliError(f"Package '{package}' not found")
-    raise CliError(f"file '{name}' was not found in the share directory of package "
-                   f"'{package}' (looked in: {', '.join(dirs) or '-'})")
+        return msg_yaml.get_message_class(type_name)
+    except msg_yaml.UnknownMessageType as exc:
+        raise CliError(str(exc)) from None
 
 
 def cmd_launch(argv):
     if not argv or argv[0] in ('-h', '--help'):
-        print('usage: ros2 launch [-h] package_name graph_file [name:=value ...] '
+        print('usage: ros2 launch [-h] package_name launch_file [name:=value ...] '
               '[--in-process] [--show-args] [--print]\n\n'
-              'Run a graph file (see msgs_doc/cli.md). Without a package, pass a path.')
+              'Run a YAML launch file (the subset in msgs_doc/cli.md). Without a package, pass a path.')
         return 0
     if len(argv) >= 2 and not os.path.isfile(argv[0]):
         package, name, rest = argv[0], argv[1], argv[2:]
-        path = find_graph_file(package, name)
+        path = find_launch_file(package, name)
     else:
         path, rest = argv[0], argv[1:]
-    from isl_ros.tools import launch_graph
     return launch_graph.main([path] + rest)
 
 
@@ -637,7 +378,7 @@ def node_list(argv):
 def _resolve_topic_class(g, topic, message_type, spin_time):
     if message_type is not None:
         _wait_for_topic(g, topic, spin_time)  # only to learn the publishers' QoS
-        return get_message_class(message_type)
+        return _message_class(message_type)
     types = _wait_for_topic(g, topic, spin_time)
     if types is None:
         types = g.topic_types(topic)  # subscribers only: the type is still known
@@ -647,7 +388,7 @@ def _resolve_topic_class(g, topic, message_type, spin_time):
     if len(types) > 1:
         raise CliError(f"Cannot echo topic '{topic}', as it contains more than one type: "
                        f"[{', '.join(types)}]")
-    return get_message_class(types[0])
+    return _message_class(types[0])
 
 
 def topic_echo(argv):
@@ -688,7 +429,7 @@ def topic_echo(argv):
         if state['count'] and args.once:
             return
         state['count'] += 1
-        if not _is_message(sub):
+        if not is_message(sub):
             print(sub, end='\n---\n')
         else:
             print(message_to_yaml(sub, truncate_length=truncate, no_arr=args.no_arr,
@@ -775,7 +516,7 @@ def topic_hz(argv):
         types = None
         while types is None:  # like ros2cli: pause until the topic is published
             types = _wait_for_topic(g, topic, 1.0)
-        msg_class = get_message_class(types[0])
+        msg_class = _message_class(types[0])
         clock = Clock(clock_type=ClockType.SYSTEM_TIME) if args.use_wtime else g.node.get_clock()
         stats = _HzStats(clock, args.window_size)
         g.node.create_subscription(msg_class, topic, stats.on_message, choose_qos(g.node, topic, args),
