@@ -411,10 +411,10 @@ def test_run_unknown_executable_and_package():
 
 def test_run_execs_with_arguments():
     env = private_env()
-    r = ros2(env, 'run', 'isl_ros', 'launch_graph', 'arm.yaml', 'robot:=3r', '--print')
+    r = ros2(env, 'run', 'isl_ros', 'launch_graph', 'arm.launch.yaml', 'robot:=3r', '--print')
     assert r.returncode == 0, r.stderr
     assert re.search(r'^arm-1: \S*arm --ros-args -r __node:=arm -p robot:=3r '
-                     r'-p real_time_factor:=1.0$', r.stdout, re.M), r.stdout
+                     r'-p real_time_factor:=1.0 -p sim_services:=true$', r.stdout, re.M), r.stdout
     r = ros2(env, 'pkg', 'executables', 'isl_ros')
     assert r.returncode == 0
     for exe in ('arm', 'learner', 'babbler', 'learn', 'evaluate', 'launch_graph'):
@@ -422,72 +422,101 @@ def test_run_execs_with_arguments():
 
 
 # --------------------------------------------------------------------------------------
-# graph files and launch_graph
+# launch files and launch_graph
 # --------------------------------------------------------------------------------------
 
-def test_graph_arguments_and_errors(tmp_path):
-    g = tmp_path / 'g.yaml'
+def test_launch_file_arguments_substitutions_and_errors(tmp_path):
+    g = tmp_path / 'g.launch.yaml'
     g.write_text(textwrap.dedent("""\
-        arguments:
-          robot: {default: 2r, description: the robot}
-          rtf: 1.0
-          tag: {description: required one}
-          with_b: 'true'
-        nodes:
-          - executable: arm
-            name: arm_$(arg tag)
-            parameters: {robot: $(arg robot), real_time_factor: $(arg rtf), label: 'r-$(arg robot)',
-                         gains: [1.0, 2.5], flag: true, quoted: 'true'}
-            remappings: {/joint_states: /robot/joint_states}
-          - executable: babbler
-            if: $(arg with_b)
+        launch:
+        - arg: {name: robot, default: 2r, description: the robot}
+        - arg: {name: rtf, default: '1.0'}
+        - arg: {name: tag, description: required one}
+        - node:
+            pkg: isl_ros
+            exec: arm
+            name: arm_$(var tag)
+            namespace: $(var tag)
+            param:
+            - {name: robot, value: $(var robot)}
+            - {name: real_time_factor, value: $(var rtf)}
+            - {name: label, value: 'r-$(var robot)'}
+            - {name: gains, value: [1.0, 2.5]}
+            - {name: flag, value: true}
+            - {name: quoted, value: 'true'}
+            remap:
+            - {from: joint_states, to: /robot/joint_states}
+        - node: {pkg: isl_ros, exec: babbler}
         """))
     env = private_env()
-    run = lambda *a: subprocess.run([LAUNCH_GRAPH, str(g), *a], env=env, capture_output=True,
-                                    text=True, timeout=30)
-    r = run('tag:=x', 'robot:=3r', 'rtf:=0.0', '--print')
+    run = lambda f, *a: subprocess.run([LAUNCH_GRAPH, str(f), *a], env=env, capture_output=True,
+                                       text=True, timeout=30)
+    r = run(g, 'tag:=x', 'robot:=3r', 'rtf:=0.0', '--print')
     assert r.returncode == 0, r.stderr
     arm, babbler = r.stdout.splitlines()
     assert shlex.split(arm.split(': ', 1)[1])[1:] == [
-        '--ros-args', '-r', '__node:=arm_x', '-p', 'robot:=3r', '-p', 'real_time_factor:=0.0',
+        '--ros-args', '-r', '__node:=arm_x', '-r', '__ns:=/x', '-p', 'robot:=3r', '-p', 'real_time_factor:=0.0',
         '-p', 'label:=r-3r', '-p', 'gains:=[1.0, 2.5]', '-p', 'flag:=true', '-p', "quoted:='true'",
-        '-r', '/joint_states:=/robot/joint_states'], arm
+        '-r', 'joint_states:=/robot/joint_states'], arm
     assert babbler.startswith('babbler-1: ')
-    r = run('tag:=x', 'with_b:=false', '--print')
-    assert r.returncode == 0 and 'babbler' not in r.stdout
-    r = run('--print')
+    r = run(g, '--print')
     assert r.returncode == 1 and "argument 'tag' has no default" in r.stderr
-    r = run('tag:=x', 'bogus:=1', '--print')
+    r = run(g, 'tag:=x', 'bogus:=1', '--print')
     assert r.returncode == 1 and "unknown launch argument 'bogus'" in r.stderr
-    r = run('--show-args')
+    r = run(g, '--show-args')
     assert "'robot':" in r.stdout and "(default: '2r')" in r.stdout and '(required)' in r.stdout
+    # anything outside the subset is refused, naming what is not supported
+    for text, what in (("launch:\n- include: {file: x.launch.yaml}\n", "unsupported action 'include'"),
+                       ("launch:\n- node: {pkg: isl_ros, exec: arm, if: 'true'}\n", "unsupported key 'if'"),
+                       ("launch:\n- node: {pkg: isl_ros, exec: arm, param: [{name: a, value: $(arg x)}]}\n",
+                        "unsupported substitution '$(arg x)'"),
+                       ("nodes: []\n", "root 'launch:'")):
+        bad = tmp_path / 'bad.launch.yaml'
+        bad.write_text(text)
+        r = run(bad, '--print')
+        assert r.returncode == 1 and what in r.stderr, (text, r.stderr)
 
 
-def test_shipped_graphs():
+def test_shipped_launch_files():
     env = private_env()
-    r = ros2(env, 'launch', 'isl_ros', 'learn.yaml', 'robot:=3r', '--print')
+    r = ros2(env, 'launch', 'isl_ros', 'learn.launch.yaml', 'robot:=3r', '--print')
     assert r.returncode == 0, r.stderr
     labels = [line.split(':')[0] for line in r.stdout.splitlines()]
     assert labels == ['arm-1', 'learner-1', 'babbler-1']
     assert r.stdout.count('-p robot:=3r') == 2          # arm and learner; the babbler has no robot
     assert '-p mode:=direction_sampling' in r.stdout      # the graph babbles without predefined goals
-    r = subprocess.run([LAUNCH_GRAPH, 'arm.yaml', '--print'], env=env, capture_output=True,
+    r = ros2(env, 'launch', 'isl_ros', 'learn', 'namespace:=arm1', '--print')
+    assert r.returncode == 0 and r.stdout.count('-r __ns:=/arm1') == 3, r.stdout + r.stderr
+    r = subprocess.run([LAUNCH_GRAPH, 'arm.launch.yaml', '--print'], env=env, capture_output=True,
                        text=True, timeout=30)
     assert r.returncode == 0 and r.stdout.count('\n') == 1 and '__node:=arm' in r.stdout
+    for name in ('arm', 'learn', 'symmetry_discovery'):
+        doc = yaml.safe_load(open(os.path.join(os.path.dirname(__file__), '..', 'isl_ros', 'launch',
+                                               f'{name}.launch.yaml')))
+        assert list(doc) == ['launch'] and all(len(a) == 1 and set(a) <= {'arg', 'node'} for a in doc['launch'])
 
 
-def _fake_graph(tmp_path, extra_nodes=''):
-    script = tmp_path / 'fake_arm.py'
-    script.write_text(FAKE_ARM)
-    g = tmp_path / 'two.yaml'
+def _script(tmp_path, name, text):
+    """An executable script run by this interpreter (a launch node without pkg: exec is a path)."""
+    path = tmp_path / name
+    path.write_text(f'#!{sys.executable}\n' + text)
+    path.chmod(0o755)
+    return path
+
+
+def _fake_launch(tmp_path, extra_nodes=''):
+    script = _script(tmp_path, 'fake_arm.py', FAKE_ARM)
+    g = tmp_path / 'two.launch.yaml'
     g.write_text(textwrap.dedent(f"""\
-        nodes:
-          - command: [{sys.executable}, {script}]
+        launch:
+        - node:
+            exec: {script}
             name: a
-            parameters: {{rate: 20.0}}
-          - command: [{sys.executable}, {script}]
+            param: [{{name: rate, value: 20.0}}]
+        - node:
+            exec: {script}
             name: b
-            remappings: {{/joint_states: /b/joint_states}}
+            remap: [{{from: /joint_states, to: /b/joint_states}}]
         """) + extra_nodes)
     return g
 
@@ -506,12 +535,12 @@ def _gone(pid):
 
 def test_launch_graph_two_processes_stop_cleanly(tmp_path):
     env = private_env()
-    p = Proc([LAUNCH_GRAPH, str(_fake_graph(tmp_path))], env)
+    p = Proc([LAUNCH_GRAPH, str(_fake_launch(tmp_path))], env)
     try:
-        pids = [int(p.wait_for(r'^\[INFO\] \[a-1\]: process started with pid \[(\d+)\]').group(1)),
-                int(p.wait_for(r'^\[INFO\] \[b-1\]: process started with pid \[(\d+)\]').group(1))]
-        p.wait_for(r'^\[[ab]-1\] fake arm /[ab] ready')
-        p.wait_for(r'^\[[ab]-1\] fake arm /[ab] ready')
+        pids = [int(p.wait_for(r'^\[INFO\] \[fake_arm.py-1\]: process started with pid \[(\d+)\]').group(1)),
+                int(p.wait_for(r'^\[INFO\] \[fake_arm.py-2\]: process started with pid \[(\d+)\]').group(1))]
+        p.wait_for(r'^\[fake_arm.py-[12]\] fake arm /[ab] ready')
+        p.wait_for(r'^\[fake_arm.py-[12]\] fake arm /[ab] ready')
         (_, nodes, _), (_, topics, _) = ros2_parallel(env, ['node', 'list'], ['topic', 'list'])
         assert {'/a', '/b'} <= set(nodes.split()), nodes
         assert '/b/joint_states' in topics.split(), topics
@@ -526,16 +555,16 @@ def test_launch_graph_two_processes_stop_cleanly(tmp_path):
 
 
 def test_launch_graph_node_failure_stops_the_others(tmp_path):
-    crash = (f"  - command: [{sys.executable}, -c, 'import sys, time; time.sleep(1.5); "
-             f"print(\"crashing\"); sys.exit(3)']\n")
+    crash = _script(tmp_path, 'crash.py', 'import sys, time\ntime.sleep(1.5)\nprint("crashing", flush=True)\n'
+                                          'sys.exit(3)\n')
     env = private_env()
-    p = Proc([LAUNCH_GRAPH, str(_fake_graph(tmp_path, crash))], env)
+    p = Proc([LAUNCH_GRAPH, str(_fake_launch(tmp_path, f'- node: {{exec: {crash}}}\n'))], env)
     try:
         rc = p.finish(timeout=30)
         out = p.text()
         assert rc == 3, out
-        assert re.search(r'^\[python\S*-1\] crashing$', out, re.M), out
-        assert re.search(r"^\[ERROR\] \[python\S*-1\]: process has died \[pid \d+, exit code 3,", out, re.M)
+        assert re.search(r'^\[crash.py-1\] crashing$', out, re.M), out
+        assert re.search(r"^\[ERROR\] \[crash.py-1\]: process has died \[pid \d+, exit code 3,", out, re.M)
         assert out.count('process has finished cleanly') == 2, out
     finally:
         p.kill()
@@ -584,21 +613,20 @@ def test_node_main_ends_a_hung_ros_teardown(tmp_path):
 
 
 def test_launch_graph_in_process_sigterm(tmp_path):
-    (tmp_path / 'fake_arm.py').write_text(FAKE_ARM)
-    g = tmp_path / 'inproc.yaml'
+    """Two real arms in namespaces a and b on one executor (launch_graph --in-process), stopped by SIGTERM."""
+    g = tmp_path / 'inproc.launch.yaml'
     g.write_text(textwrap.dedent("""\
-        nodes:
-          - {executable: fake, class: 'fake_arm:FakeArm', name: a, parameters: {rate: 10.0}}
-          - {executable: fake, class: 'fake_arm:FakeArm', name: b,
-             remappings: {/joint_states: /b/joint_states}}
+        launch:
+        - node: {pkg: isl_ros, exec: arm, name: arm, namespace: a, param: [{name: real_time_factor, value: 1.0}]}
+        - node: {pkg: isl_ros, exec: arm, name: arm, namespace: b}
         """))
-    env = private_env(PYTHONPATH=str(tmp_path))
+    env = private_env()
     p = Proc([LAUNCH_GRAPH, str(g), '--in-process'], env)
     try:
-        p.wait_for(r'fake-2: /b \(fake_arm\.FakeArm\) in process')
+        p.wait_for(r'arm-2: /b/arm \(isl_ros\.nodes\.arm\.ArmNode\) in process')
         (_, nodes, _), (_, topics, _) = ros2_parallel(env, ['node', 'list'], ['topic', 'list'])
-        assert {'/a', '/b'} <= set(nodes.split()), nodes
-        assert {'/joint_states', '/b/joint_states'} <= set(topics.split()), topics
+        assert {'/a/arm', '/b/arm'} <= set(nodes.split()), nodes
+        assert {'/a/joint_states', '/b/joint_states', '/a/arm/settle_request'} <= set(topics.split()), topics
         p.p.send_signal(signal.SIGTERM)
         assert p.finish() == 0, p.text()
         assert 'Traceback' not in p.text()

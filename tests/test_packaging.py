@@ -3,7 +3,7 @@
 Checks what ``ros2 run`` and ``ros2 launch`` rely on: colcon identifies the package
 as ament_python (a package.xml catkin_pkg rejects would silently make it plain
 Python), the executables sit in install/isl_ros/lib/isl_ros, package.xml and the
-graphs in share/isl_ros, the ament resource marker exists, the sim symlink is
+launch files in share/isl_ros/launch, the ament resource marker exists, the sim symlink is
 followed (sim package and URDFs installed), and after sourcing
 install/local_setup.bash the ament index and the ``ros2`` shim resolve the
 installed package.
@@ -61,11 +61,11 @@ def test_install_layout(ws):
     share = prefix / 'share' / 'isl_ros'
     assert (share / 'package.xml').is_file()
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'isl_ros').is_file()
-    for graph in ('arm.yaml', 'learn.yaml'):
-        assert (share / 'graphs' / graph).is_file()
+    for name in ('arm', 'learn', 'symmetry_discovery'):
+        assert (share / 'launch' / f'{name}.launch.yaml').is_file()
     site = prefix / 'lib' / PY / 'site-packages' / 'isl_ros'
     for module in ('__init__.py', 'ros/runtime.py', 'wire.py', 'tools/ros2.py', 'tools/launch_graph.py',
-                   'graphs/learn.yaml', 'sim/__init__.py'):
+                   'launch/learn.launch.yaml', 'sim/__init__.py'):
         assert (site / module).is_file(), f'{module} not installed'
     assert not (site / 'sim').is_symlink()      # the ../sim link was followed and copied
 
@@ -94,7 +94,7 @@ python -c "import isl_ros; print(isl_ros.__file__)"
 echo ==
 {BIN}/ros2 pkg executables isl_ros
 echo ==
-{BIN}/ros2 launch isl_ros learn.yaml robot:=3r --print
+{BIN}/ros2 launch isl_ros learn.launch.yaml robot:=3r --print
 """
     r = subprocess.run(['bash', '-c', script], env=_env(), cwd=ws, capture_output=True, text=True,
                        timeout=60)
@@ -117,7 +117,7 @@ def test_sourced_ros2_run_execs_installed_script(ws):
     install = ws / 'install'
     script = f"""
 source {install}/local_setup.bash
-{BIN}/ros2 run isl_ros launch_graph arm.yaml --print
+{BIN}/ros2 run isl_ros launch_graph arm.launch.yaml --print
 {BIN}/ros2 run isl_ros no_such_exe
 """
     r = subprocess.run(['bash', '-c', script], env=_env(), cwd=ws, capture_output=True, text=True,

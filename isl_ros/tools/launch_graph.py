@@ -1,330 +1,58 @@
-"""``launch_graph``: start a graph of nodes from a YAML file, the way ``ros2 launch`` would.
+"""``launch_graph``: run a ROS 2 YAML launch file (the subset of :mod:`isl_ros.tools.launch_file`).
 
-Also reachable as ``ros2 launch isl_ros GRAPH`` and ``ros2 run isl_ros launch_graph GRAPH``.
+Also reachable as ``ros2 launch isl_ros FILE`` and ``ros2 run isl_ros launch_graph FILE``.
 
-    launch_graph learn.yaml robot:=3r              # one process per node (default)
-    launch_graph learn.yaml robot:=3r --in-process # all nodes on one EventsExecutor
-    launch_graph learn.yaml --show-args            # declared arguments and defaults
-    launch_graph learn.yaml --print                # the commands, without running them
+    launch_graph learn.launch.yaml robot:=3r              # one process per node (default)
+    launch_graph learn.launch.yaml robot:=3r --in-process # all nodes on one EventsExecutor
+    launch_graph learn.launch.yaml --show-args            # declared arguments and defaults
+    launch_graph learn.launch.yaml --print                # the commands, without running them
 
-The graph file format is documented in ``msgs_doc/cli.md``.  In process mode each
-node is its own subprocess started as
-``<exe> [arguments] --ros-args -r __node:=NAME [-r __ns:=NS] -p k:=v ... -r from:=to ...``;
-output lines are prefixed ``[<executable>-<n>]``; Ctrl-C/SIGTERM stops every child
-(SIGINT, then SIGTERM after ``--sigterm-timeout`` s, then SIGKILL); if a node exits
-with an error the others are stopped and launch_graph exits non-zero.
-
-In-process mode maps each executable to its node class through the console-script
-entry point ``<exe> = isl_ros.nodes.<x>:main`` and the module attribute
-``NODE_CLASS``; every node is built as ``NODE_CLASS(cli_args=[the same --ros-args])``.
+In process mode each node is its own subprocess started as
+``<exe> --ros-args -r __node:=NAME [-r __ns:=NS] -p k:=v ... -r from:=to ...``; output lines
+are prefixed ``[<exec>-<n>]``; Ctrl-C/SIGTERM stops every child (SIGINT, then SIGTERM after
+``--sigterm-timeout`` s, then SIGKILL); if a node exits with an error the others are stopped
+and launch_graph exits non-zero.  In-process mode builds every node as
+``NODE_CLASS(cli_args=[the same --ros-args])``, the class found through the executable's
+console-script module (:func:`isl_ros.tools.packages.node_class`).
 """
 import argparse
-import importlib
 import os
-import re
 import shlex
 import signal
-import subprocess
 import sys
-import threading
 import time
 
-import yaml
-
-from isl_ros.procutil import die_with_parent
 from isl_ros.ros.params import ParameterError
 from isl_ros.ros.runtime import Runtime, StopSignals
-from isl_ros.tools.packages import CliError, ament_prefix, find_launch_file, resolve_executable
-from isl_ros.tools.packages import node_class as package_node_class
+from isl_ros.tools.launch_file import LaunchError, load
+from isl_ros.tools.packages import CliError, find_launch_file
+from isl_ros.tools.processes import NodeProcess, log_line
 
 DEFAULT_PACKAGE = 'isl_ros'
-_SUBST = re.compile(r'\$\((\w[\w-]*)((?:\s+[^)\s]+)*)\s*\)')
+STOPPED_CODES = (-signal.SIGINT, -signal.SIGTERM, 130, 143)
 
 
-class GraphError(RuntimeError):
-    """Invalid graph file or launch argument (message printed, exit code 1)."""
+def _report_exit(child, stopping):
+    """Log how a child ended; its failure code (or None)."""
+    code = child.returncode()
+    for t in child.threads:
+        t.join(timeout=1.0)
+    if code == 0 or (stopping and code in STOPPED_CODES):
+        log_line('INFO', child.label, f'process has finished cleanly [pid {child.pid}]')
+        return None
+    log_line('ERROR', child.label, f"process has died [pid {child.pid}, exit code {code}, cmd '{child.describe()}']")
+    return None if stopping else (code if code > 0 else 1)
 
 
-# --------------------------------------------------------------------------------------
-# graph file
-# --------------------------------------------------------------------------------------
-
-class NodeSpec:
-    """One node entry of a graph file after substitution."""
-
-    KEYS = {'executable', 'package', 'name', 'namespace', 'parameters', 'remappings',
-            'arguments', 'ros_arguments', 'required', 'command', 'class', 'env', 'if'}
-
-    def __init__(self, entry, index, default_package):
-        unknown = set(entry) - self.KEYS
-        if unknown:
-            raise GraphError(f'node #{index + 1}: unknown key(s) {sorted(unknown)} '
-                             f'(allowed: {sorted(self.KEYS)})')
-        self.executable = entry.get('executable')
-        self.command = entry.get('command')
-        if (self.executable is None) == (self.command is None):
-            raise GraphError(f"node #{index + 1}: give exactly one of 'executable' or 'command'")
-        if self.command is not None:
-            if isinstance(self.command, str):
-                self.command = shlex.split(self.command)
-            self.command = [str(c) for c in self.command]
-        self.package = str(entry.get('package', default_package))
-        self.name = entry.get('name')
-        self.namespace = entry.get('namespace')
-        self.parameters = dict(entry.get('parameters') or {})
-        remaps = entry.get('remappings') or {}
-        if isinstance(remaps, dict):
-            remaps = list(remaps.items())
-        self.remappings = [(str(a), str(b)) for a, b in remaps]
-        self.arguments = [str(a) for a in entry.get('arguments') or []]
-        self.ros_arguments = [str(a) for a in entry.get('ros_arguments') or []]
-        self.required = bool(entry.get('required', False))
-        self.node_class = entry.get('class')
-        self.env = {str(k): str(v) for k, v in (entry.get('env') or {}).items()}
-        # output prefix as ros2 launch: '<executable>-<n>'; a command node uses its name
-        base = self.executable or self.name or os.path.basename(self.command[0])
-        self.label = str(base)
-
-    def ros_args(self):
-        """The ``--ros-args ...`` part of the command line (also the in-process cli_args)."""
-        out = ['--ros-args']
-        if self.name:
-            out += ['-r', f'__node:={self.name}']
-        if self.namespace:
-            out += ['-r', f'__ns:={self.namespace}']
-        for key, value in self.parameters.items():
-            out += ['-p', f'{key}:={param_text(value)}']
-        for src, dst in self.remappings:
-            out += ['-r', f'{src}:={dst}']
-        out += self.ros_arguments
-        return out if len(out) > 1 else []
-
-
-def param_text(value):
-    """A parameter value as rcl parses it from ``-p name:=value`` (YAML, types kept)."""
-    text = yaml.safe_dump(value, default_flow_style=True, width=1 << 30)
-    if text.endswith('\n...\n'):
-        text = text[:-5]
-    return text.strip()
-
-
-class Graph:
-    def __init__(self, path, arguments, nodes):
-        self.path = path
-        self.arguments = arguments   # name -> {'default': ..., 'description': ...}
-        self.nodes = nodes
-
-
-def _declared_arguments(raw):
-    declared = {}
-    for name, spec in (raw or {}).items():
-        if isinstance(spec, dict):
-            unknown = set(spec) - {'default', 'description'}
-            if unknown:
-                raise GraphError(f"argument '{name}': unknown key(s) {sorted(unknown)}")
-            declared[str(name)] = {'default': spec.get('default'),
-                                   'description': spec.get('description', '')}
-        else:
-            declared[str(name)] = {'default': spec, 'description': ''}
-    return declared
-
-
-def _substitute(value, values, path):
-    """Replace $(arg x), $(env X [default]), $(dirname), $(find-pkg-share p) in strings."""
-    if isinstance(value, dict):
-        return {k: _substitute(v, values, path) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_substitute(v, values, path) for v in value]
-    if not isinstance(value, str) or '$(' not in value:
-        return value
-
-    def one(match):
-        kind, rest = match.group(1), match.group(2).split()
-        if kind == 'arg' and len(rest) == 1:
-            if rest[0] not in values:
-                raise GraphError(f"$(arg {rest[0]}): argument '{rest[0]}' is not declared in "
-                                 f"'arguments:' of {path}")
-            if values[rest[0]] is None:
-                raise GraphError(f"argument '{rest[0]}' has no default: pass {rest[0]}:=VALUE")
-            return str(values[rest[0]])
-        if kind == 'env' and len(rest) in (1, 2):
-            if rest[0] in os.environ:
-                return os.environ[rest[0]]
-            if len(rest) == 2:
-                return rest[1]
-            raise GraphError(f"$(env {rest[0]}): environment variable not set and no default")
-        if kind == 'dirname' and not rest:
-            return os.path.dirname(os.path.abspath(path))
-        if kind == 'find-pkg-share' and len(rest) == 1:
-            prefix = ament_prefix(rest[0])
-            if prefix is None:
-                module = importlib.import_module(rest[0])
-                return os.path.dirname(os.path.abspath(module.__file__))
-            return os.path.join(prefix, 'share', rest[0])
-        raise GraphError(f"unknown substitution '{match.group(0)}' (supported: $(arg NAME), "
-                         "$(env NAME [DEFAULT]), $(dirname), $(find-pkg-share PKG))")
-
-    whole = _SUBST.fullmatch(value.strip())
-    result = _SUBST.sub(one, value)
-    if whole is not None:
-        # a value that is exactly one substitution takes the YAML type of its text
-        try:
-            return yaml.safe_load(result) if result != '' else ''
-        except yaml.YAMLError:
-            return result
-    return result
-
-
-def _truthy(value):
-    if isinstance(value, str):
-        return value.strip().lower() not in ('false', '0', 'no', 'off', '')
-    return bool(value)
-
-
-def load_graph(path, overrides=None, nodes=True):
-    """Read a graph file; ``overrides`` is {name: text} from ``name:=value`` arguments."""
-    try:
-        with open(path) as f:
-            doc = yaml.safe_load(f) or {}
-    except OSError as exc:
-        raise GraphError(f'cannot read graph file: {exc}') from None
-    except yaml.YAMLError as exc:
-        raise GraphError(f'{path}: invalid YAML: {exc}') from None
-    if not isinstance(doc, dict) or not isinstance(doc.get('nodes'), list):
-        raise GraphError(f"{path}: expected a mapping with a 'nodes:' list")
-    unknown = set(doc) - {'arguments', 'nodes', 'package', 'description'}
-    if unknown:
-        raise GraphError(f'{path}: unknown top-level key(s) {sorted(unknown)}')
-    declared = _declared_arguments(doc.get('arguments'))
-    values = {k: v['default'] for k, v in declared.items()}
-    for name, text in (overrides or {}).items():
-        if name not in declared:
-            raise GraphError(f"unknown launch argument '{name}' (declared: "
-                             f"{', '.join(sorted(declared)) or 'none'})")
-        values[name] = text
-    package = str(doc.get('package', DEFAULT_PACKAGE))
-    if not nodes:
-        return Graph(path, declared, [])
-    nodes = []
-    for i, entry in enumerate(doc['nodes']):
-        if not isinstance(entry, dict):
-            raise GraphError(f'{path}: node #{i + 1} is not a mapping')
-        entry = _substitute(entry, values, path)
-        if 'if' in entry and not _truthy(entry['if']):
-            continue
-        nodes.append(NodeSpec(entry, i, package))
-    counts = {}
-    for spec in nodes:
-        counts[spec.label] = counts.get(spec.label, 0) + 1
-        spec.label = f'{spec.label}-{counts[spec.label]}'
-    return Graph(path, declared, nodes)
-
-
-def node_command(spec):
-    """argv for a node in its own process."""
-    if spec.command is not None:
-        base = list(spec.command)
-    else:
-        try:
-            base = resolve_executable(spec.package, spec.executable)
-        except CliError as exc:
-            raise GraphError(f'{spec.label}: {exc}') from None
-    return base + spec.arguments + spec.ros_args()
-
-
-def _import(spec, module_name):
-    try:
-        return importlib.import_module(module_name)
-    except ImportError as exc:
-        raise GraphError(f'{spec.label}: cannot import {module_name}: {exc}') from None
-
-
-def node_class(spec):
-    """The rclpy Node subclass for in-process mode (``class:`` or the module's NODE_CLASS)."""
-    if spec.node_class:
-        module_name, _, attr = str(spec.node_class).partition(':')
-        cls = getattr(_import(spec, module_name), attr or 'NODE_CLASS', None)
-        if cls is None:
-            raise GraphError(f"{spec.label}: module {module_name} has no {attr or 'NODE_CLASS'}")
-        return cls
-    if spec.command is not None:
-        raise GraphError(f"{spec.label}: a 'command' node cannot run --in-process "
-                         "(give 'class: module:Class')")
-    try:
-        return package_node_class(spec.package, spec.executable)
-    except CliError as exc:
-        raise GraphError(f'{spec.label}: {exc}') from None
-
-
-# --------------------------------------------------------------------------------------
-# running
-# --------------------------------------------------------------------------------------
-
-def _log(level, who, text, stream=None):
-    stream = stream or sys.stdout
-    with _OUT_LOCK:
-        stream.write(f'[{level}] [{who}]: {text}\n')
-        stream.flush()
-
-
-_OUT_LOCK = threading.Lock()
-
-
-def _pump(pipe, label, stream):
-    """Copy a child's output line by line with a ``[label] `` prefix."""
-    try:
-        for raw in iter(pipe.readline, b''):
-            line = raw.decode(errors='replace').rstrip('\n')
-            with _OUT_LOCK:
-                stream.write(f'[{label}] {line}\n')
-                stream.flush()
-    except (OSError, ValueError):
-        pass
-    finally:
-        try:
-            pipe.close()
-        except OSError:
-            pass
-
-
-class _Child:
-    def __init__(self, spec, cmd):
-        self.spec = spec
-        self.cmd = cmd
-        self.proc = None
-        self.threads = []
-        self.reported = False
-
-    def start(self, env):
-        env = dict(env, **self.spec.env)
-        self.proc = subprocess.Popen(
-            self.cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-            env=env, process_group=0, preexec_fn=die_with_parent)
-        for pipe, stream in ((self.proc.stdout, sys.stdout), (self.proc.stderr, sys.stderr)):
-            t = threading.Thread(target=_pump, args=(pipe, self.spec.label, stream), daemon=True)
-            t.start()
-            self.threads.append(t)
-        _log('INFO', self.spec.label, f'process started with pid [{self.proc.pid}]')
-
-    def signal(self, sig):
-        if self.proc is not None and self.proc.poll() is None:
-            try:
-                os.killpg(self.proc.pid, sig)
-            except ProcessLookupError:
-                pass
-
-
-def run_processes(graph, sigterm_timeout=5.0):
+def run_processes(desc, sigterm_timeout=5.0):
     """Run every node as its own process; return the exit code."""
-    children = [_Child(spec, node_command(spec)) for spec in graph.nodes]
+    children = [NodeProcess(spec.command(), spec.label) for spec in desc.nodes]
     env = dict(os.environ, PYTHONUNBUFFERED='1')
     if sys.stdout.isatty():
         env.setdefault('RCUTILS_COLORIZED_OUTPUT', '1')
     stops = StopSignals().install()
-    seen, stop_now = 0, False       # stop signals handled so far; a node died
-    failure = None
-    stop_stage = 0          # 0 running, 1 SIGINT sent, 2 SIGTERM sent, 3 SIGKILL sent
-    stage_time = 0.0
+    seen, stop_now, failure = 0, False, None
+    stage, stage_time = 0, 0.0          # 0 running, 1 SIGINT sent, 2 SIGTERM sent, 3 SIGKILL sent
     try:
         for child in children:
             if stops.count:
@@ -332,77 +60,55 @@ def run_processes(graph, sigterm_timeout=5.0):
             child.start(env)
         while True:
             for child in children:
-                if child.proc is None or child.reported or child.proc.poll() is None:
+                if child.proc is None or child.reported or child.running():
                     continue
                 child.reported = True
-                code = child.proc.returncode
-                for t in child.threads:
-                    t.join(timeout=1.0)
-                stopping = stop_stage > 0
-                if code == 0 or (stopping and code in (-signal.SIGINT, -signal.SIGTERM, 130, 143)):
-                    _log('INFO', child.spec.label, f'process has finished cleanly [pid {child.proc.pid}]')
-                else:
-                    _log('ERROR', child.spec.label,
-                         f"process has died [pid {child.proc.pid}, exit code {code}, "
-                         f"cmd '{shlex.join(child.cmd)}']")
-                    if not stopping and failure is None:
-                        failure = code if code > 0 else 1
-                if stop_stage == 0 and (failure is not None or child.spec.required):
-                    why = ('a node died' if failure is not None
-                           else f'required node {child.spec.label} exited')
-                    _log('INFO', 'launch', f'{why}: stopping the other nodes')
+                code = _report_exit(child, stage > 0)
+                if code is not None and stage == 0 and failure is None:
+                    failure = code
+                    log_line('INFO', 'launch', 'a node died: stopping the other nodes')
                     stop_now = True
-            running = [c for c in children if c.proc is not None and c.proc.poll() is None]
+            running = [c for c in children if c.running()]
             if not running and all(c.reported or c.proc is None for c in children):
                 break
             now = time.monotonic()
-            escalate = False
-            if stops.count > seen or stop_now:
-                seen, stop_now = stops.count, False
-                escalate = True       # first request: SIGINT; a repeated Ctrl-C escalates
-            elif stop_stage in (1, 2) and now - stage_time > sigterm_timeout:
-                escalate = True
-            if escalate and stop_stage < 3:
-                stop_stage += 1
-                stage_time = now
-                sig = {1: signal.SIGINT, 2: signal.SIGTERM, 3: signal.SIGKILL}[stop_stage]
-                if stop_stage == 1:
-                    _log('INFO', 'launch', 'stopping all nodes (SIGINT)')
-                else:
-                    _log('WARNING', 'launch', f'escalating to {signal.Signals(sig).name}')
+            escalate = stops.count > seen or stop_now or (stage in (1, 2) and now - stage_time > sigterm_timeout)
+            seen, stop_now = stops.count, False
+            if escalate and stage < 3:           # first request: SIGINT; a repeated Ctrl-C escalates
+                stage, stage_time = stage + 1, now
+                sig = {1: signal.SIGINT, 2: signal.SIGTERM, 3: signal.SIGKILL}[stage]
+                log_line('INFO' if stage == 1 else 'WARNING', 'launch', 'stopping all nodes (SIGINT)' if stage == 1
+                         else f'escalating to {signal.Signals(sig).name}')
                 for c in running:
                     c.signal(sig)
             time.sleep(0.02)
     finally:
         for c in children:         # never leave a child behind, whatever happened above
-            if c.proc is not None and c.proc.poll() is None:
+            if c.running():
                 c.signal(signal.SIGKILL)
                 c.proc.wait()
         stops.restore()
     if failure is not None:
         return failure
-    return 1 if stop_stage == 3 else 0
+    return 1 if stage == 3 else 0
 
 
-def run_in_process(graph):
+def run_in_process(desc):
     """Run every node in this process on one EventsExecutor (isl_ros.ros.runtime); return the exit code."""
-    classes = [(spec, node_class(spec)) for spec in graph.nodes]
-    for spec, _ in classes:
-        if spec.arguments:
-            _log('WARNING', spec.label, f'--in-process ignores arguments {spec.arguments}')
+    classes = [(spec, spec.node_class()) for spec in desc.nodes]
     rt = Runtime(own_context=False, name='launch')
     try:
         for spec, cls in classes:
             node = rt.add(cls(cli_args=spec.ros_args()))
-            _log('INFO', 'launch', f'{spec.label}: {node.get_fully_qualified_name()} '
-                                   f'({cls.__module__}.{cls.__name__}) in process')
+            log_line('INFO', 'launch', f'{spec.label}: {node.get_fully_qualified_name()} '
+                                       f'({cls.__module__}.{cls.__name__}) in process')
         rt.spin_until_stopped()
-        _log('INFO', 'launch', 'stopping all nodes')
+        log_line('INFO', 'launch', 'stopping all nodes')
     except ParameterError as exc:
-        _log('ERROR', 'launch', str(exc), sys.stderr)
+        log_line('ERROR', 'launch', str(exc), sys.stderr)
         rt.code = 2
     except KeyboardInterrupt:
-        _log('INFO', 'launch', 'stopping all nodes')
+        log_line('INFO', 'launch', 'stopping all nodes')
     except Exception:
         import traceback
         traceback.print_exc()
@@ -412,28 +118,21 @@ def run_in_process(graph):
     return rt.code
 
 
-# --------------------------------------------------------------------------------------
-# command line
-# --------------------------------------------------------------------------------------
-
-def show_args(graph):
-    if not graph.arguments:
+def show_args(desc):
+    if not desc.args:
         print('No arguments.')
         return
     print("Arguments (pass arguments as '<name>:=<value>'):")
-    for name, spec in graph.arguments.items():
+    for name, arg in desc.args.items():
         print(f"\n    '{name}':")
-        print(f"        {spec['description'] or 'no description given'}")
-        if spec['default'] is None:
-            print('        (required)')
-        else:
-            print(f"        (default: '{spec['default']}')")
+        print(f'        {arg.description or "no description given"}')
+        print('        (required)' if arg.default is None else f"        (default: '{arg.default}')")
 
 
-def resolve_graph_path(words):
-    """(path, remaining words) from ``GRAPH`` or ``PACKAGE GRAPH``."""
+def resolve_path(words):
+    """(path, remaining words) from ``FILE`` or ``PACKAGE FILE``."""
     if not words:
-        raise GraphError('no graph file given')
+        raise LaunchError('no launch file given')
     first = words[0]
     try:
         if os.path.isfile(first):
@@ -445,16 +144,26 @@ def resolve_graph_path(words):
                 pass
         return find_launch_file(DEFAULT_PACKAGE, first), words[1:]
     except CliError as exc:
-        raise GraphError(str(exc)) from None
+        raise LaunchError(str(exc)) from None
+
+
+def parse_overrides(words):
+    """``name:=value`` words -> {name: value}."""
+    out = {}
+    for word in words:
+        if ':=' not in word:
+            raise LaunchError(f"unexpected argument '{word}' (launch arguments are name:=value)")
+        name, _, value = word.partition(':=')
+        out[name] = value
+    return out
 
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = argparse.ArgumentParser(
-        prog='launch_graph',
-        description='Start a graph of ROS 2 nodes from a graph YAML file (see msgs_doc/cli.md).')
-    parser.add_argument('graph', nargs='+', metavar='[PACKAGE] GRAPH [name:=value ...]',
-                        help='graph file path, or name in PACKAGE (default isl_ros) share/graphs; '
+    parser = argparse.ArgumentParser(prog='launch_graph',
+                                     description='Run a ROS 2 YAML launch file (the subset in msgs_doc/cli.md).')
+    parser.add_argument('file', nargs='+', metavar='[PACKAGE] FILE [name:=value ...]',
+                        help='launch file path, or name in PACKAGE (default isl_ros) share/launch; '
                              'then launch arguments name:=value')
     parser.add_argument('--in-process', action='store_true',
                         help='all nodes in this process on one EventsExecutor (needs NODE_CLASS)')
@@ -465,33 +174,24 @@ def main(argv=None):
                         help='seconds after SIGINT before SIGTERM, and then SIGKILL (default 5)')
     args = parser.parse_args(argv)
     try:
-        path, rest = resolve_graph_path(args.graph)
-        overrides = {}
-        for word in rest:
-            if ':=' not in word:
-                raise GraphError(f"unexpected argument '{word}' (launch arguments are name:=value)")
-            name, _, value = word.partition(':=')
-            overrides[name] = value
-        graph = load_graph(path, overrides, nodes=not args.show_args)
+        path, rest = resolve_path(args.file)
+        desc = load(path, parse_overrides(rest), nodes=not args.show_args)
         if args.show_args:
-            show_args(graph)
+            show_args(desc)
             return 0
         if args.print_only:
-            for spec in graph.nodes:
+            for spec in desc.nodes:
                 if args.in_process:
-                    cls = node_class(spec)
-                    print(f'{spec.label}: {cls.__module__}.{cls.__name__}'
-                          f'(cli_args={spec.ros_args()!r})')
+                    cls = spec.node_class()
+                    print(f'{spec.label}: {cls.__module__}.{cls.__name__}(cli_args={spec.ros_args()!r})')
                 else:
-                    print(f'{spec.label}: {shlex.join(node_command(spec))}')
+                    print(f'{spec.label}: {shlex.join(spec.command())}')
             return 0
-        if not graph.nodes:
-            _log('INFO', 'launch', 'the graph has no nodes to start')
+        if not desc.nodes:
+            log_line('INFO', 'launch', 'the launch file has no nodes to start')
             return 0
-        if args.in_process:
-            return run_in_process(graph)
-        return run_processes(graph, args.sigterm_timeout)
-    except GraphError as exc:
+        return run_in_process(desc) if args.in_process else run_processes(desc, args.sigterm_timeout)
+    except LaunchError as exc:
         print(f'launch_graph: error: {exc}', file=sys.stderr)
         return 1
 

@@ -128,10 +128,10 @@ def launch_dirs(package):
     prefix = ament_prefix(package)
     if prefix is not None:
         share = os.path.join(prefix, 'share', package)
-        dirs += [os.path.join(share, 'launch'), os.path.join(share, 'graphs'), share]
+        dirs += [os.path.join(share, 'launch'), share]
     try:
         module = importlib.import_module(package)
-        dirs += [os.path.join(base, d) for base in getattr(module, '__path__', []) for d in ('launch', 'graphs')]
+        dirs += [os.path.join(base, 'launch') for base in getattr(module, '__path__', [])]
     except ImportError:
         pass
     return dirs

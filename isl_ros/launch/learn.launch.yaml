@@ -1,0 +1,40 @@
+# The learning graph: arm + learner + babbler (what `ros2 run isl_ros learn` starts, with its
+# per-run parameters added: goals, joint names, tau_home, the model file, ...).
+#   ros2 launch isl_ros learn.launch.yaml robot:=3r
+#   launch_graph learn.launch.yaml robot:=3r --in-process
+# The subset of the ROS 2 YAML launch format that isl_ros runs: msgs_doc/cli.md.
+launch:
+- arg: {name: robot, default: 2r, description: 'robot model: 2r, 3r or 4r, passed to the arm and the learner'}
+- arg: {name: real_time_factor, default: '1.0', description: simulation speed relative to wall time (0.0 = as fast as possible)}
+- arg: {name: learner, default: llm, description: regressor of the learner node (llm or trig)}
+- arg: {name: mode, default: direction_sampling, description: 'babbling scheme: direction_sampling (no goals needed) or goal_babbling'}
+- arg: {name: seed, default: '0', description: random seed of the babbler}
+- arg: {name: max_samples, default: '0', description: samples the babbler sends before it stops (0 = never)}
+- arg: {name: namespace, default: '', description: namespace of the whole graph (empty = the root namespace)}
+- node:
+    pkg: isl_ros
+    exec: arm
+    name: arm
+    namespace: $(var namespace)
+    param:
+    - {name: robot, value: $(var robot)}
+    - {name: real_time_factor, value: $(var real_time_factor)}
+- node:
+    pkg: isl_ros
+    exec: learner
+    name: learner
+    namespace: $(var namespace)
+    param:
+    - {name: robot, value: $(var robot)}
+    - {name: learner, value: $(var learner)}
+# Direction Sampling needs no predefined goals; for Goal Babbling on the paper's Table 1
+# targets use `ros2 run isl_ros learn` (it computes the goals and adds them as a parameter).
+- node:
+    pkg: isl_ros
+    exec: babbler
+    name: babbler
+    namespace: $(var namespace)
+    param:
+    - {name: mode, value: $(var mode)}
+    - {name: seed, value: $(var seed)}
+    - {name: max_samples, value: $(var max_samples)}
