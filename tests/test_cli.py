@@ -6,7 +6,6 @@
   and ``ros2 node list`` run as subprocesses of the shim;
 * ``ros2 run`` errors and exec, graph files, ``launch_graph`` process handling.
 """
-import importlib.util
 import os
 import queue
 import re
@@ -26,8 +25,6 @@ from isl_ros.tools.msg_yaml import message_to_yaml
 BIN = os.path.dirname(sys.executable)
 ROS2 = os.path.join(BIN, 'ros2')
 LAUNCH_GRAPH = os.path.join(BIN, 'launch_graph')
-HAVE_ARM = importlib.util.find_spec('isl_ros.nodes.arm') is not None and os.path.exists(
-    os.path.join(BIN, 'arm'))
 
 # --------------------------------------------------------------------------------------
 # message -> YAML (pure)
@@ -276,24 +273,25 @@ def publisher(tmp_path_factory):
         _stop(proc)
 
 
-@pytest.mark.skipif(not HAVE_ARM, reason='isl_ros.nodes.arm not written yet')
-def test_real_arm_echo_once():
-    """The real arm (console script ``arm``) read through the shim."""
+def test_real_arm_topic_list_right_after_start_and_echo_once():
+    """The real arm (console script ``arm``) read through the shim.  A ``topic list`` started the moment
+    the arm says it is up lists every topic it has (the shim waits until the graph stops changing, as
+    ros2cli's daemon would know it): once it missed effort_controller/commands."""
     env = private_env()
     proc = Proc([os.path.join(BIN, 'arm'), '--ros-args', '-p', 'real_time_factor:=0.0'], env)
     try:
-        r = ros2(env, 'topic', 'echo', '--once', '--spin-time', '15', '/joint_states', timeout=25)
-        assert r.returncode == 0, r.stderr
-        assert r.stdout.startswith('header:\n  stamp:\n    sec: ') and r.stdout.endswith('\n---\n')
-        msg = yaml.safe_load(r.stdout[:-len('---\n')])
+        proc.wait_for(r'arm 2r: 2 joints', timeout=30)
+        (rc_l, listed, err_l), (rc_e, shown, err_e) = ros2_parallel(
+            env, ['topic', 'list'], ['topic', 'echo', '--once', '--spin-time', '15', '/joint_states'], timeout=40)
+        assert rc_l == 0, err_l
+        for t in ('/joint_states', '/clock', '/diagnostics', '/robot_description', '/effort_controller/commands',
+                  '/arm/settle_request', '/arm/settled'):
+            assert t in listed.split(), listed
+        assert rc_e == 0, err_e
+        assert shown.startswith('header:\n  stamp:\n    sec: ') and shown.endswith('\n---\n')
+        msg = yaml.safe_load(shown[:-len('---\n')])
         assert list(msg) == ['header', 'name', 'position', 'velocity', 'effort']
         assert len(msg['name']) == len(msg['position']) > 0
-    except subprocess.TimeoutExpired:
-        _stop(proc)
-        while not proc.q.empty():
-            proc.lines.append(proc.q.get() or '')
-        pytest.fail('no /joint_states message from the arm within 25 s; arm output:\n'
-                    + ''.join(proc.lines))
     finally:
         _stop(proc)
 

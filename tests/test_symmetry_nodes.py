@@ -232,8 +232,10 @@ def test_discovery_with_profiles_that_always_hit_limits_reports_and_publishes_no
     assert sd.counts['joint_limit'] > 0
 
 
-def test_learn_symmetries_in_process_smoke(tmp_path):
+def test_learn_symmetries_in_process_smoke(tmp_path, monkeypatch):
     import json
+    from conftest import fresh_domain_id
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(fresh_domain_id()))      # learn uses the environment's domain
     from isl_ros.tools import learn
     out = tmp_path / 'run'
     learn.main(['--robot', '2r', '--symmetries', '--in-process', '--max-samples', '40', '--mode',
@@ -244,8 +246,10 @@ def test_learn_symmetries_in_process_smoke(tmp_path):
     assert int(m['run']['learner_status']['augmented_samples']) > 0
 
 
-def test_learn_symmetries_feedback_discovery_in_process(tmp_path):
+def test_learn_symmetries_feedback_discovery_in_process(tmp_path, monkeypatch):
     import json
+    from conftest import fresh_domain_id
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(fresh_domain_id()))      # learn uses the environment's domain
     from isl_ros.tools import learn
     out = tmp_path / 'run'
     learn.main(['--robot', '2r', '--symmetries', '--discovery', 'feedback', '--in-process', '--max-samples', '40',

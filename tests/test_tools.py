@@ -6,12 +6,20 @@ import sys
 
 import numpy as np
 import pytest
+import yaml
+
+from conftest import fresh_domain_id
 
 REQUIRED = ('task_rmse_m', 'torque_rmse_nm', 'samples', 'test_task_rmse_m', 'torque_rmse_full_range_nm')
 
 
+def _env(**extra):
+    """learn uses the environment's ROS_DOMAIN_ID, as every ROS tool: each test run gets its own."""
+    return dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', **extra)
+
+
 def _run(args, **kw):
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = _env()
     return subprocess.run([sys.executable, '-m'] + args, capture_output=True, text=True, env=env,
                           timeout=240, **kw)
 
@@ -124,31 +132,45 @@ def test_learn_discovery_feedback_configures_the_discovery_node():
 
 
 @pytest.mark.parametrize('way', [['--in-process'], []], ids=['in-process', 'processes'])
-def test_learn_ctrl_c_reports_the_model_so_far(tmp_path, way):
-    """Ctrl-C while babbling: babbling stops, the model so far is evaluated and reported, exit code 130."""
+def test_learn_is_visible_to_other_ros_tools_and_ctrl_c_reports_the_model_so_far(tmp_path, way):
+    """learn runs on the environment's domain: another process's `ros2 topic echo /learned_torque --once`
+    receives the live estimate (checked with the graph in learn's process).  Then Ctrl-C while babbling:
+    babbling stops, the model so far is evaluated and reported, exit code 130."""
     import re
     import signal
     import time
     out = tmp_path / 'run'
-    env = dict(os.environ, PYTHONUNBUFFERED='1', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = _env(PYTHONUNBUFFERED='1')
     p = subprocess.Popen([sys.executable, '-m', 'isl_ros.tools.learn', '--robot', '2r', '--learner', 'trig',
                           '--max-samples', '1000000', '--sst-samples', '30', '--out', str(out)] + way,
                          env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         lines, end = [], time.monotonic() + 120
+        echo, look = None, way == ['--in-process']
         while time.monotonic() < end:
             line = p.stdout.readline()
             lines.append(line)
+            if look and echo is None and '[learn' in line:     # the graph is up: a second terminal looks
+                echo = subprocess.Popen([os.path.join(os.path.dirname(sys.executable), 'ros2'), 'topic', 'echo',
+                                         '/learned_torque', '--once', '--spin-time', '20'],
+                                        env=dict(env, ISL_ROS2_SHIM='1'), stdout=subprocess.PIPE,
+                                        stderr=subprocess.PIPE, text=True)
             m = re.search(r'babble\s+samples\s+(\d+)/', line)
             if m and int(m.group(1)) >= 100:
                 break
         else:
             pytest.fail(''.join(lines[-20:]))
+        shown, err = echo.communicate(timeout=40) if look else ('', '')
         p.send_signal(signal.SIGINT)
         rest, _ = p.communicate(timeout=90)
     finally:
-        if p.poll() is None:
-            p.kill()
+        for proc in (p, echo):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+    if look:
+        assert echo.returncode == 0, err
+        msg = yaml.safe_load(shown[:-len('---\n')])
+        assert msg['name'] == ['joint1', 'joint2'] and len(msg['effort']) == 2, shown
     text = ''.join(lines) + rest
     assert p.returncode == 130, text[-3000:]
     assert re.search(r'\[learn\] interrupted after \d+ samples', text), text[-3000:]
@@ -158,6 +180,12 @@ def test_learn_ctrl_c_reports_the_model_so_far(tmp_path, way):
     assert 100 <= m['samples'] < 1000000
     assert m['task_rmse_m'] < 1e-4, 'trig after 100+ samples'
     assert (out / 'model.npz').exists() and (out / 'table.md').exists()
+
+
+def test_learn_private_domain_is_opt_in():
+    from isl_ros.tools import learn
+    assert not learn.parse_args(['--out', 'x']).private_domain
+    assert learn.parse_args(['--out', 'x', '--private-domain']).private_domain
 
 
 def test_ds_row_counts_every_stable_target_failures_included():

@@ -36,6 +36,8 @@ DEFAULT_TRUNCATE_LENGTH = 128
 # can take up to ~3 s to appear: lists spin that long, topic look-ups stop when found.
 DEFAULT_SPIN_TIME = 3.5          # seconds: `topic list`, `node list`, `topic info`
 DEFAULT_TOPIC_WAIT = 5.0         # seconds: longest wait for the topic of `echo`
+QUIET_TIME = 1.0                 # seconds without a change in the graph before a list is printed
+LONGEST_EXTRA = 5.0              # seconds at most beyond --spin-time while the graph keeps changing
 DEFAULT_HZ_WINDOW = 10000
 SHIM_NODE_PREFIX = '_ros2cli_shim_'
 
@@ -189,9 +191,30 @@ class GraphNode:
                 return value
             self.spin_once(0.05)
 
-    def discover(self, spin_time):
-        """Spin ``spin_time`` seconds so that DDS discovery fills the graph."""
-        self.spin_for(spin_time)
+    def discover(self, spin_time, quiet=QUIET_TIME, longest=LONGEST_EXTRA):
+        """Spin ``spin_time`` seconds so that DDS discovery fills the graph, and on until it has not
+        changed for ``quiet`` seconds (at most ``longest`` more): what ros2cli's daemon would know.
+
+        A node that has just started announces its participant first and its publishers and
+        subscriptions one by one, so a snapshot taken meanwhile misses some of its topics.
+        """
+        start = time.monotonic()
+        last, changed = None, start
+        while True:
+            now = time.monotonic()
+            sig = self.signature()
+            if sig != last:
+                last, changed = sig, now
+            if (now - start >= spin_time and now - changed >= quiet) or now - start >= spin_time + longest:
+                return
+            self.spin_once(0.05)
+
+    def signature(self):
+        """What the graph shows: every topic with its types and endpoint counts, every node."""
+        n = self.node
+        topics = tuple((name, tuple(types), n.count_publishers(name), n.count_subscribers(name))
+                       for name, types in sorted(n.get_topic_names_and_types()))
+        return topics, tuple(sorted(n.get_node_names_and_namespaces()))
 
     def topic_types(self, topic):
         for name, types in self.node.get_topic_names_and_types():
