@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from isl_ros.symmetry import _key, angle_dist, sign_patterns, wrap_angle
+from isl_ros.symmetry.angles import angle_dist, sign_key, sign_patterns, wrap_angle
 
 
 @dataclass(eq=False)
@@ -70,7 +70,7 @@ class LevelSetSearch:
             raise ValueError('no target torques')
         if n_starts < 1 or max_iter < 1 or tol <= 0 or fd_step <= 0 or max_step <= 0:
             raise ValueError('n_starts, max_iter, tol, fd_step, max_step must be positive')
-        self.upsilons = [_key(u) for u in (sign_patterns(self.n) if upsilons is None else upsilons)]
+        self.upsilons = [sign_key(u) for u in (sign_patterns(self.n) if upsilons is None else upsilons)]
         self.n_starts, self.tol, self.fd_step = int(n_starts), float(tol), float(fd_step)
         self.max_step, self.max_iter, self.dedup_tol = float(max_step), int(max_iter), float(dedup_tol)
         self.lo, self.hi = self.lower + margin, self.upper - margin

@@ -25,7 +25,7 @@ def _rel(paths):
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=[PACKAGE] + [f'{PACKAGE}.{sub}' for sub in ('nodes', 'tools', 'learners', 'ros', 'sim')],
+    packages=[PACKAGE] + [f'{PACKAGE}.{sub}' for sub in ('nodes', 'tools', 'learners', 'ros', 'sim', 'symmetry')],
     package_dir={PACKAGE: '.'},
     package_data={PACKAGE + '.sim': ['urdf/*.urdf', 'README.md'],
                   PACKAGE: ['launch/*.launch.yaml']},

@@ -261,7 +261,8 @@ def test_ds_drives_toy_loop():
 
 def test_ds_region_keeps_targets_in_the_bcts_and_projects_into_it():
     from isl_ros import symmetry as sym
-    bcts = sym.BCTS(sym.analytic_primary_relations_2r(False), reference=(-np.pi / 2, -np.pi / 4))
+    from isl_ros.symmetry import analytic
+    bcts = sym.BCTS(analytic.primary_relations_2r(False), reference=(-np.pi / 2, -np.pi / 4))
     start = np.array([2.0, 1.0])                  # outside the BCTS
     assert not bcts.contains(start[None])[0]
     ds = DirectionSampling(start, [0.0, 0.0], [-np.pi] * 2, [np.pi] * 2, epsilon=0.1, p_home=0.0, rng=3,

@@ -6,7 +6,7 @@ import pytest
 
 from isl_ros.lattice import (korobov_generator, korobov_vector, lattice_in_box, lattice_in_region,
                              p2_merit, rank1_lattice)
-from isl_ros.symmetry import bcts_2r
+from isl_ros.symmetry.analytic import bcts_2r
 
 
 def test_rank1_lattice_count_and_range():

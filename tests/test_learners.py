@@ -5,6 +5,7 @@ import pytest
 from isl_ros.learners import LocalLinearMap, TrigRLS, load_learner, make_learner
 from isl_ros.learners.trig import full_basis, relation_subspaces, trig_features
 from isl_ros import symmetry as sym
+from isl_ros.symmetry import analytic
 
 g, m1, m2, l1, c1, c2 = 9.81, 1.0, 0.8, 0.5, 0.25, 0.2
 
@@ -219,7 +220,7 @@ def test_trig_forgetting_tracks_a_change():
 
 def test_relation_subspaces_shrink_the_2r_basis_and_contain_its_gravity():
     """The 8 analytic 2R relations leave 2 of 9 coefficients per joint; G itself satisfies them."""
-    B = relation_subspaces(full_basis(2), sym.analytic_primary_relations_2r(False), 2)
+    B = relation_subspaces(full_basis(2), analytic.primary_relations_2r(False), 2)
     assert [b.shape[0] for b in B] == [2, 2]
     for b in B:
         np.testing.assert_allclose(b @ b.T, np.eye(len(b)), atol=1e-12)
@@ -234,7 +235,7 @@ def test_relation_subspaces_shrink_the_2r_basis_and_contain_its_gravity():
 
 
 def test_restricted_trig_is_exact_from_fewer_samples():
-    B = relation_subspaces(full_basis(2), sym.analytic_primary_relations_2r(False), 2)
+    B = relation_subspaces(full_basis(2), analytic.primary_relations_2r(False), 2)
     rng = np.random.default_rng(1)
     X, Xt = rng.uniform(-np.pi, np.pi, (2, 2)), rng.uniform(-np.pi, np.pi, (500, 2))
     full = TrigRLS(2, prior=1e-20).partial_fit(X, G2R(X))
@@ -250,7 +251,7 @@ def test_restrict_after_learning_keeps_the_samples_and_flags_wrong_relations():
     rng = np.random.default_rng(2)
     X = rng.uniform(-np.pi, np.pi, (12, 2))
     Y = G2R(X) + 0.01 * rng.normal(size=(12, 2))
-    B = relation_subspaces(full_basis(2), sym.analytic_primary_relations_2r(False), 2)
+    B = relation_subspaces(full_basis(2), analytic.primary_relations_2r(False), 2)
     late = TrigRLS(2).partial_fit(X, Y)
     info = late.restrict(B)
     assert [i['k'] for i in info] == [2, 2]
@@ -277,7 +278,7 @@ def test_restrict_after_learning_keeps_the_samples_and_flags_wrong_relations():
 
 
 def test_restricted_trig_save_load_round_trip(tmp_path):
-    B = relation_subspaces(full_basis(2), sym.analytic_primary_relations_2r(False), 2)
+    B = relation_subspaces(full_basis(2), analytic.primary_relations_2r(False), 2)
     X = np.random.default_rng(3).uniform(-np.pi, np.pi, (3, 2))
     model = TrigRLS(2, tau_home=[0.5, -0.5])
     model.restrict(B)

@@ -6,13 +6,12 @@ import pytest
 from scipy.optimize import minimize
 
 from isl_ros import symmetry as sym
+from isl_ros.symmetry import analytic
 from isl_ros.symmetry import (
-    BCTS, DiscoveryAction, PrimaryRelation, SymmetryDiscovery, analytic_level_set_2r,
-    analytic_primary_relations_2r, analytic_primary_relations_3r,
-    analytic_primary_relations_3r_hanging, angle_dist, augment, gravity_3r_hanging,
-    bcts_2r, close_group, generate_torque_profile, gravity_2r, gravity_3r,
-    learn_primary_relations, potential_2r, resolve_contradictions, sign_patterns,
-    snap_relation, torque_profile, uniform_box_p_tau, wrap_angle)
+    BCTS, DiscoveryAction, PrimaryRelation, RelationSearch, SymmetryDiscovery, angle_dist, augment, close_group,
+    generate_torque_profile, learn_primary_relations, resolve_contradictions, sign_patterns, snap_relation,
+    torque_profile, uniform_box_p_tau, wrap_angle)
+from isl_ros.symmetry.analytic import bcts_2r, gravity_2r, gravity_3r, gravity_3r_hanging, potential_2r
 
 A2, B2 = 1.0, 0.5
 PI = math.pi
@@ -37,7 +36,7 @@ def synthetic_level_sets(n_tau, rng, noise=0.0, patterns=None):
         tau = gravity_2r(rng.uniform(-PI, PI, 2), A2, B2)
         ls = {}
         for u in patterns:
-            L = analytic_level_set_2r(u * tau, A2, B2)
+            L = analytic.level_set_2r(u * tau, A2, B2)
             if len(L):
                 ls[tuple(u)] = wrap_angle(L + noise * rng.standard_normal(L.shape))
         sets.append(ls)
@@ -86,17 +85,17 @@ def test_torque_profile_endpoints_and_zero_end_derivatives():
 def test_analytic_primary_relations_hold_numerically():
     rng = np.random.default_rng(1)
     Q = rng.uniform(-PI, PI, (200, 2))
-    rels = analytic_primary_relations_2r()
+    rels = analytic.primary_relations_2r()
     assert len(rels) == 8 and rels[0].is_identity()
     for r in rels:
         np.testing.assert_allclose(gravity_2r(r.apply(Q)), np.array(r.upsilon) * gravity_2r(Q), atol=1e-12)
     assert len({(tuple(r.A.ravel()), tuple(r.d)) for r in rels}) == 8
     Q3 = rng.uniform(-PI, PI, (200, 3))
-    rels3 = analytic_primary_relations_3r()
+    rels3 = analytic.primary_relations_3r()
     assert len(rels3) == 16
     for r in rels3:
         np.testing.assert_allclose(gravity_3r(r.apply(Q3)), np.array(r.upsilon) * gravity_3r(Q3), atol=1e-12)
-    rels3h = analytic_primary_relations_3r_hanging()
+    rels3h = analytic.primary_relations_3r_hanging()
     assert len(rels3h) == 16 and rels3h[0].is_identity()
     for r in rels3h:
         np.testing.assert_allclose(gravity_3r_hanging(r.apply(Q3)),
@@ -109,18 +108,18 @@ def test_analytic_primary_relations_hold_numerically():
     fd = [(V(q + h * e) - V(q - h * e)) / (2 * h) for e in np.eye(3)]
     np.testing.assert_allclose(gravity_3r_hanging(q), fd, atol=1e-6)
     # the relations form a group: closure adds nothing
-    assert len(close_group(analytic_primary_relations_3r_hanging(False))) == 16
-    assert len(close_group(analytic_primary_relations_2r(False))) == 8
-    assert len(close_group(analytic_primary_relations_3r(False))) == 16
+    assert len(close_group(analytic.primary_relations_3r_hanging(False))) == 16
+    assert len(close_group(analytic.primary_relations_2r(False))) == 8
+    assert len(close_group(analytic.primary_relations_3r(False))) == 16
     # level sets: 4 points with G = tau
     tau = gravity_2r([0.4, -1.1])
-    L = analytic_level_set_2r(tau)
+    L = analytic.level_set_2r(tau)
     assert L.shape == (4, 2)
     np.testing.assert_allclose(gravity_2r(L), np.tile(tau, (4, 1)), atol=1e-12)
 
 
 def test_close_group_from_generators():
-    rels = analytic_primary_relations_2r()
+    rels = analytic.primary_relations_2r()
     gens = [rels[1], rels[2], rels[4]]          # (-q1, 2q1+q2), (q1, -2q1-q2), (q1+pi, q2)
     G = close_group(gens)
     assert len(G) == 8
@@ -213,10 +212,10 @@ def test_discovery_dedups_and_wraps():
 def test_learn_relations_recovers_analytic_set_exactly():
     rng = np.random.default_rng(4)
     sets = synthetic_level_sets(30, rng)               # includes the secondary patterns (+,-), (-,+)
-    res = learn_primary_relations(sets, snap_tol=0.05, rng=np.random.default_rng(0))
-    analytic = analytic_primary_relations_2r(include_identity=False)
+    res = learn_primary_relations(sets, RelationSearch(snap_tol=0.05), rng=np.random.default_rng(0))
+    expected = analytic.primary_relations_2r(include_identity=False)
     assert len(res.relations) == 7, [r.to_dict() for r in res.relations]
-    for a in analytic:
+    for a in expected:
         assert contains_map(res.relations, a)
     for r in res.relations:
         assert r.exact and r.rms < 1e-6 and r.support == 30
@@ -228,8 +227,8 @@ def test_learn_relations_recovers_analytic_set_exactly():
 def test_learn_relations_noisy_data():
     rng = np.random.default_rng(5)
     sets = synthetic_level_sets(30, rng, noise=0.005, patterns=sign_patterns(2)[[0, 3]])
-    res = learn_primary_relations(sets, inlier_tol=0.08, snap_tol=0.1, rng=np.random.default_rng(1))
-    found = [a for a in analytic_primary_relations_2r(False) if contains_map(res.relations, a)]
+    res = learn_primary_relations(sets, RelationSearch(inlier_tol=0.08, snap_tol=0.1), rng=np.random.default_rng(1))
+    found = [a for a in analytic.primary_relations_2r(False) if contains_map(res.relations, a)]
     assert len(found) >= 6
     for r in res.raw:
         assert 0 < r.rms < 0.02
@@ -270,13 +269,13 @@ def test_contradicting_relations_keep_better_supported():
     assert len(rejected) == 1 and rejected[0][0] is bad and 'contradicts' in rejected[0][1]
     # mixed data: half the tau* follow one map, half another (same Upsilon): both reported, no crash
     rng = np.random.default_rng(7)
-    r8, r5 = analytic_primary_relations_2r()[7], analytic_primary_relations_2r()[4]
+    r8, r5 = analytic.primary_relations_2r()[7], analytic.primary_relations_2r()[4]
     sets = []
     for t in range(24):
         q = rng.uniform(-PI, PI, 2)
         partner = (r8 if t < 16 else r5).apply(q)
         sets.append({(1, 1): q[None], (-1, -1): partner[None]})
-    res = learn_primary_relations(sets, snap_tol=0.05, min_coverage=0.2)
+    res = learn_primary_relations(sets, RelationSearch(snap_tol=0.05, min_coverage=0.2))
     assert res.relations and res.relations[0].same_map(r8)   # better supported first
     assert res.relations[0].support > res.relations[-1].support or len(res.relations) == 1
 
@@ -288,16 +287,16 @@ def test_relations_from_discovered_level_sets_partial_discovery():
     sd = SymmetryDiscovery(taus, n_pr=4, p_n=3, p_tau=uniform_box_p_tau([-1.5, -0.5], [1.5, 0.5]),
                            rng=rng, upsilons=[(1, 1), (-1, -1)])
     run_discovery(sd, np.array([-PI / 2, 0.0]))
-    res = learn_primary_relations(sd.level_sets(), snap_tol=0.05)
-    r8 = analytic_primary_relations_2r()[7]
+    res = learn_primary_relations(sd.level_sets(), RelationSearch(snap_tol=0.05))
+    r8 = analytic.primary_relations_2r()[7]
     assert res.relations and res.relations[0].same_map(r8)
-    assert all(contains_map(analytic_primary_relations_2r(), r) for r in res.relations)
+    assert all(contains_map(analytic.primary_relations_2r(), r) for r in res.relations)
 
 
 # ---------------------------------------------------------------- exploitation
 def test_augment_produces_symmetric_samples():
     rng = np.random.default_rng(9)
-    rels = analytic_primary_relations_2r()
+    rels = analytic.primary_relations_2r()
     for _ in range(20):
         q = rng.uniform(-PI, PI, 2)
         tau = gravity_2r(q)
@@ -313,7 +312,7 @@ def test_augment_produces_symmetric_samples():
 
 
 def test_relation_apply_wraps_and_dict_roundtrip():
-    r = analytic_primary_relations_2r()[6]           # (pi - q1, 2 q1 + q2)
+    r = analytic.primary_relations_2r()[6]           # (pi - q1, 2 q1 + q2)
     Q = np.array([[3.0, 3.0], [-3.0, 0.5]])
     out = r.apply(Q)
     assert np.all(out > -PI) and np.all(out <= PI)
@@ -321,7 +320,7 @@ def test_relation_apply_wraps_and_dict_roundtrip():
     r2 = PrimaryRelation.from_dict(r.to_dict())
     assert r2.same_map(r, 0) and r2.exact == r.exact and r2.upsilon == r.upsilon
     noisy = PrimaryRelation((1, 1), [[-1.01, 0.02], [1.98, 1.0]], [0.03, -0.01])
-    assert snap_relation(noisy, 0.05).same_map(analytic_primary_relations_2r()[1])
+    assert snap_relation(noisy, 0.05).same_map(analytic.primary_relations_2r()[1])
     assert not snap_relation(noisy, 0.005).exact
 
 
@@ -330,7 +329,7 @@ def test_bcts_canonical_maps_all_partners_to_one_point():
     B = bcts_2r()
     assert B.order == 8
     rng = np.random.default_rng(10)
-    rels = analytic_primary_relations_2r()
+    rels = analytic.primary_relations_2r()
     for _ in range(50):
         q = rng.uniform(-PI, PI, 2)
         partners = np.array([r.apply(q) for r in rels])
@@ -345,12 +344,12 @@ def test_bcts_canonical_maps_all_partners_to_one_point():
     assert np.mean(inside == parallelogram) > 0.999
     assert abs(inside.mean() - 1 / 8) < 0.01
     # generic reference point and a learned-style (raw) relation list also work
-    B2 = BCTS(analytic_primary_relations_2r(False))
+    B2 = BCTS(analytic.primary_relations_2r(False))
     q = rng.uniform(-PI, PI, 2)
     C = B2.canonical(np.array([r.apply(q) for r in rels]))
     np.testing.assert_allclose(angle_dist(C, C[0]), 0, atol=1e-9)
     with pytest.raises(ValueError):
-        BCTS(analytic_primary_relations_2r(False), reference=[0.0, 0.0])   # fixed by (-q1, -q2)
+        BCTS(analytic.primary_relations_2r(False), reference=[0.0, 0.0])   # fixed by (-q1, -q2)
 
 
 def test_bcts_fraction_discovered():
@@ -378,30 +377,30 @@ def _run_search(search, G, fail=None):  # noqa: D103
 def test_level_set_search_finds_unstable_members_and_the_whole_2r_group():
     from isl_ros.level_set_search import LevelSetSearch
     rng = np.random.default_rng(3)
-    T = sym.gravity_2r(rng.uniform([-2.5, -1.0], [-0.6, 1.0], size=(6, 2)))    # hanging configurations
-    s = _run_search(LevelSetSearch(T, [-np.pi] * 2, [np.pi] * 2, n_starts=6, rng=rng), sym.gravity_2r)
+    T = analytic.gravity_2r(rng.uniform([-2.5, -1.0], [-0.6, 1.0], size=(6, 2)))    # hanging configurations
+    s = _run_search(LevelSetSearch(T, [-np.pi] * 2, [np.pi] * 2, n_starts=6, rng=rng), analytic.gravity_2r)
     sets = s.level_sets()
     for res, ls in zip(s.results, sets):           # every point found is on its level set
         for u, Q in ls.items():
-            assert np.abs(sym.gravity_2r(Q) - np.array(u) * res.tau_star).max() < 5e-4   # tol 2e-3, then one step
+            assert np.abs(analytic.gravity_2r(Q) - np.array(u) * res.tau_star).max() < 5e-4   # tol 2e-3, then one step
     stable = lambda q: q[0] < 0 and abs(q[1]) < np.pi / 2            # noqa: E731  (rough test only)
     assert any(not stable(q) for ls in sets for Q in ls.values() for q in Q)
-    learned = sym.learn_primary_relations(sets, snap_tol=0.05, rng=np.random.default_rng(0))
+    learned = sym.learn_primary_relations(sets, RelationSearch(snap_tol=0.05), rng=np.random.default_rng(0))
     group = sym.close_group([r for r in learned.relations if r.exact])
     assert len(group) == 8
-    for a in sym.analytic_primary_relations_2r():
+    for a in analytic.primary_relations_2r():
         assert any(g.same_map(a) for g in group)
 
 
 def test_level_set_search_abandons_starts_whose_holds_fail_and_checks_sizes():
     from isl_ros.level_set_search import LevelSetSearch
-    T = sym.gravity_2r(np.array([[-1.2, 0.3]]))
+    T = analytic.gravity_2r(np.array([[-1.2, 0.3]]))
     s = LevelSetSearch(T, [-np.pi] * 2, [np.pi] * 2, n_starts=3, rng=np.random.default_rng(0))
     Q, F = s.next_holds()
     assert Q.shape == F.shape == (9, 2)            # 3 starts, each with 2 forward-difference probes
     with pytest.raises(ValueError, match='expected 9'):
-        s.observe(Q[:2], sym.gravity_2r(Q[:2]), ['settled'] * 2)
-    _run_search(s, sym.gravity_2r, fail=lambda q: 'joint_limit')
+        s.observe(Q[:2], analytic.gravity_2r(Q[:2]), ['settled'] * 2)
+    _run_search(s, analytic.gravity_2r, fail=lambda q: 'joint_limit')
     assert s.done and s.counts['abandoned'] == 3 * 4 and s.counts['converged'] == 0
     assert s.level_sets() == [{}] and s.static_samples == []
     with pytest.raises(ValueError):
@@ -413,12 +412,83 @@ def test_coverage_counts_only_the_partners_inside_the_joint_range():
     from isl_ros.level_set_search import LevelSetSearch
     lo, hi = np.array([-1.05, -0.52, 0.0]), np.array([np.pi, 2.97, 2.53])      # the simulated 3R's range
     rng = np.random.default_rng(0)
-    T = sym.gravity_3r_hanging(rng.uniform(lo, hi, size=(16, 3)))
-    search = _run_search(LevelSetSearch(T, lo, hi, n_starts=8, max_iter=12, rng=rng), sym.gravity_3r_hanging)
-    rels = sym.analytic_primary_relations_3r_hanging()
+    T = analytic.gravity_3r_hanging(rng.uniform(lo, hi, size=(16, 3)))
+    search = _run_search(LevelSetSearch(T, lo, hi, n_starts=8, max_iter=12, rng=rng), analytic.gravity_3r_hanging)
+    rels = analytic.primary_relations_3r_hanging()
     found = {}
     for key, kw in (('plain', {}), ('limits', {'lower': lo, 'upper': hi})):
-        res = sym.learn_primary_relations(search.level_sets(), snap_tol=0.05, rng=np.random.default_rng(1), **kw)
+        res = sym.learn_primary_relations(search.level_sets(), RelationSearch(snap_tol=0.05),
+                                          rng=np.random.default_rng(1), **kw)
         found[key] = [r for r in res.relations if r.exact]
         assert all(any(a.same_map(r, 1e-6) for a in rels) for r in found[key])    # only true relations
     assert len(found['plain']) == 1 and len(found['limits']) == 3
+
+
+# ---------------------------------------------------------------- the fence around the references
+LEARNING_SIDE = ('isl_ros.nodes.learner', 'isl_ros.nodes.babbler', 'isl_ros.nodes.symmetry_discovery',
+                 'isl_ros.learners', 'isl_ros.goal_babbling', 'isl_ros.direction_sampling', 'isl_ros.sst',
+                 'isl_ros.sst_exploration', 'isl_ros.level_set_search', 'isl_ros.lattice', 'isl_ros.symmetry',
+                 'isl_ros.ros.arm_client')
+ALGORITHMS = ('isl_ros.symmetry', 'isl_ros.learners', 'isl_ros.goal_babbling', 'isl_ros.direction_sampling',
+              'isl_ros.sst', 'isl_ros.sst_exploration', 'isl_ros.level_set_search', 'isl_ros.lattice',
+              'isl_ros.plain_loop')
+
+
+def _imports(module):
+    """The isl_ros modules a module imports (at any level of its code), read from its source."""
+    import ast
+    import importlib.util
+    spec = importlib.util.find_spec(module)
+    tree = ast.parse(open(spec.origin).read())
+    package = module if spec.submodule_search_locations else module.rpartition('.')[0]
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ''
+            if node.level:
+                base = '.'.join(package.split('.')[:len(package.split('.')) - node.level + 1] + ([base] if base else []))
+            found.add(base)
+            found.update(f'{base}.{a.name}' for a in node.names)
+    return {m for m in found if m.startswith('isl_ros') and importlib.util.find_spec(m.rpartition('.')[0] or m)
+            and _is_module(m)}
+
+
+def _is_module(name):
+    import importlib.util
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def _closure(roots):
+    seen, todo = set(), list(roots)
+    while todo:
+        m = todo.pop()
+        if m in seen:
+            continue
+        seen.add(m)
+        todo.extend(_imports(m) - seen)
+    return seen
+
+
+def test_the_learning_side_never_imports_the_analytic_references_or_ground_truth():
+    """symmetry.analytic (the robots' own relations) and sim.ground_truth are evaluation only: no module a
+    learning node, learner, babbling scheme or discovery runs on imports them, directly or through another."""
+    reached = _closure(LEARNING_SIDE)
+    assert 'isl_ros.symmetry.relations' in reached and 'isl_ros.wire' in reached        # the scan follows imports
+    assert 'isl_ros.symmetry.analytic' not in reached
+    assert not any(m.startswith('isl_ros.sim.ground_truth') for m in reached)
+    assert 'isl_ros.symmetry.analytic' in _closure(['isl_ros.tools.batch'])            # ... and would see one
+
+
+def test_the_algorithm_modules_import_no_ros():
+    import subprocess
+    import sys
+    code = ('import sys\n' + ''.join(f'import {m}\n' for m in ALGORITHMS)
+            + "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'std_msgs', 'rcl_interfaces'))\n"
+            + 'assert not bad, bad\n')
+    r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr[-2000:]

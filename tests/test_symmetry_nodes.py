@@ -7,6 +7,7 @@ import pytest
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import symmetry as sym
+from isl_ros.symmetry import analytic
 from isl_ros import wire
 from isl_ros.nodes.learner import LearnerNode
 from isl_ros.ros.params import ParameterError
@@ -17,13 +18,13 @@ LIM = (np.full(2, -math.pi), np.full(2, math.pi))
 
 
 def gravity(Q):
-    return sym.gravity_2r(Q, a=9.81, b=1.962)
+    return analytic.gravity_2r(Q, a=9.81, b=1.962)
 
 
 # ---------------------------------------------------------------------------- rows
 def test_relation_rows_round_trip_2r_and_3r():
-    for rels, n in ((sym.analytic_primary_relations_2r(False), 2),
-                    (sym.analytic_primary_relations_3r_hanging(False), 3)):
+    for rels, n in ((analytic.primary_relations_2r(False), 2),
+                    (analytic.primary_relations_3r_hanging(False), 3)):
         lo, hi = -np.arange(1, n + 1, dtype=float), np.arange(1, n + 1, dtype=float)
         rows = sym.relations_to_rows(rels, lo, hi)
         assert rows.shape == (len(rels), (n + 2) ** 2)
@@ -42,7 +43,7 @@ def test_relation_rows_round_trip_2r_and_3r():
     (lambda r: r.__setitem__((1, 8), -3.0), 'differ'),                 # limits differ between rows
 ])
 def test_bad_relation_rows_are_refused_with_a_reason(mutate, reason):
-    rows = sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM)
+    rows = sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM)
     mutate(rows)
     with pytest.raises(ValueError, match=reason):
         sym.relations_from_rows(rows)
@@ -53,7 +54,7 @@ def test_bad_relation_rows_are_refused_with_a_reason(mutate, reason):
 def test_augment_batch_gives_exact_partners():
     rng = np.random.default_rng(1)
     Q = rng.uniform(-3, 3, (20, 2))
-    Qa, Ta, Wa = sym.augment_batch(Q, gravity(Q), np.full(20, 0.3), sym.analytic_primary_relations_2r(), *LIM)
+    Qa, Ta, Wa = sym.augment_batch(Q, gravity(Q), np.full(20, 0.3), analytic.primary_relations_2r(), *LIM)
     assert len(Qa) == 20 * 7 and np.allclose(Wa, 0.3)
     assert np.abs(gravity(Qa) - Ta).max() < 1e-9
 
@@ -75,16 +76,16 @@ def test_live_learner_teaches_partner_configurations(ros_graph):
                                                      'radius': 0.3, 'learning_rate': 1.0})
     c = Client(ros_graph)
     c.wait_connected()
-    pub = publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
+    pub = publish_relations(ros_graph, sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM))
     assert ros_graph.spin_until(lambda: len(learner.relations_obj) == 7, 10)
     q = np.array([[-1.2, 0.4]])
     tau = gravity(q)
     for _ in range(5):                       # the same sample a few times: the LLM converges to it
         c.send(q, tau)
-    partners = sym.augment(q[0], tau[0], sym.analytic_primary_relations_2r(False))[0][1:]
+    partners = sym.augment(q[0], tau[0], analytic.primary_relations_2r(False))[0][1:]
     pred = c.predict(partners, rid=3)
     assert learner.augmented_samples == 5 * 7
-    ups_tau = np.array([np.asarray(r.upsilon) * tau[0] for r in sym.analytic_primary_relations_2r(False)])
+    ups_tau = np.array([np.asarray(r.upsilon) * tau[0] for r in analytic.primary_relations_2r(False)])
     assert np.abs(pred - ups_tau).max() < 0.05 * np.abs(tau).max()
     del pub
 
@@ -94,7 +95,7 @@ def test_trig_learner_with_relations_learns_from_fewer_samples(ros_graph):
     learner = ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
     c = Client(ros_graph)
     c.wait_connected()
-    publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
+    publish_relations(ros_graph, sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM))
     assert ros_graph.spin_until(lambda: len(learner.relations_obj) == 7, 10)
     Q = np.array([[-1.2, 0.4], [-0.5, -1.9]])
     c.send(Q, gravity(Q))
@@ -110,7 +111,7 @@ def test_bad_relation_messages_are_rejected_counted_and_learning_goes_on(ros_gra
     node = ros_graph.node('bad_pub')
     pub = node.create_publisher(Float64MultiArray, wire.PRIMARY_RELATIONS, wire.LATCHED)
     assert ros_graph.spin_until(lambda: pub.get_subscription_count() > 0, 10)
-    good = sym.relations_to_rows(sym.analytic_primary_relations_2r(False)[6:], *LIM)   # (pi - q1, -q2), -I
+    good = sym.relations_to_rows(analytic.primary_relations_2r(False)[6:], *LIM)   # (pi - q1, -q2), -I
     singular = good.copy()
     singular[0, 2:6] = [1, 1, 1, 1]
     nan = good.copy()
@@ -144,7 +145,7 @@ def test_trig_basis_mode_confines_the_coefficients_and_rejects_bad_relations(ros
     Q = np.array([[-1.2, 0.4], [-0.5, -1.9], [0.7, 2.2]])
     c.send(Q, gravity(Q))                                   # learned before any relation is known
     c.predict(Q[:1], rid=1)
-    good = sym.analytic_primary_relations_2r(False)
+    good = analytic.primary_relations_2r(False)
     wrong = sym.PrimaryRelation((1, -1), -np.eye(2), [math.pi, 0.0], exact=True)     # Upsilon flipped
     fuzzy = sym.PrimaryRelation((1, 1), [[0.9, 0.1], [0.0, 1.1]], [0.3, 0.0], exact=False)
     rows = sym.relations_to_rows(good[:6] + [wrong, fuzzy], *LIM)
@@ -276,12 +277,12 @@ def test_babbler_explores_only_the_bcts_when_asked(ros_graph, bcts):
                             lambda m: targets.append(wire.PREDICT_REQ.unpack(*wire.PREDICT_REQ.decode(m))['q'][0]),
                             wire.RELIABLE)
     ref = [-1.4, -0.5]
-    publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
+    publish_relations(ros_graph, sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM))
     babbler = ros_graph.add(BabblerNode, parameters={
         'mode': 'direction_sampling', 'n_joints': 2, 'max_samples': 200, 'sst_samples': 20,
         'sst_torque_box': [20.0, 8.0], 'seed': 2, 'epsilon': 0.2, 'bcts': bcts, 'bcts_reference': ref})
     assert ros_graph.spin_until(lambda: babbler.state == 'done', 120), babbler.counts
-    region = sym.BCTS(sym.analytic_primary_relations_2r(False), reference=ref)
+    region = sym.BCTS(analytic.primary_relations_2r(False), reference=ref)
     T = np.array(targets[-150:])                       # babbling-phase targets
     inside = region.contains(T).mean()
     if bcts:
@@ -297,10 +298,10 @@ def test_goal_babbling_with_bcts_babbles_towards_the_goals_representatives(ros_g
     ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
     ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
     ref = [-1.4, -0.5]
-    region = sym.BCTS(sym.analytic_primary_relations_2r(False), reference=ref)
+    region = sym.BCTS(analytic.primary_relations_2r(False), reference=ref)
     goals = np.array([[-1.5, -0.5], [-1.0, -1.0], [1.6, -0.3], [-1.6 + math.pi, -0.3]])   # two outside
     assert region.contains(goals).tolist() == [True, True, False, False]
-    publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
+    publish_relations(ros_graph, sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM))
     babbler = ros_graph.add(BabblerNode, parameters={
         'goals': goals.ravel().tolist(), 'n_joints': 2, 'max_samples': 30, 'sst_samples': 10,
         'sst_torque_box': [20.0, 8.0], 'seed': 1, 'bcts': True, 'bcts_reference': ref})
@@ -313,7 +314,7 @@ def test_goal_babbling_with_bcts_babbles_towards_the_goals_representatives(ros_g
 def test_babbler_bcts_rejects_bad_relation_messages_and_keeps_exploring_everywhere(ros_graph):
     from isl_ros.nodes.babbler import BabblerNode
     babbler = ros_graph.add(BabblerNode, parameters={'goals': [0.1, 0.2], 'n_joints': 2, 'bcts': True})
-    good = sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM)
+    good = sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM)
     bad = good.copy()
     bad[0, 0] = 0.5                                       # Upsilon entry not +-1
     pub = publish_relations(ros_graph, bad)
@@ -339,9 +340,9 @@ def test_feedback_discovery_finds_the_whole_analytic_2r_group(ros_graph):
                              wire.LATCHED)
     assert ros_graph.spin_until(lambda: got, 10)
     rels, lo, hi = sym.relations_from_rows(got[0])
-    analytic = [r for r in sym.analytic_primary_relations_2r(include_identity=False)]
-    assert len(rels) == len(analytic) == 7, [(r.upsilon, r.A.tolist(), r.d.tolist()) for r in rels]
-    for a in analytic:
+    expected = analytic.primary_relations_2r(include_identity=False)
+    assert len(rels) == len(expected) == 7, [(r.upsilon, r.A.tolist(), r.d.tolist()) for r in rels]
+    for a in expected:
         assert any(r.upsilon == a.upsilon and r.same_map(a) for r in rels), a
     assert sd.counts['holds'] > 0 and sd.sd.counts['converged'] > 0
     q, qd = arm.sim.state()              # the arm is left at home, at rest, for whoever comes next

@@ -265,9 +265,9 @@ class SymmetryDiscoveryNode(Node):
     def _finish(self):
         self.state = 'learning'
         sets = self.sd.level_sets()
-        res = self.result = sym.learn_primary_relations(
-            sets, inlier_tol=self.p.inlier_tol, snap_tol=self.p.snap_tol or None,
-            rng=np.random.default_rng(self.p.seed), lower=self.joints.joint_lower, upper=self.joints.joint_upper)
+        search = sym.RelationSearch(inlier_tol=self.p.inlier_tol, snap_tol=self.p.snap_tol or None)
+        res = self.result = sym.learn_primary_relations(sets, search, rng=np.random.default_rng(self.p.seed),
+                                                        lower=self.joints.joint_lower, upper=self.joints.joint_upper)
         for raw, r in zip(res.raw, res.relations):
             self.get_logger().info(
                 f'relation Upsilon={r.upsilon} A={np.round(raw.A, 4).tolist()} d={np.round(raw.d, 4).tolist()} '

@@ -37,6 +37,7 @@ import numpy as np
 from rclpy.parameter import Parameter
 
 from isl_ros import wire
+from isl_ros.symmetry import analytic, close_group, wrap_angle
 from isl_ros.procutil import die_with_parent
 from isl_ros.ros.arm_client import ArmClient
 from isl_ros.ros.runtime import Runtime
@@ -91,15 +92,12 @@ def parse_args(argv=None):
 # ----------------------------------------------------------------------------- symmetry helpers
 def analytic_group(robot):
     """The analytic primary relations (closed group, identity first) of the simulated robot."""
-    from isl_ros.symmetry import (analytic_primary_relations_2r, analytic_primary_relations_3r_hanging,
-                                  close_group)
-    rels = {'2r': analytic_primary_relations_2r, '3r': analytic_primary_relations_3r_hanging}[robot]()
+    rels = {'2r': analytic.primary_relations_2r, '3r': analytic.primary_relations_3r_hanging}[robot]()
     return close_group(rels)
 
 
 def orbit_in_range(Q, group, lower, upper):
     """Orbits g(q) of the rows of Q: array (m, |G|, n) and a mask (m, |G|) of members inside the limits."""
-    from isl_ros.symmetry import wrap_angle
     As = np.array([g.A for g in group])
     ds = np.array([g.d for g in group])
     orb = wrap_angle(np.einsum('gij,mj->mgi', As, np.atleast_2d(Q)) + ds[None])
@@ -400,7 +398,7 @@ def run(args):
                           meta=dict(meta, learner=kind))
     metrics = {
         'robot': spec.name, 'lattice_n': int(args.lattice), 'symmetries': bool(group is not None),
-        'relations': 'analytic (symmetry.analytic_primary_relations_%s)' % (
+        'relations': 'analytic (symmetry.analytic.primary_relations_%s)' % (
             '3r_hanging' if args.robot == '3r' else '2r') if group is not None else None,
         'group_order': len(group) if group is not None else 1,
         'bcts_fraction_of_range': frac, 'lattice_configurations': int(len(Q_lat)),

@@ -122,9 +122,9 @@ def build_params(args, spec, targets):
 
 def _publish_analytic_relations(node, spec):
     """Publish the robot's ANALYTIC primary relation set latched (an upper bound, not discovered)."""
-    from isl_ros import symmetry as sym
-    table = {'2r': (sym.analytic_primary_relations_2r, 'analytic 2R set S_A (8, upper bound)'),
-             '3r': (sym.analytic_primary_relations_3r_hanging,
+    from isl_ros.symmetry import analytic     # the evaluation side only; the learning side never imports it
+    table = {'2r': (analytic.primary_relations_2r, 'analytic 2R set S_A (8, upper bound)'),
+             '3r': (analytic.primary_relations_3r_hanging,
                     'analytic 3R set for sim/urdf/3r.urdf (16, assumes link COMs on the link axes; upper bound)')}
     if spec.name not in table:
         raise SystemExit(f"--relations analytic: no analytic relation set for robot '{spec.name}' (2r, 3r)")

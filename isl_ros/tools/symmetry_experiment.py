@@ -30,6 +30,7 @@ import time
 import numpy as np
 
 from isl_ros import symmetry as sym
+from isl_ros.symmetry import analytic
 from isl_ros.sim.arm_sim import ArmSim
 from isl_ros.sim.ground_truth import GroundTruth
 from isl_ros.sim.robots import load_spec
@@ -229,17 +230,17 @@ def section_feedback(args):
 
 def conditions_2r(disc, fb):
     """The 2R runs of section 2: (label, relations, region, basis confined) and the analytic BCTS."""
-    analytic = sym.analytic_primary_relations_2r(False)
-    bcts = sym.BCTS(analytic, reference=BCTS_REFERENCE_2R)
+    group = analytic.primary_relations_2r(False)
+    bcts = sym.BCTS(group, reference=BCTS_REFERENCE_2R)
     d0 = next((d for d in disc if d['robot'] == '2r' and d['friction'] == 0), None)
     discovered = [sym.PrimaryRelation.from_dict(r) for r in (d0['exact'] if d0 else [])]
     region_disc = sym.BCTS(discovered, reference=BCTS_REFERENCE_2R).contains if discovered else None
     conds = [('none (whole space)', [], None, False),
              (f'discovered ({len(discovered)} rel., DS in its fundamental domain)', discovered, region_disc, False),
-             ('ANALYTIC 8 (upper bound), DS in the BCTS', analytic, bcts.contains, False),
+             ('ANALYTIC 8 (upper bound), DS in the BCTS', group, bcts.contains, False),
              (f'discovered ({len(discovered)} rel.), basis confined, DS in its fundamental domain', discovered,
               region_disc, True),
-             ('ANALYTIC 8 (upper bound), basis confined, DS in the BCTS', analytic, bcts.contains, True)]
+             ('ANALYTIC 8 (upper bound), basis confined, DS in the BCTS', group, bcts.contains, True)]
     if fb.get('2r') and fb['2r']['exact']:
         fb_rels = [g for g in sym.close_group([sym.PrimaryRelation.from_dict(r) for r in fb['2r']['exact']])
                    if not g.is_identity()]

@@ -11,6 +11,7 @@ import time
 import numpy as np
 
 from isl_ros import symmetry as sym
+from isl_ros.symmetry import analytic
 from isl_ros.direction_sampling import DirectionSampling
 from isl_ros.goal_babbling import ExploratoryNoise
 from isl_ros.learners import make_learner
@@ -23,8 +24,8 @@ from isl_ros.sst import SST
 from isl_ros.sst_exploration import SSTExploration
 
 TAU_HOME = {'2r': [0.0, 0.0], '3r': [0.0, 0.0, 0.6]}
-ANALYTIC = {'2r': lambda: sym.analytic_primary_relations_2r(False),
-            '3r': lambda: sym.analytic_primary_relations_3r_hanging(False)}
+ANALYTIC = {'2r': lambda: analytic.primary_relations_2r(False),
+            '3r': lambda: analytic.primary_relations_3r_hanging(False)}
 
 
 # ---------------------------------------------------------------------------- discovery
@@ -102,7 +103,7 @@ def discover(robot, *, friction=0.0, n_targets=16, via_scale=1.0, step_duration=
 
 def relations_found(robot, spec, sets):
     """Primary relations learned from level sets, their closure, and how they compare with the analytic set."""
-    res = sym.learn_primary_relations(sets, snap_tol=0.05, lower=spec.lower, upper=spec.upper)
+    res = sym.learn_primary_relations(sets, sym.RelationSearch(snap_tol=0.05), lower=spec.lower, upper=spec.upper)
     exact = [r for r in res.relations if r.exact]
     closure = [g for g in sym.close_group(exact) if not g.is_identity()] if exact else []
     analytic = ANALYTIC[robot]()
