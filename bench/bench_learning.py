@@ -47,7 +47,7 @@ def machine():
 
 
 def plain(task_name, learner, samples, seed):
-    from isl_ros import plain_loop
+    from isl_ros import reference_loop as plain_loop
     from isl_ros.evaluation import Evaluator
     from isl_ros.sim.arm_sim import ArmSim
     from isl_ros.sim.robots import load_spec

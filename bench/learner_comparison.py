@@ -33,7 +33,7 @@ sys.path.insert(0, os.path.dirname(HERE))
 
 from isl_ros.evaluation import Evaluator  # noqa: E402
 from isl_ros.learners import make_learner  # noqa: E402
-from isl_ros.plain_loop import run as plain_run  # noqa: E402
+from isl_ros.reference_loop import run as plain_run  # noqa: E402
 from isl_ros.sim.arm_sim import ArmSim  # noqa: E402
 from isl_ros.sim.robots import load_spec  # noqa: E402
 from isl_ros.targets import DEFAULT_TASK, TABLE1, task_targets  # noqa: E402

@@ -20,11 +20,11 @@ the next target is the last settled configuration and a new direction is drawn.
 """
 import numpy as np
 
-from .goal_babbling import (SETTLED, ExploratoryNoise, Sample, _vec, check_sst_margin, direction_weight,
-                            explore_torque, grow_sst)
+from .goal_babbling import (SETTLED, BabblingScheme, ExploratoryNoise, Sample, _vec, check_sst_margin,
+                            direction_weight)
 
 
-class DirectionSampling:
+class DirectionSampling(BabblingScheme):
     """Ask/tell state machine of Alg. 2: ``next_target()``, ``command(tau_hat)``, ``observe(q_plus, status)``."""
 
     def __init__(self, q_home, tau_home, lower, upper, epsilon=0.05, weights=None, p_home=1e-4,
@@ -141,26 +141,10 @@ class DirectionSampling:
         self.counters['targets'] += 1
         return q.copy()
 
-    def command(self, tau_hat):
-        """Eq. 1 plus Alg. 1 l. 15-17 (see GoalBabbling.command); returns (tau_plus, moved_to_sst)."""
-        if self.q_star is None:
-            raise RuntimeError('command() needs a target: call next_target() first')
-        tau_plus, moved = explore_torque(_vec(tau_hat, self.n_joints, 'tau_hat'), self.q_star, self.noise,
-                                         self.sst, self.counters, self.sst_margin)
-        self.tau_plus = tau_plus
-        return tau_plus.copy(), moved
-
     def observe(self, q_plus, status=SETTLED):
         """Sample(tau_plus, q_plus, w_dir) or None (dropped); applies the alpha < 0 rule (Eq. 6)."""
-        if self.tau_plus is None:
-            raise RuntimeError('observe() needs a command: call next_target() and command() first')
-        q_plus = _vec(q_plus, self.n_joints, 'q_plus')
-        q_star, tau_plus = self.q_star, self.tau_plus
-        self.q_star = self.tau_plus = None
-        if self.sst_margin:
-            self.sst = grow_sst(self.sst, tau_plus, status, self.counters)
+        q_star, tau_plus, q_plus = self._outcome(q_plus, status)
         if status != SETTLED:
-            self.counters['dropped_limit'] += 1
             self._return_to = self.q_plus_prev.copy()    # back to the last settled configuration
             self.q_star_prev = q_star
             self.q_plus_prev = q_plus.copy()

@@ -184,7 +184,39 @@ def grow_sst(sst, tau_plus, status, counters):
     return sst.extended(tau_plus[None])
 
 
-class GoalBabbling:
+class BabblingScheme:
+    """What Alg. 1 and Alg. 2 share: the exploratory command and taking the arm's outcome.
+
+    A subclass sets ``n_joints``, ``noise``, ``sst``, ``sst_margin``, ``counters`` and
+    ``q_star`` (by ``next_target``).
+    """
+
+    def command(self, tau_hat):
+        """Eq. 1 plus Alg. 1 l. 15-17: tau+ = tau_hat + sigma(q*, t), replaced by the nearest
+        SST vertex if outside; returns (tau_plus, moved_to_sst).  ``tau_hat`` = G_hat(q*_t)."""
+        if self.q_star is None:
+            raise RuntimeError('command() needs a target: call next_target() first')
+        tau_plus, moved = explore_torque(_vec(tau_hat, self.n_joints, 'tau_hat'), self.q_star, self.noise,
+                                         self.sst, self.counters, self.sst_margin)
+        self.tau_plus = tau_plus
+        return tau_plus.copy(), moved
+
+    def _outcome(self, q_plus, status):
+        """(q*, tau+, q+) of the pending command; the SST grows by a settled tau+ (sst_margin) and a
+        dropped sample is counted."""
+        if self.tau_plus is None:
+            raise RuntimeError('observe() needs a command: call next_target() and command() first')
+        q_plus = _vec(q_plus, self.n_joints, 'q_plus')
+        q_star, tau_plus = self.q_star, self.tau_plus
+        self.q_star = self.tau_plus = None
+        if self.sst_margin:
+            self.sst = grow_sst(self.sst, tau_plus, status, self.counters)
+        if status != SETTLED:
+            self.counters['dropped_limit'] += 1
+        return q_star, tau_plus, q_plus
+
+
+class GoalBabbling(BabblingScheme):
     """Ask/tell state machine of modified online Goal Babbling (Alg. 1).
 
     ``goals`` Q* (G, n); ``q_home``, ``tau_home`` (the learner's initial
@@ -263,30 +295,13 @@ class GoalBabbling:
         self.counters['targets'] += 1
         return self.q_star.copy()
 
-    def command(self, tau_hat):
-        """Eq. 1 plus Alg. 1 l. 15-17: tau+ = tau_hat + sigma(q*, t), replaced by the nearest
-        SST vertex if outside; returns (tau_plus, moved_to_sst).  ``tau_hat`` = G_hat(q*_t)."""
-        if self.q_star is None:
-            raise RuntimeError('command() needs a target: call next_target() first')
-        tau_plus, moved = explore_torque(_vec(tau_hat, self.n_joints, 'tau_hat'), self.q_star, self.noise,
-                                         self.sst, self.counters, self.sst_margin)
-        self.tau_plus = tau_plus
-        return tau_plus.copy(), moved
-
     def observe(self, q_plus, status=SETTLED):
         """Alg. 1 l. 18-19: the outcome q+_t of tau+_t -> Sample(tau_plus, q_plus, w_dir) or None.
 
         For status != 'settled' the sample is dropped and going home is scheduled.
         """
-        if self.tau_plus is None:
-            raise RuntimeError('observe() needs a command: call next_target() and command() first')
-        q_plus = _vec(q_plus, self.n_joints, 'q_plus')
-        q_star, tau_plus = self.q_star, self.tau_plus
-        self.q_star, self.tau_plus = None, None
-        if self.sst_margin:
-            self.sst = grow_sst(self.sst, tau_plus, status, self.counters)
+        q_star, tau_plus, q_plus = self._outcome(q_plus, status)
         if status != SETTLED:
-            self.counters['dropped_limit'] += 1
             self.q_star_prev = q_plus.copy()     # the home path starts where the arm is
             self.q_plus_prev = q_plus.copy()
             self._path = []

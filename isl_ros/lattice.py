@@ -95,23 +95,26 @@ def lattice_in_box(N, lower, upper, shift=None, generator=None):
     return lower + X * (upper - lower)
 
 
-def lattice_in_region(N, lower, upper, contains, shift=None, growth=1.2, max_points=2_000_000):
-    """At least N lattice points of the box [lower, upper) inside a region.
+def lattice_in_region(N, lower, upper, contains, shift=None, probe=4000, search=12):
+    """About N points of a rank-1 lattice of the box [lower, upper) inside a region.
 
-    ``contains(X) -> bool array`` (e.g. ``BCTS.contains``).  The lattice size
-    M starts at N and is scaled up (by the observed inside fraction, times
-    ``growth``) until at least N points are inside; all inside points of that
-    lattice are returned (>= N; the lattice structure is kept, so not exactly
-    N).  Raises ValueError if the region seems empty (M > max_points).
+    ``contains(X) -> bool array`` (e.g. ``BCTS.contains``).  The inside fraction is measured
+    on a probe lattice of max(``probe``, 20 N) points; then the lattice size M is chosen
+    among the ``search`` sizes on either side of N / fraction so that the number of its points
+    inside is closest to N (the lattice structure is kept, so not always exactly N).  Raises
+    ValueError if no probe point is inside (an empty region).
     """
     N = int(N)
-    M = N
-    while M <= max_points:
+    frac = float(np.mean(np.asarray(contains(lattice_in_box(max(probe, 20 * N), lower, upper, shift=shift)))))
+    if frac == 0.0:
+        raise ValueError(f'no point of a {max(probe, 20 * N)}-point lattice lies inside the region')
+    M0 = int(round(N / frac))
+    best = None
+    for M in range(max(N, M0 - search), M0 + search + 1):
         X = lattice_in_box(M, lower, upper, shift=shift)
-        inside = np.asarray(contains(X), dtype=bool)
-        k = int(np.sum(inside))
-        if k >= N:
-            return X[inside]
-        frac = max(k, 1) / M
-        M = max(M + 1, int(math.ceil(growth * N / frac)))
-    raise ValueError(f'fewer than {N} lattice points inside the region with up to {max_points} points')
+        X = X[np.asarray(contains(X), dtype=bool)]
+        if best is None or abs(len(X) - N) < abs(len(best) - N):
+            best = X
+        if len(X) == N:
+            break
+    return best

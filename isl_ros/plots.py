@@ -4,6 +4,7 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from scipy.spatial import ConvexHull  # noqa: E402
 
 
 def _plane(axes_str):
@@ -65,7 +66,6 @@ def plot_learning_curve(path, curve, title='', paper=None):
 
 def plot_sst(path, sst_points, applied=None, moved=None, title=''):
     """Fig. 3: the estimated SST (Delaunay hull of the explored torques) and the applied torques."""
-    from scipy.spatial import ConvexHull
     P = np.asarray(sst_points, dtype=float)
     fig, ax = plt.subplots(figsize=(6.0, 5.0))
     a, b = 0, 1 if P.shape[1] > 1 else 0

@@ -19,7 +19,7 @@ need torques only about delta^2 inside the SST's boundary, and a hull of
 sampled torques cuts them off.
 """
 import numpy as np
-from scipy.spatial import Delaunay, QhullError, cKDTree
+from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
 FORMAT = 'isl_ros.sst'
 VERSION = 1
@@ -77,7 +77,6 @@ class SST:
             d = np.maximum(np.maximum(lo - Z[:, 0], Z[:, 0] - hi), 0.0)
         else:
             if self._facets is None:
-                from scipy.spatial import ConvexHull
                 self._facets = ConvexHull(self.points / self.span).equations      # (F, m+1), unit normals
             F = self._facets
             d = np.maximum((Z @ F[:, :-1].T + F[:, -1]).max(axis=1), 0.0)

@@ -51,7 +51,7 @@ def test_lattice_in_region_bcts():
     B = bcts_2r()
     lo, hi = [-math.pi] * 2, [math.pi] * 2
     X = lattice_in_region(300, lo, hi, B.contains)
-    assert len(X) >= 300 and np.all(B.contains(X))
+    assert abs(len(X) - 300) <= 3 and np.all(B.contains(X))           # the lattice size nearest to N inside
     assert B.fraction_discovered(X, resolution=12) > 0.95
-    with pytest.raises(ValueError):
-        lattice_in_region(10, lo, hi, lambda X: np.zeros(len(X), bool), max_points=10000)
+    with pytest.raises(ValueError, match='no point'):
+        lattice_in_region(10, lo, hi, lambda X: np.zeros(len(X), bool))

@@ -345,7 +345,7 @@ def test_load_wrong_kind_corrupt_or_other_version(tmp_path):
 
 def test_make_learner_errors():
     with pytest.raises(ValueError, match='unknown learner kind'):
-        make_learner('svm', 2)     # ('mlp' is a kind now: learners/peers.py)
+        make_learner('svm', 2)     # ('mlp' is a kind now: learners/baselines.py)
     with pytest.raises(ValueError):
         make_learner('llm', 2, no_such_option=1)
     with pytest.raises(ValueError):

@@ -431,7 +431,7 @@ LEARNING_SIDE = ('isl_ros.nodes.learner', 'isl_ros.nodes.babbler', 'isl_ros.node
                  'isl_ros.ros.arm_client')
 ALGORITHMS = ('isl_ros.symmetry', 'isl_ros.learners', 'isl_ros.goal_babbling', 'isl_ros.direction_sampling',
               'isl_ros.sst', 'isl_ros.sst_exploration', 'isl_ros.level_set_search', 'isl_ros.lattice',
-              'isl_ros.plain_loop')
+              'isl_ros.reference_loop')
 
 
 def _imports(module):

@@ -5,19 +5,19 @@ scikit-learn-like API: hyper-parameters in the constructor, ``predict(X)``,
 ``classmethod load(path)``.  Rows of X are configurations q [rad], rows of y
 torques tau [Nm].
 """
-from . import _persist
+from . import model_file
 from .llm import LocalLinearMap
-from .peers import PEERS, GPRegressor, KNNRegressor, MLPRegressorPeer
+from .baselines import BASELINES, GPRegressor, KNNRegressor, MLPBaseline
 from .trig import TrigRLS
 
-LEARNERS = {LocalLinearMap.kind: LocalLinearMap, TrigRLS.kind: TrigRLS, **PEERS}
+LEARNERS = {LocalLinearMap.kind: LocalLinearMap, TrigRLS.kind: TrigRLS, **BASELINES}
 
-__all__ = ['LocalLinearMap', 'TrigRLS', 'KNNRegressor', 'GPRegressor', 'MLPRegressorPeer', 'LEARNERS',
+__all__ = ['LocalLinearMap', 'TrigRLS', 'KNNRegressor', 'GPRegressor', 'MLPBaseline', 'LEARNERS',
            'make_learner', 'load_learner']
 
 
 def make_learner(kind, n_joints, **hyper):
-    """A fresh learner of ``kind`` ('llm', 'trig'; peers 'knn', 'gp', 'mlp') for ``n_joints`` joints."""
+    """A fresh learner of ``kind`` ('llm', 'trig'; baselines 'knn', 'gp', 'mlp') for ``n_joints`` joints."""
     try:
         cls = LEARNERS[kind]
     except KeyError:
@@ -30,7 +30,7 @@ def make_learner(kind, n_joints, **hyper):
 
 def load_learner(path):
     """Load any learner file, dispatching on the stored kind; ``.meta`` holds its meta dict."""
-    header, arrays = _persist.read_npz(path)
+    header, arrays = model_file.read_npz(path)
     kind = header.get('kind')
     if kind not in LEARNERS:
         raise ValueError(f'{path}: unknown learner kind {kind!r}')

@@ -34,7 +34,7 @@ local linear approximation's (about |G''| sigma^2).
 """
 import numpy as np
 
-from . import _persist
+from . import model_file as _persist  # renamed: the model file format and input checks
 
 KIND = 'llm'
 LOCAL_FITS = ('gradient', 'rls')

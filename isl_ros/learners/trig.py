@@ -16,7 +16,7 @@ import itertools
 
 import numpy as np
 
-from . import _persist
+from . import model_file
 
 KIND = 'trig'
 
@@ -96,7 +96,7 @@ def relation_subspaces(features, relations, n_outputs, n_check=None, seed=0):
     return out
 
 
-class TrigRLS(_persist.Persistent):
+class TrigRLS(model_file.Persistent):
     """Online weighted RLS on the {1, cos, sin}-product basis (rows of X: q [rad], y: tau [Nm]).
 
     Parameters: ``n_joints``; ``n_outputs`` (default n_joints); ``tau_home``
@@ -120,7 +120,7 @@ class TrigRLS(_persist.Persistent):
         if not (np.isfinite(self.prior) and self.prior > 0):
             raise ValueError(f'prior must be > 0, got {prior}')
         self.tau_home = (np.zeros(self.n_outputs) if tau_home is None
-                         else _persist.check_vector(tau_home, self.n_outputs, 'tau_home'))
+                         else model_file.check_vector(tau_home, self.n_outputs, 'tau_home'))
         if features is None:
             feats = full_basis(self.n_joints)
         else:
@@ -158,15 +158,15 @@ class TrigRLS(_persist.Persistent):
         """Torques for configurations X (N, n) -> (N, m); a 1-D q gives a 1-D tau."""
         X = np.asarray(X, dtype=float)
         if X.ndim == 1:
-            return self._predict(_persist.check_X(X[None, :], self.n_joints))[0]
-        return self._predict(_persist.check_X(X, self.n_joints))
+            return self._predict(model_file.check_X(X[None, :], self.n_joints))[0]
+        return self._predict(model_file.check_X(X, self.n_joints))
 
     def partial_fit(self, X, y, sample_weight=None):
         """Fold the rows in one after the other (forgetting applied per sample); returns self.
 
         A zero-weight sample is a no-op (no forgetting step either).
         """
-        X, y, w = _persist.check_fit_args(X, y, sample_weight, self.n_joints, self.n_outputs)
+        X, y, w = model_file.check_fit_args(X, y, sample_weight, self.n_joints, self.n_outputs)
         Phi = trig_features(X, self.features)
         sl = np.sqrt(self.forgetting)
         if self.subspaces_ is None:
@@ -296,16 +296,16 @@ class TrigRLS(_persist.Persistent):
     def _restore(self, path, arrays):
         """Fill the fitted state from a file's arrays (checked)."""
         p, m = self.n_features, self.n_outputs
-        _persist.require_arrays(path, arrays, {'n_samples_seen': ()})
+        model_file.require_arrays(path, arrays, {'n_samples_seen': ()})
         if 'restricted' in arrays:
             if int(arrays['restricted']) != m:
                 raise ValueError(f'{path}: corrupt learner file (restricted to {int(arrays["restricted"])} outputs, '
                                  f'model has {m})')
             Bs, Rs, Zs = [], [], []
             for i in range(m):
-                _persist.require_arrays(path, arrays, {f'B{i}': (None, p)})
+                model_file.require_arrays(path, arrays, {f'B{i}': (None, p)})
                 k = arrays[f'B{i}'].shape[0]
-                _persist.require_arrays(path, arrays, {f'R{i}': (k, k), f'Z{i}': (k, 1)})
+                model_file.require_arrays(path, arrays, {f'R{i}': (k, k), f'Z{i}': (k, 1)})
                 self._check_factor(path, arrays[f'R{i}'], f'R{i}')
                 Bs.append(arrays[f'B{i}'].astype(float))
                 Rs.append(arrays[f'R{i}'].astype(float))
@@ -313,7 +313,7 @@ class TrigRLS(_persist.Persistent):
             self.subspaces_, self.Rs_, self.Zs_ = Bs, Rs, Zs
             self.R_ = self.Z_ = None
         else:
-            _persist.require_arrays(path, arrays, {'R': (p, p), 'Z': (p, m)})
+            model_file.require_arrays(path, arrays, {'R': (p, p), 'Z': (p, m)})
             R = arrays['R'].astype(float)
             self._check_factor(path, R, 'R')
             self.R_, self.Z_ = R, arrays['Z'].astype(float)

@@ -223,9 +223,3 @@ def joint_values(cfg, table, n):
             v = np.atleast_1d(np.asarray(cfg[p.name], dtype=float))
             out[p.name] = v.copy() if v.size == 0 else per_joint(v, n, p.name)
     return out
-
-
-def defaults(table):
-    """name -> default of a table (for documentation and tests)."""
-    return {p.name: p.default for p in table}
-

@@ -27,20 +27,26 @@ import csv
 import json
 import math
 import os
-import signal
-import subprocess
 import sys
 import tempfile
 import time
 
 import numpy as np
+import yaml
 from rclpy.parameter import Parameter
 
 from isl_ros import wire
-from isl_ros.symmetry import analytic, close_group, wrap_angle
-from isl_ros.procutil import die_with_parent
+from isl_ros.lattice import lattice_in_box, lattice_in_region
+from isl_ros.learners import make_learner
+from isl_ros.learners.trig import relation_subspaces
+from isl_ros.metrics import rmse
 from isl_ros.ros.arm_client import ArmClient
 from isl_ros.ros.runtime import Runtime
+from isl_ros.sim.ground_truth import GroundTruth
+from isl_ros.sim.robots import load_spec
+from isl_ros.symmetry import analytic, close_group, wrap_angle
+from isl_ros.tools.launch_file import NodeSpec
+from isl_ros.tools.processes import NodeProcess
 
 ROBOTS = ('2r', '3r')
 KINDS = ('mlp', 'trig', 'trig_basis', 'llm', 'knn', 'gp')
@@ -149,31 +155,6 @@ def augment_rows(Q, T, group, lower, upper):
     return orb[i, g], ups[g] * np.asarray(T)[i], i
 
 
-def lattice_configurations(N, lower, upper, contains=None, rng=None):
-    """About N rank-1-lattice configurations of the box (inside ``contains`` if given).
-
-    Whole box: exactly N points (random Cranley-Patterson shift from ``rng``).
-    In a region: the lattice size M is chosen so that the number of points
-    inside is as close to N as possible (the lattice structure is kept).
-    """
-    from isl_ros.lattice import lattice_in_box
-    shift = rng.uniform(size=len(lower)) if rng is not None else None
-    if contains is None:
-        return lattice_in_box(N, lower, upper, shift=shift)
-    probe = lattice_in_box(max(4000, 20 * N), lower, upper, shift=shift)
-    frac = max(np.mean(contains(probe)), 1e-6)
-    M0 = int(round(N / frac))
-    best = None
-    for M in range(max(N, M0 - 12), M0 + 13):
-        X = lattice_in_box(M, lower, upper, shift=shift)
-        X = X[contains(X)]
-        if best is None or abs(len(X) - N) < abs(len(best) - N):
-            best = X
-        if len(X) == N:
-            break
-    return best
-
-
 # ----------------------------------------------------------------------------- the arm
 class ArmSession:
     """The arm node, in this process (one EventsExecutor) or as a subprocess, and an ArmClient for it."""
@@ -185,12 +166,10 @@ class ArmSession:
         self.arm, self.proc = None, None
         params = {'robot': robot, 'real_time_factor': 1.0, **(arm_params or {})}
         if separate_process:
-            cmd = [sys.executable, '-m', 'isl_ros.nodes.arm', '--ros-args', '-r', '__node:=arm']
-            for k, v in params.items():
-                cmd += ['-p', f'{k}:={v}']
-            self.log = tempfile.TemporaryFile()       # not a pipe: a chatty arm must never block on it
-            self.proc = subprocess.Popen(cmd, env=self.rt.env(), stdout=self.log, stderr=subprocess.STDOUT,
-                                         preexec_fn=die_with_parent)
+            fd, log = tempfile.mkstemp(prefix='batch_arm_', suffix='.log')   # not a pipe: a chatty arm
+            os.close(fd)                                                      # must never block on it
+            spec = NodeSpec('isl_ros', 'arm', name='arm', params=params, label='arm')
+            self.proc = NodeProcess(spec.command(), 'arm', log=log).start(self.rt.env())
         else:
             from isl_ros.nodes.arm import ArmNode     # the simulator only when it runs here
             self.arm = self.rt.add(ArmNode(context=self.rt.context, parameter_overrides=[
@@ -200,10 +179,7 @@ class ArmSession:
         self.client = ArmClient(self.node, 'sim', ids=wire.BATCH_IDS, reply_timeout=5.0, row_timeout=0.5,
                                 max_resends=10)
         if not self.rt.spin_until(self.client.ready, 30.0):
-            err = ''
-            if self.proc is not None and self.proc.poll() is not None:
-                self.log.seek(0)
-                err = self.log.read().decode(errors='replace')[-500:]
+            err = self.proc.output_tail() if self.proc is not None and not self.proc.running() else ''
             self.close()
             raise RuntimeError(f'the arm node did not come up {err}')
 
@@ -222,12 +198,9 @@ class ArmSession:
                 np.array([wire.STATUS_CODES[o.status] for o in outs]), np.array([o.clamped for o in outs]))
 
     def close(self):
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
+        if self.proc is not None:
+            self.proc.stop()
+            os.unlink(self.proc.log_path)
         self.rt.close()
 
 
@@ -277,11 +250,9 @@ def check_relations(session, group, q, tau, lower, upper, k=8):
 
 
 def make(kind, n, seed, hyper, group=None):
-    from isl_ros.learners import make_learner
     h = {'mlp': {'seed': seed, 'n_init': 2}, 'gp': {'seed': seed}}.get(kind, {})
     h.update(hyper.get(kind, {}))
     if kind == 'trig_basis':
-        from isl_ros.learners.trig import relation_subspaces
         model = make_learner('trig', n, **h)
         model.restrict(relation_subspaces(model.features, [g for g in group if not g.is_identity()], n))
         return model
@@ -289,7 +260,7 @@ def make(kind, n, seed, hyper, group=None):
 
 
 def fit_batch(kind, X, Y, n, seed, hyper, group=None):
-    """A learner of ``kind`` fitted in batch on (X, Y): peers refit once, trig/llm fold all rows in."""
+    """A learner of ``kind`` fitted in batch on (X, Y): baselines refit once, trig/llm fold all rows in."""
     model = make(kind, n, seed, hyper, group)
     t = time.perf_counter()
     if hasattr(model, 'fit'):
@@ -306,13 +277,9 @@ def grid_targets(lower, upper, k):
 
 
 def run(args):
-    from isl_ros.metrics import rmse
-    from isl_ros.sim.ground_truth import GroundTruth
-    from isl_ros.sim.robots import load_spec
 
     hyper = {}
     for item in args.hyper:
-        import yaml
         key, _, value = item.partition('=')
         kind, _, name = key.partition('.')
         if kind not in KINDS or not name:
@@ -329,10 +296,10 @@ def run(args):
     t0 = time.perf_counter()
     if group is not None:
         contains = domain_for(spec, group)
-        Q_lat = lattice_configurations(args.lattice, lo, hi, contains, rng)
+        Q_lat = lattice_in_region(args.lattice, lo, hi, contains, shift=rng.uniform(size=n))
         frac = float(np.mean(contains(grid_targets(lower, upper, 30 if n <= 2 else 16))))
     else:
-        Q_lat = lattice_configurations(args.lattice, lo, hi, None, rng)
+        Q_lat = lattice_in_box(args.lattice, lo, hi, shift=rng.uniform(size=n))
         frac = 1.0
     say(f'{len(Q_lat)} lattice configurations ({"BCTS in the joint range, " + str(round(100 * frac, 1)) + "% of it" if group else "whole joint range"})')
 
@@ -447,7 +414,7 @@ def format_table(m):
 
 
 def plot(path, spec, Q_test, G_test, models, reached, metrics, q_held=None, X_aug=None):
-    import matplotlib
+    import matplotlib                  # matplotlib only for the last step (and never at import: CLI tests)
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     n = spec.n

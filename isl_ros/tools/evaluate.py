@@ -9,7 +9,11 @@ the torque RMSE against the exact G over the whole joint range.
 import argparse
 import os
 
-from isl_ros.targets import DEFAULT_TASK, TABLE1
+from isl_ros.evaluation import Evaluator
+from isl_ros.learners import load_learner
+from isl_ros.report import evaluate_model, write_summary
+from isl_ros.sim.robots import load_spec
+from isl_ros.targets import DEFAULT_TASK, TABLE1, random_stable_task, task_targets
 
 
 def main(argv=None):
@@ -21,12 +25,6 @@ def main(argv=None):
     ap.add_argument('--urdf', default='')
     ap.add_argument('--task', default='', help=f'one of {", ".join(TABLE1)}; default: per robot')
     args = ap.parse_args(argv)
-
-    from isl_ros.evaluation import Evaluator
-    from isl_ros.learners import load_learner
-    from isl_ros.report import evaluate_model, write_summary
-    from isl_ros.sim.robots import load_spec
-    from isl_ros.targets import random_stable_task, task_targets
 
     try:
         model = load_learner(args.model)

@@ -28,6 +28,7 @@ from isl_ros import wire
 from isl_ros.evaluation import Evaluator
 from isl_ros.ros.runtime import Runtime
 from isl_ros.sim.robots import load_spec
+from isl_ros.report import format_table, write_report
 from isl_ros.symmetry import relations_to_rows
 from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME, random_stable_task, task_targets
 from isl_ros.tools import launch_file
@@ -290,7 +291,6 @@ def run(args):
         wall = live.finish(interrupted)
     finally:
         live.close()
-    from isl_ros.report import write_report     # matplotlib: only once there is something to plot
     m = live.monitor
     metrics = write_report(args.out, plan.spec, plan.task, plan.targets, plan.evaluator, plan.model_path,
                            np.asarray(m.samples), m.curve, m.sst_points,
@@ -310,7 +310,6 @@ def main(argv=None):
     except KeyboardInterrupt:
         print('[learn] aborted', file=sys.stderr, flush=True)
         return 130
-    from isl_ros.report import format_table
     print(format_table(metrics))
     return 130 if metrics.get('run', {}).get('interrupted') else 0
 

@@ -18,7 +18,7 @@ class CliError(RuntimeError):
 
 def ament_prefix(package):
     """Install prefix of an ament package, or None if AMENT_PREFIX_PATH does not know it."""
-    try:
+    try:                      # optional: a plain venv may lack the ament index package
         from ament_index_python.packages import PackageNotFoundError, get_package_prefix
     except ImportError:  # pragma: no cover - ament_index_python is a dependency
         return None
@@ -89,7 +89,7 @@ def package_executables(package):
 
 def ament_packages():
     """{package: prefix} of the ament index ({} when AMENT_PREFIX_PATH is unset)."""
-    try:
+    try:                      # optional, as in ament_prefix
         from ament_index_python.packages import get_packages_with_prefixes
         return dict(get_packages_with_prefixes())
     except (ImportError, OSError):

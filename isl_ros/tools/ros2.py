@@ -23,6 +23,16 @@ import sys
 import threading
 import time
 
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.expand_topic_name import expand_topic_name
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles, QoSReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from isl_ros.procutil import teardown_watchdog
+from isl_ros.ros.runtime import StopSignals
 from isl_ros.tools import launch_graph
 from isl_ros.tools import msg_yaml
 from isl_ros.tools.msg_yaml import is_message, message_to_yaml
@@ -157,10 +167,6 @@ class GraphNode:
     """A hidden temporary node in its own Context, for one CLI invocation."""
 
     def __init__(self, use_sim_time=False):
-        import rclpy
-        from rclpy.parameter import Parameter
-        self.rclpy = rclpy
-        from rclpy.signals import SignalHandlerOptions
         self.context = rclpy.Context()
         # no rclpy signal handlers: main()'s flag handler stops the loops between spins
         rclpy.init(args=None, context=self.context, signal_handler_options=SignalHandlerOptions.NO)
@@ -169,7 +175,6 @@ class GraphNode:
             f'{SHIM_NODE_PREFIX}{os.getpid()}', context=self.context,
             start_parameter_services=False, enable_rosout=False,
             parameter_overrides=overrides)
-        from rclpy.executors import SingleThreadedExecutor
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -223,14 +228,13 @@ class GraphNode:
         return None
 
     def close(self):
-        from isl_ros.procutil import teardown_watchdog
         watchdog = teardown_watchdog('ros2', 0)       # a hung DDS teardown must not keep Ctrl-C from working
         try:
             self.executor.shutdown(timeout_sec=0.1)
             self.node.destroy_node()
         except Exception:  # pragma: no cover - best effort at exit
             pass
-        self.rclpy.try_shutdown(context=self.context)
+        rclpy.try_shutdown(context=self.context)
         watchdog.cancel()
 
     def __enter__(self):
@@ -267,7 +271,6 @@ def _hidden(name):
 
 
 def _expand(node, topic):
-    from rclpy.expand_topic_name import expand_topic_name
     try:
         return expand_topic_name(topic, node.get_name(), node.get_namespace())
     except Exception as exc:
@@ -276,8 +279,6 @@ def _expand(node, topic):
 
 def choose_qos(node, topic, args):
     """The subscription QoS ros2cli would pick: a preset, adapted to the publishers on the topic."""
-    from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles,
-                           QoSReliabilityPolicy)
     profile = QoSPresetProfiles.get_from_short_key(args.qos_profile)
     explicit = any(getattr(args, k) is not None for k in
                    ('qos_reliability', 'qos_durability', 'qos_depth', 'qos_history'))
@@ -533,7 +534,6 @@ def topic_hz(argv):
     args = parser.parse_args(argv)
     if args.window_size <= 0:
         parser.error('value must be a positive integer')
-    from rclpy.clock import Clock, ClockType
     with GraphNode(args.use_sim_time) as g:
         topic = _expand(g.node, args.topic_name)
         types = None
@@ -597,25 +597,16 @@ def _real_ros2cli():
     return real_main
 
 
-_STOP = {'signal': None}
-
-
-def _on_stop_signal(signum, frame):
-    """SIGINT/SIGTERM only set a flag; GraphNode.spin_once raises at a safe point.
-
-    An exception raised asynchronously inside rclpy (Python's default
-    KeyboardInterrupt, or rclpy's own handlers) can leave an entity lock taken,
-    and the teardown then blocks for good with the GIL held: a test saw
-    ``ros2 topic hz`` ignore Ctrl-C.  The nodes' run_node works the same way.
-    """
-    _STOP['signal'] = signum
+# SIGINT/SIGTERM only count (isl_ros.ros.runtime.StopSignals); GraphNode.spin_once raises at a safe
+# point.  An exception raised asynchronously inside rclpy can leave an entity lock taken, and the
+# teardown then blocks for good with the GIL held: a test saw ``ros2 topic hz`` ignore Ctrl-C.
+_STOPS = StopSignals()
 
 
 def _raise_if_stopped():
-    sig = _STOP['signal']
-    if sig == signal.SIGINT:
+    if _STOPS.last == signal.SIGINT:
         raise KeyboardInterrupt()
-    if sig is not None:
+    if _STOPS.last is not None:
         raise _Terminate()
 
 
@@ -635,10 +626,9 @@ def main(argv=None):
         print(f"ros2: error: unknown command '{argv[0]}' (the isl_ros shim supports: "
               f"{', '.join(COMMANDS)})", file=sys.stderr)
         return 2
-    old = {}
-    if argv[0] != 'launch' and threading.current_thread() is threading.main_thread():
-        _STOP['signal'] = None
-        old = {sig: signal.signal(sig, _on_stop_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    if argv[0] != 'launch':             # launch_graph counts its own signals
+        _STOPS.count, _STOPS.last = 0, None
+        _STOPS.install()
     try:
         return command(argv[1:]) or 0
     except CliError as exc:
@@ -653,8 +643,7 @@ def main(argv=None):
             return 0
         raise
     finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
+        _STOPS.restore()
 
 
 if __name__ == '__main__':

@@ -1,4 +1,5 @@
-"""Shared input validation and the on-disk format of all learners.
+"""The model file of every learner (on-disk format, atomic writes, validation on load) and the
+input checks all learners share.
 
 File format (version 1): a NumPy ``.npz`` archive written atomically (temporary
 file in the same directory, fsync, ``os.replace``).  Entry ``header`` holds a

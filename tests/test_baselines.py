@@ -1,4 +1,4 @@
-"""Peer learners (scikit-learn): API, save/load round trip without pickle, bad input."""
+"""Baseline learners (scikit-learn): API, save/load round trip without pickle, bad input."""
 import json
 import zipfile
 
@@ -7,9 +7,9 @@ import pytest
 
 
 from isl_ros.learners import LEARNERS, load_learner, make_learner
-from isl_ros.learners import _persist
+from isl_ros.learners import model_file
 
-PEERS = ('knn', 'gp', 'mlp')
+BASELINES = ('knn', 'gp', 'mlp')
 SMALL = {'knn': {}, 'gp': {'max_train': 40}, 'mlp': {'max_iter': 100}}
 
 
@@ -29,7 +29,7 @@ def test_existing_kinds_still_registered():
         make_learner('svm', 2)
 
 
-@pytest.mark.parametrize('kind', PEERS)
+@pytest.mark.parametrize('kind', BASELINES)
 def test_round_trip_predicts_identically_and_keeps_meta(kind, tmp_path):
     Q, T = data(40)
     m = make_learner(kind, 2, tau_home=[0.5, -0.5], **SMALL[kind])
@@ -41,7 +41,7 @@ def test_round_trip_predicts_identically_and_keeps_meta(kind, tmp_path):
     m.save(str(path), meta={'robot': '2r', 'joint_names': ['a', 'b']})
     with zipfile.ZipFile(path) as z:                   # no pickled objects inside
         assert all(name.endswith('.npy') for name in z.namelist())
-    header, arrays = _persist.read_npz(str(path))
+    header, arrays = model_file.read_npz(str(path))
     assert header['kind'] == kind and 'X' in arrays and arrays['X'].shape == (40, 2)
     m2 = load_learner(str(path))
     assert type(m2) is type(m) and m2.meta['robot'] == '2r'
@@ -51,7 +51,7 @@ def test_round_trip_predicts_identically_and_keeps_meta(kind, tmp_path):
 
 
 @pytest.mark.parametrize('kind, bound', [('knn', 0.35), ('gp', 0.01), ('mlp', 0.05)])
-def test_peers_actually_learn(kind, bound):
+def test_baselines_actually_learn(kind, bound):
     Q, T = data(200)
     m = make_learner(kind, 2, **dict(SMALL[kind], max_iter=300) if kind == 'mlp' else SMALL[kind]).fit(Q, T)
     Qt = np.random.default_rng(7).uniform(-1.2, 1.2, (50, 2))
@@ -59,7 +59,7 @@ def test_peers_actually_learn(kind, bound):
     assert err < bound, f'{kind}: RMSE {err}'
 
 
-@pytest.mark.parametrize('kind', PEERS)
+@pytest.mark.parametrize('kind', BASELINES)
 def test_wrong_input_raises(kind):
     m = make_learner(kind, 2, **dict(SMALL[kind], max_iter=20) if kind == 'mlp' else SMALL[kind])
     Q, T = data(10)
@@ -97,7 +97,7 @@ def test_corrupt_mlp_file_is_refused(tmp_path):
     m = make_learner('mlp', 2, max_iter=50).fit(Q, T)
     path = str(tmp_path / 'm.npz')
     m.save(path)
-    header, arrays = _persist.read_npz(path)
+    header, arrays = model_file.read_npz(path)
     arrays.pop('W1')
     with open(path, 'wb') as fh:
         np.savez(fh, header=np.array(json.dumps(header)), **arrays)

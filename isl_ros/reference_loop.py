@@ -1,4 +1,4 @@
-"""The same learning algorithm as the live node graph, in a plain Python loop.
+"""The reference loop: the same learning algorithm as the live node graph, in a plain Python loop.
 
 No ROS: the babbler's steps (SST exploration, Alg. 1 / Alg. 2), the learner
 update and the arm's settling are called directly, in the same order as the
@@ -10,10 +10,12 @@ import time
 
 import numpy as np
 
+from isl_ros.direction_sampling import DirectionSampling
 from isl_ros.goal_babbling import ExploratoryNoise, GoalBabbling
 from isl_ros.learners import make_learner
 from isl_ros.sst import SST
 from isl_ros.sst_exploration import SSTExploration
+from isl_ros.targets import TAU_HOME
 
 
 def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_samples=1000,
@@ -28,7 +30,6 @@ def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_sampl
     n = spec.n
     rng = np.random.default_rng(seed)
     if tau_home is None:
-        from isl_ros.targets import TAU_HOME
         tau_home = TAU_HOME.get(spec.name, np.zeros(n))
     tau_home = np.asarray(tau_home, dtype=float)
     box = np.minimum(spec.torque_limits, 50.0) if torque_box is None else np.asarray(torque_box)
@@ -73,7 +74,6 @@ def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_sampl
         scheme = GoalBabbling(goals, q_home=q_home, tau_home=tau_home, L=L, p_home=p_home, noise=noise,
                               sst=sst, rng=rng)
     else:
-        from isl_ros.direction_sampling import DirectionSampling
         scheme = DirectionSampling(q_home=q_home, tau_home=tau_home, lower=spec.lower, upper=spec.upper,
                                    epsilon=epsilon, p_home=p_home, noise=noise, sst=sst, rng=rng)
     t_babble = time.perf_counter()

@@ -1,4 +1,4 @@
-"""Peer learners: well-kept scikit-learn regressors behind the isl_ros learner API.
+"""Baseline regressors to compare with: well-kept scikit-learn regressors behind the isl_ros learner API.
 
 Kinds ``knn`` (``KNeighborsRegressor``), ``gp`` (``GaussianProcessRegressor``)
 and ``mlp`` (``MLPRegressor``, one hidden layer, fitted in batch with L-BFGS).
@@ -13,7 +13,7 @@ Sample weights: rows with weight 0 are dropped; other weights are ignored by
 ``knn`` and ``gp`` (scikit-learn has no weighted fit for them) and passed to
 ``MLPRegressor.fit`` for ``mlp``.
 
-Persistence: the common npz + JSON header format (``_persist``), never pickle.
+Persistence: the common npz + JSON header format (``model_file``), never pickle.
 Every kind stores its hyper-parameters and the training data; ``gp`` also the
 fitted kernel hyper-parameters (refitted on load with the optimiser off, so the
 prediction is the same), ``mlp`` the network weights and scalings (predictions
@@ -23,7 +23,7 @@ scikit-learn is imported lazily: the other learner kinds work without it.
 """
 import numpy as np
 
-from . import _persist
+from . import model_file
 
 
 def _sklearn():
@@ -34,7 +34,7 @@ def _sklearn():
                           "(pip install -r requirements.txt)") from None
 
 
-class _Peer(_persist.Persistent):
+class _Baseline(model_file.Persistent):
     """Common part: accumulated data, validation, persistence."""
 
     kind = None
@@ -45,7 +45,7 @@ class _Peer(_persist.Persistent):
         if self.n_joints < 1 or self.n_outputs < 1:
             raise ValueError('n_joints and n_outputs must be >= 1')
         self.tau_home = (np.zeros(self.n_outputs) if tau_home is None
-                         else _persist.check_vector(tau_home, self.n_outputs, 'tau_home'))
+                         else model_file.check_vector(tau_home, self.n_outputs, 'tau_home'))
         self.X_ = np.zeros((0, self.n_joints))
         self.y_ = np.zeros((0, self.n_outputs))
         self.w_ = np.zeros(0)
@@ -55,7 +55,7 @@ class _Peer(_persist.Persistent):
     # -- API -------------------------------------------------------------------
     def partial_fit(self, X, y, sample_weight=None):
         """Append the rows (weight-0 rows dropped) and refit on all stored data; returns self."""
-        X, y, w = _persist.check_fit_args(X, y, sample_weight, self.n_joints, self.n_outputs)
+        X, y, w = model_file.check_fit_args(X, y, sample_weight, self.n_joints, self.n_outputs)
         self.n_samples_seen_ += len(X)
         keep = w > 0
         if not np.any(keep):
@@ -86,7 +86,7 @@ class _Peer(_persist.Persistent):
         Before any data: tau_home everywhere (Alg. 1 l. 2)."""
         X = np.asarray(X, dtype=float)
         single = X.ndim == 1
-        X = _persist.check_X(X[None, :] if single else X, self.n_joints)
+        X = model_file.check_X(X[None, :] if single else X, self.n_joints)
         if not self._fitted():
             out = np.tile(self.tau_home, (len(X), 1))
         else:
@@ -106,7 +106,7 @@ class _Peer(_persist.Persistent):
     def _restore(self, path, arrays):
         """Fill the training data and the kind's fitted state from a file's arrays (checked)."""
         n, m = self.n_joints, self.n_outputs
-        _persist.require_arrays(path, arrays, {'X': (None, n), 'y': (None, m), 'w': (None,),
+        model_file.require_arrays(path, arrays, {'X': (None, n), 'y': (None, m), 'w': (None,),
                                                'n_samples_seen': ()})
         if not (len(arrays['X']) == len(arrays['y']) == len(arrays['w'])):
             raise ValueError(f'{path}: corrupt learner file (X, y, w differ in length)')
@@ -135,7 +135,7 @@ class _Peer(_persist.Persistent):
         return getattr(self, '_est', None) is not None
 
 
-class KNNRegressor(_Peer):
+class KNNRegressor(_Baseline):
     """k nearest neighbours (scikit-learn ``KNeighborsRegressor``), on raw q [rad].
 
     ``n_neighbors`` (5), ``weights`` ('distance' or 'uniform').  With fewer stored
@@ -158,7 +158,7 @@ class KNNRegressor(_Peer):
         return {'n_neighbors': self.n_neighbors, 'weights': self.weights}
 
     def _refit(self):
-        from sklearn.neighbors import KNeighborsRegressor
+        from sklearn.neighbors import KNeighborsRegressor            # optional (module docstring)
         k = min(self.n_neighbors, self.n_train)
         self._est = KNeighborsRegressor(n_neighbors=k, weights=self.weights).fit(self.X_, self.y_)
 
@@ -166,7 +166,7 @@ class KNNRegressor(_Peer):
         return self._est.predict(X)
 
 
-class GPRegressor(_Peer):
+class GPRegressor(_Baseline):
     """Gaussian process regression (scikit-learn ``GaussianProcessRegressor``).
 
     Kernel ``C * RBF(anisotropic length scales) + White``; hyper-parameters by
@@ -204,12 +204,12 @@ class GPRegressor(_Peer):
         return np.unique(np.linspace(0, N - 1, self.max_train).round().astype(int))
 
     def _kernel(self):
-        from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+        from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel  # optional
         return (ConstantKernel(1.0, (1e-3, 1e3)) * RBF(np.full(self.n_joints, self.length_scale), (1e-2, 1e2))
                 + WhiteKernel(self.noise_level, (1e-8, 1e1)))
 
     def _refit(self, theta=None):
-        from sklearn.gaussian_process import GaussianProcessRegressor
+        from sklearn.gaussian_process import GaussianProcessRegressor  # optional
         idx = self._subset()
         if theta is None:
             est = GaussianProcessRegressor(self._kernel(), normalize_y=True, n_restarts_optimizer=self.n_restarts,
@@ -230,7 +230,7 @@ class GPRegressor(_Peer):
     def _restore_state(self, path, arrays):
         if not self.n_train:
             return
-        _persist.require_arrays(path, arrays, {'kernel_theta': (None,)})
+        model_file.require_arrays(path, arrays, {'kernel_theta': (None,)})
         _sklearn()
         self._refit(theta=arrays['kernel_theta'])
 
@@ -238,7 +238,7 @@ class GPRegressor(_Peer):
         return self._est.predict(X)
 
 
-class MLPRegressorPeer(_Peer):
+class MLPBaseline(_Baseline):
     """Feed-forward network with one hidden layer (scikit-learn ``MLPRegressor``).
 
     The paper's batch learner (Sec. V-B-3): ``hidden`` (20) tanh neurons, linear
@@ -284,7 +284,7 @@ class MLPRegressorPeer(_Peer):
     def _refit(self):
         import warnings
 
-        from sklearn.neural_network import MLPRegressor
+        from sklearn.neural_network import MLPRegressor            # optional (module docstring)
         X, y = self.X_, self.y_
         self.x_mean_, self.x_scale_ = X.mean(axis=0), X.std(axis=0)
         self.x_scale_[self.x_scale_ < 1e-12] = 1.0
@@ -333,10 +333,10 @@ class MLPRegressorPeer(_Peer):
                 raise ValueError(f'{path}: corrupt learner file (training data but no network weights)')
             return
         n, h, m = self.n_joints, self.hidden, self.n_outputs
-        _persist.require_arrays(path, arrays, {'W1': (n, h), 'b1': (h,), 'W2': (h, m), 'b2': (m,),
+        model_file.require_arrays(path, arrays, {'W1': (n, h), 'b1': (h,), 'W2': (h, m), 'b2': (m,),
                                                'x_mean': (n,), 'x_scale': (n,), 'y_mean': (m,), 'y_scale': (m,)})
         for k in ('W1', 'b1', 'W2', 'b2', 'x_mean', 'x_scale', 'y_mean', 'y_scale'):
             setattr(self, k + '_', arrays[k].astype(float))
 
 
-PEERS = {c.kind: c for c in (KNNRegressor, GPRegressor, MLPRegressorPeer)}
+BASELINES = {c.kind: c for c in (KNNRegressor, GPRegressor, MLPBaseline)}
