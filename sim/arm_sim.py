@@ -25,12 +25,13 @@ DEFAULT_HOLD_TIME = 0.2        # s (sim)
 DEFAULT_MAX_TIME = 30.0        # s (sim): the slowest modes decay at ~1/s (sim/README.md)
 LIMIT_MARGIN = 1e-3            # rad: closer than this to a limit counts as "at the limit"
 
-STATUS_CODES = {'settled': 0, 'joint_limit': 1, 'timeout': 2}
-
-
 @dataclass
 class SettleResult:
-    """Outcome of :meth:`ArmSim.settle` (sim_time is the time spent settling)."""
+    """Outcome of :meth:`ArmSim.settle` (sim_time is the time spent settling).
+
+    ``status`` is 'settled', 'joint_limit' or 'timeout'; the codes on the wire are
+    ``isl_ros.wire.STATUS_CODES`` (the arm node maps them).
+    """
 
     status: str
     q: np.ndarray
@@ -39,10 +40,6 @@ class SettleResult:
     clamped: np.ndarray
     sim_time: float
     steps: int
-
-    @property
-    def code(self):
-        return STATUS_CODES[self.status]
 
 
 def _vector(value, n, name, default):

@@ -241,7 +241,8 @@ class ArmNode(Node):
                                 max_time=self.cfg.settle_max_time)
             if r.status == 'joint_limit':
                 self.limit_hits += 1
-            out.append((r.code, self._last_clamped.any(), self.sim.time, r.q, r.qd, r.tau_applied))
+            code = wire.STATUS_CODES[r.status]
+            out.append((code, self._last_clamped.any(), self.sim.time, r.q, r.qd, r.tau_applied))
         self.settle_rows += f['rows']
         # joint_states + clock for the settled state, at most publish_rate per wall second: a
         # skipped state goes out on the physics timer's next tick (its sim time is already due).
@@ -273,7 +274,8 @@ class ArmNode(Node):
                               hold_time=c.settle_hold_time, max_time=c.settle_max_time)
             if r.status == 'joint_limit':
                 self.limit_hits += 1
-            out.append((r.code, r.clamped.any(), self.sim.time, r.q, r.qd, r.tau_applied))
+            out.append((wire.STATUS_CODES[r.status], r.clamped.any(), self.sim.time, r.q, r.qd,
+                        r.tau_applied))
         self.sim.set_torque(self.sim.tau)      # keep applying the last torque, PD off
         self._reply(f['id'], out)
         self._publish_state()
