@@ -610,23 +610,21 @@ def test_node_main_ends_a_hung_ros_teardown(tmp_path):
         p.kill()
 
 
-def test_launch_graph_in_process_sigterm(tmp_path):
-    """Two real arms in namespaces a and b on one executor (launch_graph --in-process), stopped by SIGTERM."""
-    g = tmp_path / 'inproc.launch.yaml'
-    g.write_text(textwrap.dedent("""\
-        launch:
-        - node: {pkg: isl_ros, exec: arm, name: arm, namespace: a, param: [{name: real_time_factor, value: 1.0}]}
-        - node: {pkg: isl_ros, exec: arm, name: arm, namespace: b}
-        """))
+def test_ros2_launch_learn_launch_file_in_process_sigterm():
+    """The shipped learn.launch.yaml, run for real by the shim (3R, in a namespace, one process):
+    arm, learner and babbler come up under /a, the learner publishes /a/learned_torque; SIGTERM stops it."""
     env = private_env()
-    p = Proc([LAUNCH_GRAPH, str(g), '--in-process'], env)
+    p = Proc([ROS2, 'launch', 'isl_ros', 'learn.launch.yaml', 'robot:=3r', 'tau_home:=[0.0, 0.0, 0.6]',
+              'learner:=trig', 'namespace:=a', '--in-process'], env)
     try:
-        p.wait_for(r'arm-2: /b/arm \(isl_ros\.nodes\.arm\.ArmNode\) in process')
-        (_, nodes, _), (_, topics, _) = ros2_parallel(env, ['node', 'list'], ['topic', 'list'])
-        assert {'/a/arm', '/b/arm'} <= set(nodes.split()), nodes
-        assert {'/a/joint_states', '/b/joint_states', '/a/arm/settle_request'} <= set(topics.split()), topics
+        p.wait_for(r'babbler-1: /a/babbler \(isl_ros\.nodes\.babbler\.BabblerNode\) in process', timeout=30)
+        (_, nodes, _), (_, topics, _) = ros2_parallel(env, ['node', 'list'], ['topic', 'list', '-t'])
+        assert {'/a/arm', '/a/learner', '/a/babbler'} <= set(nodes.split()), nodes
+        assert '/a/learned_torque [sensor_msgs/msg/JointState]' in topics.splitlines(), topics
+        assert '/a/arm/settle_request [std_msgs/msg/Float64MultiArray]' in topics.splitlines(), topics
+        p.wait_for(r'exploring the SST', timeout=30)          # the babbler drives the arm
         p.p.send_signal(signal.SIGTERM)
         assert p.finish() == 0, p.text()
-        assert 'Traceback' not in p.text()
+        assert 'Traceback' not in p.text() and 'remap rule' not in p.text()
     finally:
         p.kill()

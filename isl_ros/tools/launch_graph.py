@@ -96,7 +96,7 @@ def run_processes(desc, sigterm_timeout=5.0):
 def run_in_process(desc):
     """Run every node in this process on one EventsExecutor (isl_ros.ros.runtime); return the exit code."""
     classes = [(spec, spec.node_class()) for spec in desc.nodes]
-    rt = Runtime(own_context=False, name='launch')
+    rt = Runtime([sys.argv[0]], own_context=False, name='launch')   # our name:=value words are no remap rules
     try:
         for spec, cls in classes:
             node = rt.add(cls(cli_args=spec.ros_args()))
