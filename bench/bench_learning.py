@@ -3,7 +3,7 @@
 For each learner, the same Goal Babbling run (same robot, task, seed, budget)
 is done three ways, one after the other in this one run:
 
-* plain: ``isl_ros.plain_loop`` -- ArmSim, babbling steps and learner called
+* plain: ``isl_ros.reference_loop`` -- ArmSim, babbling steps and learner called
   directly, no ROS;
 * in-process: ``learn --in-process`` -- arm, learner and babbler nodes on one
   EventsExecutor, exchanging real messages;
@@ -41,7 +41,7 @@ def machine():
 
 
 def plain(task_name, learner, samples, seed):
-    from isl_ros import plain_loop
+    from isl_ros import reference_loop as plain_loop
     from isl_ros.evaluation import Evaluator
     from isl_ros.sim.arm_sim import ArmSim
     from isl_ros.sim.robots import load_spec

@@ -1,7 +1,7 @@
 """Sample efficiency of the learners on the same goal-babbling sample streams.
 
 For each robot (2r, 3r, 4r) one sample stream is generated with
-``isl_ros.plain_loop`` (the same algorithm as the live nodes: SST exploration,
+``isl_ros.reference_loop`` (the same algorithm as the live nodes: SST exploration,
 then Goal Babbling on the Table 1 task's training targets; the stream is
 driven by ``--stream-learner``, default llm, the paper's learner).  Every
 learner (llm, trig, knn, gp, mlp) is then fitted on growing prefixes of that
@@ -33,7 +33,7 @@ sys.path.insert(0, os.path.dirname(HERE))
 
 from isl_ros.evaluation import Evaluator  # noqa: E402
 from isl_ros.learners import make_learner  # noqa: E402
-from isl_ros.plain_loop import run as plain_run  # noqa: E402
+from isl_ros.reference_loop import run as plain_run  # noqa: E402
 from isl_ros.sim.arm_sim import ArmSim  # noqa: E402
 from isl_ros.sim.robots import load_spec  # noqa: E402
 from isl_ros.targets import DEFAULT_TASK, TABLE1, task_targets  # noqa: E402

@@ -1,6 +1,6 @@
 """Does the LLM's late error settle?  Learning curves of the plain reference loop, all targets counted.
 
-Runs ``isl_ros.plain_loop`` (the live graph's algorithm without ROS) on a
+Runs ``isl_ros.reference_loop`` (the live graph's algorithm without ROS) on a
 Table 1 row with the LLM and records, every ``--every`` samples, the training
 and testing task RMSE over every target (``Evaluator.curve_point``).  A
 result "holds" over a range of budgets if every curve point in it meets the
@@ -21,7 +21,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..'))
 
-from isl_ros import defaults, plain_loop  # noqa: E402
+from isl_ros import defaults, reference_loop as plain_loop  # noqa: E402
 from isl_ros.evaluation import Evaluator  # noqa: E402
 from isl_ros.reduction import samples_to_reach  # noqa: E402
 from isl_ros.results import write_result  # noqa: E402

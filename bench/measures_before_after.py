@@ -6,7 +6,7 @@ target that hit a limit or still crept dropped out).  After
 the arm ended, with a 60 s settle limit; counts of settled / joint limit /
 timeout beside it.
 
-Runs (plain loop, ``isl_ros.plain_loop``; same algorithm as the nodes):
+Runs (plain loop, ``isl_ros.reference_loop``; same algorithm as the nodes):
 
 * ``2r_6x3`` with the LLM (the paper's gradient step) after a short budget;
 * the 3R and the 4R treated as arms nobody has modelled: Goal Babbling's goals
@@ -28,7 +28,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..'))
 
-from isl_ros import plain_loop  # noqa: E402
+from isl_ros import reference_loop as plain_loop  # noqa: E402
 from isl_ros.evaluation import Evaluator, random_stable_targets  # noqa: E402
 from isl_ros.learners.llm import ONLINE_DEFAULTS  # noqa: E402
 from isl_ros.results import write_result  # noqa: E402

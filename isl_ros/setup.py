@@ -25,15 +25,15 @@ def _rel(paths):
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=[PACKAGE] + [f'{PACKAGE}.{sub}' for sub in ('nodes', 'tools', 'learners', 'ros', 'sim')],
+    packages=[PACKAGE] + [f'{PACKAGE}.{sub}' for sub in ('nodes', 'tools', 'learners', 'ros', 'sim', 'symmetry')],
     package_dir={PACKAGE: '.'},
     package_data={PACKAGE + '.sim': ['urdf/*.urdf', 'README.md'],
-                  PACKAGE: ['graphs/*.yaml']},
+                  PACKAGE: ['launch/*.launch.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/urdf', _rel(glob.glob(os.path.join(HERE, 'sim', 'urdf', '*.urdf')))),
-        ('share/' + PACKAGE + '/graphs', _rel(glob.glob(os.path.join(HERE, 'graphs', '*.yaml')))),
+        ('share/' + PACKAGE + '/launch', _rel(glob.glob(os.path.join(HERE, 'launch', '*.launch.yaml')))),
     ],
     install_requires=['setuptools'],
     zip_safe=False,

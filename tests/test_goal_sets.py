@@ -69,7 +69,7 @@ def test_box_goals_by_ik_on_the_urdf_kinematics():
 
 def test_plain_loop_without_goals_babbles_towards_goals_it_chose_itself():
     """The reference loop (what the babbler will do with no goals): goals from its own SST exploration."""
-    from isl_ros import plain_loop
+    from isl_ros import reference_loop as plain_loop
     from isl_ros.sim.arm_sim import ArmSim
     spec = load_spec('2r')
     sim = ArmSim(spec)

@@ -169,9 +169,10 @@ def test_live_graph_recorded_and_replayed_gives_the_same_model(ros_graph, tmp_pa
     assert types['/joint_states'] == 'sensor_msgs/msg/JointState' and types['/clock'] == 'rosgraph_msgs/msg/Clock'
     assert types['/isl/samples'] == 'std_msgs/msg/Float64MultiArray'
     assert types['/diagnostics'] == 'diagnostic_msgs/msg/DiagnosticArray'
-    rows = np.vstack([_as_rclpy(m).data for _, m in msgs['/isl/samples']])
-    assert len(rows) == n_samples and list(rows[:, 0]) == list(range(1, n_samples + 1)), 'every sample, in order'
-    assert np.array_equal(rows, np.vstack([m.data for m in seen_samples]))
+    rows = np.vstack([wire.SAMPLE.decode(_as_rclpy(m))[0] for _, m in msgs['/isl/samples']])
+    seqs = wire.SAMPLE.unpack(rows, 2)['seq']
+    assert len(rows) == n_samples and list(seqs) == list(range(1, n_samples + 1)), 'every sample, in order'
+    assert np.array_equal(rows.ravel(), np.concatenate([m.data for m in seen_samples]))
     # joint states: from the moment the recorder subscribed, every one the arm sent, same header stamps
     stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in msgs['/joint_states']]
     sent = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in seen_js]

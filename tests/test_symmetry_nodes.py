@@ -7,8 +7,10 @@ import pytest
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import symmetry as sym
-from isl_ros.nodes.common import decode_rows, encode_rows
-from isl_ros.nodes.learner import LATCHED, RELIABLE, LearnerNode
+from isl_ros.symmetry import analytic
+from isl_ros import wire
+from isl_ros.nodes.learner import LearnerNode
+from isl_ros.ros.params import ParameterError
 
 from test_learning_nodes import Client
 
@@ -16,13 +18,13 @@ LIM = (np.full(2, -math.pi), np.full(2, math.pi))
 
 
 def gravity(Q):
-    return sym.gravity_2r(Q, a=9.81, b=1.962)
+    return analytic.gravity_2r(Q, a=9.81, b=1.962)
 
 
 # ---------------------------------------------------------------------------- rows
 def test_relation_rows_round_trip_2r_and_3r():
-    for rels, n in ((sym.analytic_primary_relations_2r(False), 2),
-                    (sym.analytic_primary_relations_3r_hanging(False), 3)):
+    for rels, n in ((analytic.primary_relations_2r(False), 2),
+                    (analytic.primary_relations_3r_hanging(False), 3)):
         lo, hi = -np.arange(1, n + 1, dtype=float), np.arange(1, n + 1, dtype=float)
         rows = sym.relations_to_rows(rels, lo, hi)
         assert rows.shape == (len(rels), (n + 2) ** 2)
@@ -41,7 +43,7 @@ def test_relation_rows_round_trip_2r_and_3r():
     (lambda r: r.__setitem__((1, 8), -3.0), 'differ'),                 # limits differ between rows
 ])
 def test_bad_relation_rows_are_refused_with_a_reason(mutate, reason):
-    rows = sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM)
+    rows = sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM)
     mutate(rows)
     with pytest.raises(ValueError, match=reason):
         sym.relations_from_rows(rows)
@@ -52,17 +54,21 @@ def test_bad_relation_rows_are_refused_with_a_reason(mutate, reason):
 def test_augment_batch_gives_exact_partners():
     rng = np.random.default_rng(1)
     Q = rng.uniform(-3, 3, (20, 2))
-    Qa, Ta, Wa = sym.augment_batch(Q, gravity(Q), np.full(20, 0.3), sym.analytic_primary_relations_2r(), *LIM)
+    Qa, Ta, Wa = sym.augment_batch(Q, gravity(Q), np.full(20, 0.3), analytic.primary_relations_2r(), *LIM)
     assert len(Qa) == 20 * 7 and np.allclose(Wa, 0.3)
     assert np.abs(gravity(Qa) - Ta).max() < 1e-9
 
 
 # ---------------------------------------------------------------------------- learner
-def publish_relations(graph, rows, schema=sym.RELATIONS_SCHEMA):
+def publish_relations(graph, rows):
     node = graph.node('relations_pub')
-    pub = node.create_publisher(Float64MultiArray, '/isl/primary_relations', LATCHED)
-    pub.publish(encode_rows(schema, rows))
+    pub = node.create_publisher(Float64MultiArray, wire.PRIMARY_RELATIONS, wire.LATCHED)
+    pub.publish(wire.RELATIONS.encode(rows))
     return pub
+
+
+def relations_of(msg):
+    return wire.RELATIONS.decode(msg)[0]
 
 
 def test_live_learner_teaches_partner_configurations(ros_graph):
@@ -70,16 +76,16 @@ def test_live_learner_teaches_partner_configurations(ros_graph):
                                                      'radius': 0.3, 'learning_rate': 1.0})
     c = Client(ros_graph)
     c.wait_connected()
-    pub = publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
+    pub = publish_relations(ros_graph, sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM))
     assert ros_graph.spin_until(lambda: len(learner.relations_obj) == 7, 10)
     q = np.array([[-1.2, 0.4]])
     tau = gravity(q)
     for _ in range(5):                       # the same sample a few times: the LLM converges to it
         c.send(q, tau)
-    partners = sym.augment(q[0], tau[0], sym.analytic_primary_relations_2r(False))[0][1:]
+    partners = sym.augment(q[0], tau[0], analytic.primary_relations_2r(False))[0][1:]
     pred = c.predict(partners, rid=3)
     assert learner.augmented_samples == 5 * 7
-    ups_tau = np.array([np.asarray(r.upsilon) * tau[0] for r in sym.analytic_primary_relations_2r(False)])
+    ups_tau = np.array([np.asarray(r.upsilon) * tau[0] for r in analytic.primary_relations_2r(False)])
     assert np.abs(pred - ups_tau).max() < 0.05 * np.abs(tau).max()
     del pub
 
@@ -89,7 +95,7 @@ def test_trig_learner_with_relations_learns_from_fewer_samples(ros_graph):
     learner = ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
     c = Client(ros_graph)
     c.wait_connected()
-    publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
+    publish_relations(ros_graph, sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM))
     assert ros_graph.spin_until(lambda: len(learner.relations_obj) == 7, 10)
     Q = np.array([[-1.2, 0.4], [-0.5, -1.9]])
     c.send(Q, gravity(Q))
@@ -103,20 +109,22 @@ def test_bad_relation_messages_are_rejected_counted_and_learning_goes_on(ros_gra
     c = Client(ros_graph)
     c.wait_connected()
     node = ros_graph.node('bad_pub')
-    pub = node.create_publisher(Float64MultiArray, '/isl/primary_relations', LATCHED)
+    pub = node.create_publisher(Float64MultiArray, wire.PRIMARY_RELATIONS, wire.LATCHED)
     assert ros_graph.spin_until(lambda: pub.get_subscription_count() > 0, 10)
-    good = sym.relations_to_rows(sym.analytic_primary_relations_2r(False)[6:], *LIM)   # (pi - q1, -q2), -I
+    good = sym.relations_to_rows(analytic.primary_relations_2r(False)[6:], *LIM)   # (pi - q1, -q2), -I
     singular = good.copy()
     singular[0, 2:6] = [1, 1, 1, 1]
     nan = good.copy()
     nan[0, 3] = float('nan')
-    pub.publish(encode_rows(sym.RELATIONS_SCHEMA, good))
+    pub.publish(wire.RELATIONS.encode(good))
     assert ros_graph.spin_until(lambda: len(learner.relations_obj) == 1, 10)
-    bads = (encode_rows('isl_ros/wrong/v1', good), encode_rows(sym.RELATIONS_SCHEMA, singular),
-            encode_rows(sym.RELATIONS_SCHEMA, good[:, :15]), encode_rows(sym.RELATIONS_SCHEMA, nan))
+    wrong_schema = wire.RELATIONS.encode(good)
+    wrong_schema.layout.dim[0].label = 'isl_ros/wrong/v1'
+    bads = (wrong_schema, wire.RELATIONS.encode(singular), wire.RELATIONS.encode(good[:, :15]),
+            wire.RELATIONS.encode(nan))
     for k, bad in enumerate(bads, 1):       # latched, depth 1: one at a time
         pub.publish(bad)
-        assert ros_graph.spin_until(lambda: learner.rejects.counts.get('/isl/primary_relations', 0) == k, 10)
+        assert ros_graph.spin_until(lambda: learner.rejects.counts.get(wire.PRIMARY_RELATIONS, 0) == k, 10)
     assert len(learner.relations_obj) == 1, 'the last good relation set is kept'
     Q = np.array([[-1.0, 0.2]])
     c.send(Q, gravity(Q))
@@ -137,7 +145,7 @@ def test_trig_basis_mode_confines_the_coefficients_and_rejects_bad_relations(ros
     Q = np.array([[-1.2, 0.4], [-0.5, -1.9], [0.7, 2.2]])
     c.send(Q, gravity(Q))                                   # learned before any relation is known
     c.predict(Q[:1], rid=1)
-    good = sym.analytic_primary_relations_2r(False)
+    good = analytic.primary_relations_2r(False)
     wrong = sym.PrimaryRelation((1, -1), -np.eye(2), [math.pi, 0.0], exact=True)     # Upsilon flipped
     fuzzy = sym.PrimaryRelation((1, 1), [[0.9, 0.1], [0.0, 1.1]], [0.3, 0.0], exact=False)
     rows = sym.relations_to_rows(good[:6] + [wrong, fuzzy], *LIM)
@@ -158,7 +166,6 @@ def test_trig_basis_mode_confines_the_coefficients_and_rejects_bad_relations(ros
 
 
 def test_basis_mode_needs_the_trig_learner(ros_graph):
-    from isl_ros.nodes.common import ParameterError
     with pytest.raises(ParameterError, match="'relation_mode'"):
         ros_graph.add(LearnerNode, parameters={'learner': 'llm', 'relation_mode': 'basis'})
     with pytest.raises(ParameterError, match="'relation_mode'"):
@@ -167,26 +174,26 @@ def test_basis_mode_needs_the_trig_learner(ros_graph):
 
 # ---------------------------------------------------------------------------- arm + discovery
 def test_arm_step_request_applies_a_profile_and_reports_each_row(ros_graph):
-    from isl_ros.nodes.arm import ArmNode, STEP_REQUEST
+    from isl_ros.nodes.arm import ArmNode
     arm = ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
     node = ros_graph.node('stepper')
     replies = []
-    pub = node.create_publisher(Float64MultiArray, '/arm/step_request', RELIABLE)
-    node.create_subscription(Float64MultiArray, '/arm/settled',
-                             lambda m: replies.append(decode_rows(m, 'isl_ros/settled/v1')), RELIABLE)
+    pub = node.create_publisher(Float64MultiArray, wire.ARM_STEP_REQUEST, wire.RELIABLE)
+    node.create_subscription(Float64MultiArray, wire.ARM_SETTLED,
+                             lambda m: replies.append(wire.SETTLED_REP.decode(m)[0]), wire.RELIABLE)
     assert ros_graph.spin_until(lambda: pub.get_subscription_count() > 0, 10)
     t0 = arm.sim.time
     rows = np.array([[7, 0.2, 3.0, 0.5], [8, 0.2, 3.0, 0.0], [9, 0.4, 0.0, 0.0]])
-    pub.publish(encode_rows(STEP_REQUEST, rows))
+    pub.publish(wire.STEP_REQ.encode(rows))
     assert ros_graph.spin_until(lambda: replies, 10)
     r = replies[0]
     assert r[:, 0].tolist() == [7, 8, 9] and set(r[:, 1]) == {3}
     assert np.allclose(r[:, 3] - t0, [0.2, 0.4, 0.8], atol=1e-6)
     assert abs(r[0, 4] - (-math.pi / 2)) > 1e-3, 'the arm moved'
-    pub.publish(encode_rows(STEP_REQUEST, np.array([[1, -1.0, 0.0, 0.0]])))      # negative duration
-    assert ros_graph.spin_until(lambda: arm.rejects.counts.get('/arm/step_request', 0) == 1, 10)
+    pub.publish(wire.STEP_REQ.encode(np.array([[1, -1.0, 0.0, 0.0]])))      # negative duration
+    assert ros_graph.spin_until(lambda: arm.rejects.counts.get(wire.ARM_STEP_REQUEST, 0) == 1, 10)
     # a torque that throws the arm against a limit: status 1, the rest not executed
-    pub.publish(encode_rows(STEP_REQUEST, np.array([[20, 5.0, 30.0, 10.0], [21, 5.0, 30.0, 10.0]])))
+    pub.publish(wire.STEP_REQ.encode(np.array([[20, 5.0, 30.0, 10.0], [21, 5.0, 30.0, 10.0]])))
     assert ros_graph.spin_until(lambda: len(replies) == 2, 10)
     assert replies[1][:, 1].tolist() == [1, 1]
 
@@ -201,9 +208,9 @@ def test_discovery_node_finds_the_physically_discoverable_2r_relation(ros_graph)
     # a late subscriber still gets the latched set
     late = ros_graph.node('late')
     got, sst = [], []
-    late.create_subscription(Float64MultiArray, '/isl/primary_relations',
-                             lambda m: got.append(decode_rows(m, sym.RELATIONS_SCHEMA)), LATCHED)
-    late.create_subscription(Float64MultiArray, '/isl/sst', lambda m: sst.append(m), LATCHED)
+    late.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, lambda m: got.append(relations_of(m)),
+                             wire.LATCHED)
+    late.create_subscription(Float64MultiArray, wire.SST, lambda m: sst.append(m), wire.LATCHED)
     assert ros_graph.spin_until(lambda: got and sst, 10)
     rels, lo, hi = sym.relations_from_rows(got[0])
     assert len(rels) == 1
@@ -226,8 +233,10 @@ def test_discovery_with_profiles_that_always_hit_limits_reports_and_publishes_no
     assert sd.counts['joint_limit'] > 0
 
 
-def test_learn_symmetries_in_process_smoke(tmp_path):
+def test_learn_symmetries_in_process_smoke(tmp_path, monkeypatch):
     import json
+    from conftest import fresh_domain_id
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(fresh_domain_id()))      # learn uses the environment's domain
     from isl_ros.tools import learn
     out = tmp_path / 'run'
     learn.main(['--robot', '2r', '--symmetries', '--in-process', '--max-samples', '40', '--mode',
@@ -238,8 +247,10 @@ def test_learn_symmetries_in_process_smoke(tmp_path):
     assert int(m['run']['learner_status']['augmented_samples']) > 0
 
 
-def test_learn_symmetries_feedback_discovery_in_process(tmp_path):
+def test_learn_symmetries_feedback_discovery_in_process(tmp_path, monkeypatch):
     import json
+    from conftest import fresh_domain_id
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(fresh_domain_id()))      # learn uses the environment's domain
     from isl_ros.tools import learn
     out = tmp_path / 'run'
     learn.main(['--robot', '2r', '--symmetries', '--discovery', 'feedback', '--in-process', '--max-samples', '40',
@@ -262,15 +273,16 @@ def test_babbler_explores_only_the_bcts_when_asked(ros_graph, bcts):
     ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
     spy = ros_graph.node('spy')
     targets = []
-    spy.create_subscription(Float64MultiArray, '/isl/predict_request',
-                            lambda m: targets.append(decode_rows(m, 'isl_ros/predict_request/v1')[0, 2:]), RELIABLE)
+    spy.create_subscription(Float64MultiArray, wire.PREDICT_REQUEST,
+                            lambda m: targets.append(wire.PREDICT_REQ.unpack(*wire.PREDICT_REQ.decode(m))['q'][0]),
+                            wire.RELIABLE)
     ref = [-1.4, -0.5]
-    publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
+    publish_relations(ros_graph, sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM))
     babbler = ros_graph.add(BabblerNode, parameters={
         'mode': 'direction_sampling', 'n_joints': 2, 'max_samples': 200, 'sst_samples': 20,
         'sst_torque_box': [20.0, 8.0], 'seed': 2, 'epsilon': 0.2, 'bcts': bcts, 'bcts_reference': ref})
     assert ros_graph.spin_until(lambda: babbler.state == 'done', 120), babbler.counts
-    region = sym.BCTS(sym.analytic_primary_relations_2r(False), reference=ref)
+    region = sym.BCTS(analytic.primary_relations_2r(False), reference=ref)
     T = np.array(targets[-150:])                       # babbling-phase targets
     inside = region.contains(T).mean()
     if bcts:
@@ -286,10 +298,10 @@ def test_goal_babbling_with_bcts_babbles_towards_the_goals_representatives(ros_g
     ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
     ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
     ref = [-1.4, -0.5]
-    region = sym.BCTS(sym.analytic_primary_relations_2r(False), reference=ref)
+    region = sym.BCTS(analytic.primary_relations_2r(False), reference=ref)
     goals = np.array([[-1.5, -0.5], [-1.0, -1.0], [1.6, -0.3], [-1.6 + math.pi, -0.3]])   # two outside
     assert region.contains(goals).tolist() == [True, True, False, False]
-    publish_relations(ros_graph, sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM))
+    publish_relations(ros_graph, sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM))
     babbler = ros_graph.add(BabblerNode, parameters={
         'goals': goals.ravel().tolist(), 'n_joints': 2, 'max_samples': 30, 'sst_samples': 10,
         'sst_torque_box': [20.0, 8.0], 'seed': 1, 'bcts': True, 'bcts_reference': ref})
@@ -302,13 +314,13 @@ def test_goal_babbling_with_bcts_babbles_towards_the_goals_representatives(ros_g
 def test_babbler_bcts_rejects_bad_relation_messages_and_keeps_exploring_everywhere(ros_graph):
     from isl_ros.nodes.babbler import BabblerNode
     babbler = ros_graph.add(BabblerNode, parameters={'goals': [0.1, 0.2], 'n_joints': 2, 'bcts': True})
-    good = sym.relations_to_rows(sym.analytic_primary_relations_2r(False), *LIM)
+    good = sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM)
     bad = good.copy()
     bad[0, 0] = 0.5                                       # Upsilon entry not +-1
     pub = publish_relations(ros_graph, bad)
-    assert ros_graph.spin_until(lambda: babbler.rejects.counts.get('/isl/primary_relations', 0) == 1, 10)
+    assert ros_graph.spin_until(lambda: babbler.rejects.counts.get(wire.PRIMARY_RELATIONS, 0) == 1, 10)
     assert babbler.bcts is None and babbler._relations is None, 'nothing half-applied'
-    pub.publish(encode_rows(sym.RELATIONS_SCHEMA, good))
+    pub.publish(wire.RELATIONS.encode(good))
     assert ros_graph.spin_until(lambda: babbler._relations is not None and len(babbler._relations) == 7, 10)
     assert babbler.bcts is None, 'the BCTS is built once q_home is known (after homing)'
 
@@ -324,13 +336,13 @@ def test_feedback_discovery_finds_the_whole_analytic_2r_group(ros_graph):
     assert ros_graph.spin_until(lambda: sd.state == 'done', 240), (sd.state, sd.counts)
     got = []
     late = ros_graph.node('late_fb')
-    late.create_subscription(Float64MultiArray, '/isl/primary_relations',
-                             lambda m: got.append(decode_rows(m, sym.RELATIONS_SCHEMA)), LATCHED)
+    late.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, lambda m: got.append(relations_of(m)),
+                             wire.LATCHED)
     assert ros_graph.spin_until(lambda: got, 10)
     rels, lo, hi = sym.relations_from_rows(got[0])
-    analytic = [r for r in sym.analytic_primary_relations_2r(include_identity=False)]
-    assert len(rels) == len(analytic) == 7, [(r.upsilon, r.A.tolist(), r.d.tolist()) for r in rels]
-    for a in analytic:
+    expected = analytic.primary_relations_2r(include_identity=False)
+    assert len(rels) == len(expected) == 7, [(r.upsilon, r.A.tolist(), r.d.tolist()) for r in rels]
+    for a in expected:
         assert any(r.upsilon == a.upsilon and r.same_map(a) for r in rels), a
     assert sd.counts['holds'] > 0 and sd.sd.counts['converged'] > 0
     q, qd = arm.sim.state()              # the arm is left at home, at rest, for whoever comes next
@@ -341,7 +353,6 @@ def test_feedback_discovery_finds_the_whole_analytic_2r_group(ros_graph):
 
 def test_feedback_discovery_bad_limits_stop_the_node_idle(ros_graph):
     from isl_ros.nodes.arm import ArmNode
-    from isl_ros.nodes.common import ParameterError
     from isl_ros.nodes.symmetry_discovery import SymmetryDiscoveryNode
     with pytest.raises(ParameterError, match="'method'"):
         ros_graph.add(SymmetryDiscoveryNode, parameters={'method': 'magic'})
@@ -362,9 +373,9 @@ def test_discovery_gives_up_on_an_arm_that_rejects_its_holds_and_publishes_an_em
         'joint_lower': [-4.0], 'joint_upper': [4.0], 'reply_timeout': 0.3, 'max_resends': 2})
     got = []
     late = ros_graph.node('late_gu')
-    late.create_subscription(Float64MultiArray, '/isl/primary_relations',
-                             lambda m: got.append(decode_rows(m, sym.RELATIONS_SCHEMA)), LATCHED)
+    late.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, lambda m: got.append(relations_of(m)),
+                             wire.LATCHED)
     assert ros_graph.spin_until(lambda: sd.state == 'error' and got, 60), (sd.state, sd.counts)
     assert got[0].shape[0] == 0 and 'joint_lower' in sd.reason
-    assert sd.counts['resent'] == 2
+    assert sd.arm.counters['resends'] == 2
     assert arm.rejects.total > 0                    # the arm said why, on its side

@@ -1,291 +1,215 @@
-"""symmetry_discovery node: Alg. 3 (DISCOVERSYM) through the arm node, then primary relations.
+"""symmetry_discovery node: Alg. 3 (DISCOVERSYM) through the arm client, then primary relations.
 
 Event-driven shell around :class:`isl_ros.symmetry.SymmetryDiscovery` and
 :func:`isl_ros.symmetry.learn_primary_relations` (contracts: ``msgs_doc/symmetry.md``):
 
 1. home: settle ``tau_home`` once (q_home = where it settles); later homings teleport
-   there with ``/arm/hold_request`` (the position-controlled homing routine of a real arm);
+   there with a hold with teleport (the position-controlled homing routine of a real arm);
 2. SST exploration (random walk of settle requests, :mod:`isl_ros.sst_exploration`):
-   valid torques -> the SST, published latched on ``/isl/sst``; the target torques tau*
+   valid torques -> the SST, published latched on ``isl/sst``; the target torques tau*
    are drawn from these (they are known to be statically reachable);
 3. for each tau*: ``n_pr`` spline torque profiles from Upsilon tau* through via torques
-   back to Upsilon tau* (one ``/arm/step_request`` message per profile), then a settle
+   back to Upsilon tau* (one step-profile request per profile), then a settle
    request with Upsilon tau*; settled configurations go into L'(Upsilon tau*);
    a joint-limit hit -> home, next profile;
    (``method:=feedback`` instead: Newton steps on PD holds find the members of every
    L(Upsilon tau*) in the joint range, unstable ones too -- :mod:`isl_ros.level_set_search`;
-   all holds of a round in one ``/arm/hold_request`` message; the arm is held home at the end);
+   all holds of a round in one a hold with teleport message; the arm is held home at the end);
 4. primary relations by multiple linear regression over all tau*, snapped to integer A /
    multiples of pi where within ``snap_tol``, checked, published latched on
-   ``/isl/primary_relations`` (an empty set if nothing was found, with the reason logged
-   and in ``/diagnostics``).
+   ``isl/primary_relations`` (an empty set if nothing was found, with the reason logged
+   and in ``diagnostics``).
 """
-import time
-
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import symmetry as sym
-from isl_ros.nodes.common import BadMessage, RejectCounter, declare, decode_rows, encode_rows, require, run_node
-from isl_ros.nodes.learner import LATCHED, RELIABLE, SST_SCHEMA
+from isl_ros import wire
+from isl_ros.level_set_search import LevelSetSearch
+from isl_ros.ros.arm_client import INTERFACES, ArmClient
+from isl_ros.ros.diagnostics import ERROR, OK, WARN, RejectCounter, status_array
+from isl_ros.ros.params import Param, ParameterError, declare_params, joint_values
+from isl_ros.ros.runtime import run_node
+from isl_ros.sst_exploration import SSTExploration
 
-SETTLE_REQUEST = 'isl_ros/settle_request/v1'
-STEP_REQUEST = 'isl_ros/step_request/v1'
-HOLD_REQUEST = 'isl_ros/hold_request/v1'
-SETTLED = 'isl_ros/settled/v1'
-TRAJECTORY = 'isl_ros/discovery_trajectory/v1'
-ID_BASE = 2_000_000_000          # request ids of this node (the babbler uses 1, 2, ...)
-STATUS = {0: 'settled', 1: 'joint_limit', 2: 'timeout', 3: 'moving'}
+PARAMS = (
+    Param('n_targets', 16, 'number of target torques tau* (drawn from the explored SST)', positive=True),
+    Param('n_pr', 0, 'profiles per tau* (Alg. 3 n_pr); 0 = 2^n (one per sign pattern)', range=(0, None)),
+    Param('p_n_min', 10, 'p_n: profile length (spline samples) uniform in [p_n_min, p_n_max]', positive=True),
+    Param('p_n_max', 30, 'p_n: see p_n_min', positive=True),
+    Param('step_duration', 0.1, 'sim seconds each profile sample is applied', positive=True),
+    Param('via_scale', 1.0, 'p_tau: via torques uniform in the SST bounding box scaled by this', range=(0, None)),
+    Param('tau_home', [0.0], 'torque that holds the home posture', per_joint=True),
+    Param('sst_samples', 80, 'valid torques to collect in the SST exploration', range=(3, None)),
+    Param('sst_torque_box', [10.0], 'SST random-walk box |tau_j| <= box_j [Nm]', per_joint=True, positive=True),
+    Param('sst_step', 0.1, 'SST random-walk step as a fraction of the box', range=(0, None)),
+    Param('inlier_tol', 0.1, 'relation learning: matching tolerance [rad]', positive=True),
+    Param('snap_tol', 0.05, 'snap A to integers / d to multiples of pi when within this; 0 = publish the raw '
+          'regression', range=(0, None)),
+    Param('dedup_tol', 0.02, 'settled configurations closer than this [rad] are one point', range=(0, None)),
+    Param('require_exact', True, 'publish only relations that snap to an exact form (integer A, d multiple of pi); '
+          'unsnappable fits are logged and dropped'),
+    Param('close_group', True, 'publish the group generated by the discovered relations'),
+    Param('interface', 'sim', "how the arm is driven: 'sim' = the simulator's accelerator topics arm/*",
+          choices=INTERFACES, read_only=True),
+    Param('arm_node', 'arm', 'name of the arm node: discovery starts only once it subscribes its requests'),
+    Param('reply_timeout', 10.0, 'seconds before an unanswered arm request is sent again', positive=True),
+    Param('max_resends', 3, 'resends of one unanswered arm request before discovery gives up (publishing an '
+          'empty relation set, so that learning goes on)', range=(0, None)),
+    Param('method', 'profiles', "how level-set points are found: 'profiles' = Alg. 3 (open-loop torque profiles, "
+          "the arm settles: stable configurations only); 'feedback' = Newton steps on PD holds "
+          '(isl_ros.level_set_search: unstable members of a level set too)', choices=('profiles', 'feedback')),
+    Param('feedback_starts', 6, 'feedback: Newton starts per (tau*, Upsilon)', positive=True),
+    Param('feedback_tol', 2e-3, 'feedback: converged when max |G(q) - Upsilon tau*| <= this [Nm]', positive=True),
+    Param('feedback_max_iter', 8, 'feedback: Newton iterations before a start is abandoned', positive=True),
+    Param('joint_lower', [-np.pi], 'lower joint limits [rad]: feedback holds stay inside them', per_joint=True),
+    Param('joint_upper', [np.pi], 'upper joint limits [rad]; see joint_lower', per_joint=True),
+    Param('seed', 0, 'random seed'),
+)
+
+
+def joint_config(cfg, n):
+    """The per-joint parameters for n joints (ParameterError naming a parameter that does not fit)."""
+    out = joint_values(cfg, PARAMS, n)
+    if np.any(out.joint_upper <= out.joint_lower):
+        raise ParameterError("parameters 'joint_lower'/'joint_upper': need lower < upper")
+    return out
 
 
 class SymmetryDiscoveryNode(Node):
-    """Discovers level sets by torque profiles and learns primary relations from them."""
+    """Discovers level sets by torque profiles (or PD holds) and learns primary relations from them."""
 
     def __init__(self, **kwargs):
         kwargs.setdefault('node_name', 'symmetry_discovery')
         super().__init__(**kwargs)
-        d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        p = self.p = {}
-        p['n_targets'] = d('n_targets', 16, 'Number of target torques tau* (drawn from the explored SST)')
-        p['n_pr'] = d('n_pr', 0, 'Profiles per tau* (Alg. 3 n_pr); 0 = 2^n (one per sign pattern)')
-        p['p_n_min'] = d('p_n_min', 10, 'p_n: profile length (spline samples) uniform in [p_n_min, p_n_max]')
-        p['p_n_max'] = d('p_n_max', 30, 'p_n: see p_n_min')
-        p['step_duration'] = d('step_duration', 0.1, 'Sim seconds each profile sample is applied')
-        p['via_scale'] = d('via_scale', 1.0, 'p_tau: via torques uniform in the SST bounding box scaled by this')
-        p['tau_home'] = d('tau_home', [0.0], 'Torque that holds the home posture; one value per joint or one for all')
-        p['sst_samples'] = d('sst_samples', 80, 'Valid torques to collect in the SST exploration')
-        p['sst_torque_box'] = d('sst_torque_box', [10.0], 'SST random-walk box |tau_j| <= box_j [Nm]')
-        p['sst_step'] = d('sst_step', 0.1, 'SST random-walk step as a fraction of the box')
-        p['inlier_tol'] = d('inlier_tol', 0.1, 'Relation learning: matching tolerance [rad]')
-        p['snap_tol'] = d('snap_tol', 0.05, 'Snap A to integers / d to multiples of pi when within this; '
-                          '0 = publish the raw regression')
-        p['dedup_tol'] = d('dedup_tol', 0.02, 'Settled configurations closer than this [rad] are one point')
-        p['require_exact'] = d('require_exact', True, 'Publish only relations that snap to an exact form '
-                               '(integer A, d multiple of pi); unsnappable fits are logged and dropped')
-        p['close_group'] = d('close_group', True, 'Publish the group generated by the discovered relations')
-        p['reply_timeout'] = d('reply_timeout', 10.0, 'Seconds before an unanswered arm request is sent again')
-        p['max_resends'] = d('max_resends', 3, 'Resends of one unanswered arm request before discovery gives up '
-                             '(publishing an empty relation set, so that learning goes on)')
-        p['method'] = d('method', 'profiles', "How level-set points are found: 'profiles' = Alg. 3 (open-loop torque "
-                        "profiles, the arm settles: stable configurations only); 'feedback' = Newton steps on PD "
-                        "holds (isl_ros.level_set_search: unstable members of a level set too)")
-        p['feedback_starts'] = d('feedback_starts', 6, "feedback: Newton starts per (tau*, Upsilon)")
-        p['feedback_tol'] = d('feedback_tol', 2e-3, "feedback: converged when max |G(q) - Upsilon tau*| <= this [Nm]")
-        p['feedback_max_iter'] = d('feedback_max_iter', 8, 'feedback: Newton iterations before a start is abandoned')
-        p['joint_lower'] = d('joint_lower', [-np.pi], 'Lower joint limits [rad] (one value per joint or one for '
-                             'all): feedback holds stay inside them')
-        p['joint_upper'] = d('joint_upper', [np.pi], 'Upper joint limits [rad]; see joint_lower')
-        p['seed'] = d('seed', 0, 'Random seed')
-        require(p['n_targets'] >= 1, 'n_targets', 'must be >= 1')
-        require(p['n_pr'] >= 0, 'n_pr', 'must be >= 0')
-        require(1 <= p['p_n_min'] <= p['p_n_max'], 'p_n_min', 'need 1 <= p_n_min <= p_n_max')
-        require(p['step_duration'] > 0, 'step_duration', 'must be > 0')
-        require(p['via_scale'] >= 0, 'via_scale', 'must be >= 0')
-        require(p['sst_samples'] >= 3, 'sst_samples', 'must be >= 3')
-        require(all(b > 0 for b in p['sst_torque_box']), 'sst_torque_box', 'must be > 0')
-        require(p['inlier_tol'] > 0, 'inlier_tol', 'must be > 0')
-        require(p['snap_tol'] >= 0, 'snap_tol', 'must be >= 0')
-        require(p['reply_timeout'] > 0, 'reply_timeout', 'must be > 0')
-        require(p['max_resends'] >= 0, 'max_resends', 'must be >= 0')
-        require(p['method'] in ('profiles', 'feedback'), 'method', "must be 'profiles' or 'feedback'")
-        require(p['feedback_starts'] >= 1, 'feedback_starts', 'must be >= 1')
-        require(p['feedback_tol'] > 0, 'feedback_tol', 'must be > 0')
-        require(p['feedback_max_iter'] >= 1, 'feedback_max_iter', 'must be >= 1')
-        self.rng = np.random.default_rng(p['seed'])
+        p = self.p = declare_params(self, PARAMS)
+        if p.p_n_min > p.p_n_max:
+            raise ParameterError("parameter 'p_n_min': need p_n_min <= p_n_max")
+        self.rng = np.random.default_rng(p.seed)
         self.rejects = RejectCounter(self)
-        self.pub_settle = self.create_publisher(Float64MultiArray, '/arm/settle_request', RELIABLE)
-        self.pub_step = self.create_publisher(Float64MultiArray, '/arm/step_request', RELIABLE)
-        self.pub_hold = self.create_publisher(Float64MultiArray, '/arm/hold_request', RELIABLE)
-        self.pub_rel = self.create_publisher(Float64MultiArray, '/isl/primary_relations', LATCHED)
-        self.pub_sst = self.create_publisher(Float64MultiArray, '/isl/sst', LATCHED)
-        self.pub_traj = self.create_publisher(Float64MultiArray, '/isl/discovery_trajectory', RELIABLE)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Float64MultiArray, '/arm/settled', self._on_settled, RELIABLE)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10)
-        self.state = 'wait_graph'
-        self.n = None
-        self.lower = self.upper = None
-        self.q_home = None
-        self.next_id = ID_BASE
-        self._resends = 0
-        self.outstanding = None     # (id, message, publisher, t_sent, callback)
-        self.counts = {'profiles': 0, 'settled': 0, 'joint_limit': 0, 'timeouts': 0, 'sst_valid': 0,
-                       'sst_invalid': 0, 'homed': 0, 'resent': 0, 'steps_sent': 0, 'holds': 0}
-        self.sd = None
-        self.result = None
+        self.arm = ArmClient(self, p.interface, ids=wire.DISCOVERY_IDS, arm_node=p.arm_node,
+                             reply_timeout=p.reply_timeout, max_resends=p.max_resends, on_give_up=self._give_up,
+                             on_reject=self.rejects.reject, on_joints=self._on_joints)
+        self.pub_rel = self.create_publisher(Float64MultiArray, wire.PRIMARY_RELATIONS, wire.LATCHED)
+        self.pub_sst = self.create_publisher(Float64MultiArray, wire.SST, wire.LATCHED)
+        self.pub_traj = self.create_publisher(Float64MultiArray, wire.DISCOVERY_TRAJECTORY, wire.RELIABLE)
+        self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
+        self.state, self.reason = 'wait_graph', ''
+        self.joints = self.q_home = self.sd = self.result = None
         self.published = None       # the relations published
-        self.reason = ''
-        self.trajectories = []      # (target index, profile index, upsilon, rows (q per step))
+        self.dropped_inexact = 0
+        self.counts = {'profiles': 0, 'settled': 0, 'joint_limit': 0, 'timeouts': 0, 'sst_valid': 0,
+                       'sst_invalid': 0, 'homed': 0, 'steps_sent': 0, 'holds': 0}
         self.create_timer(0.02, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
 
-    # ---------------------------------------------------------------- plumbing
-    def _per_joint(self, name):
-        v = np.asarray(self.p[name], dtype=float)
-        if v.size == 1:
-            return np.full(self.n, v[0])
-        if v.size != self.n:
-            raise ValueError(f"parameter '{name}': needs 1 or {self.n} values, got {v.size}")
-        return v
+    @property
+    def n(self):
+        return self.arm.n
 
-    def _send(self, pub, schema, rows, callback):
-        rid = self.next_id
-        self.next_id += 1
-        rows = np.atleast_2d(np.asarray(rows, dtype=float)).copy()
-        rows[:, 0] = rid
-        msg = encode_rows(schema, rows)
-        self.outstanding = (rid, msg, pub, time.monotonic(), callback)
-        self._resends = 0
-        pub.publish(msg)
+    def _fail(self, reason):
+        self.state, self.reason = 'error', reason
+        self.get_logger().error(f'{reason}: symmetry discovery stays idle')
 
     def _give_up(self, reason):
-        """Stop discovering: log, publish an empty relation set (latched) so that learning goes on."""
-        self.outstanding = None
+        """The arm does not answer: log, publish an empty relation set (latched) so that learning goes on."""
         self.state = 'error'
-        self.reason = reason
+        self.reason = (f'{reason} (is the arm node running? are joint_lower/joint_upper inside its limits?)')
         self.published = []
-        self.get_logger().error(f'symmetry discovery gives up: {reason}; publishing an empty relation set')
-        self.pub_rel.publish(_empty(sym.RELATIONS_SCHEMA, sym.relation_columns(self.n)))
+        self.get_logger().error(f'symmetry discovery gives up: {self.reason}; publishing an empty relation set')
+        self.pub_rel.publish(wire.RELATIONS.encode([], self.n))
         self._publish_diagnostics()
 
-    def _settle(self, tau, cb):
-        self._send(self.pub_settle, SETTLE_REQUEST, np.concatenate([[0.0], tau]), cb)
+    def _then(self, callback):
+        """An arm callback that goes on with the next step when it is done."""
+        def done(result):
+            callback(result)
+            if not self.arm.busy:
+                self._tick()
+        return done
 
-    def _home(self, cb):
+    def _home(self, then):
+        """Home by a PD hold of q_home with teleport (the position-controlled homing routine of a real arm)."""
         self.counts['homed'] += 1
-        self._send(self.pub_hold, HOLD_REQUEST, np.concatenate([[0.0, 1.0], self.q_home, self.tau_home]), cb)
-
-    def _on_settled(self, msg):
-        try:
-            rows = decode_rows(msg, SETTLED)
-            n = (rows.shape[1] - 4) // 3
-            if self.n is None or rows.shape[1] != 4 + 3 * self.n:
-                raise BadMessage(f'{rows.shape[1]} columns is not 4 + 3n for n = {self.n}')
-        except BadMessage as exc:
-            self.rejects.reject('/arm/settled', str(exc))
-            return
-        if self.outstanding is None or int(rows[0, 0]) != self.outstanding[0]:
-            return               # somebody else's reply
-        cb = self.outstanding[4]
-        self.outstanding = None
-        n = self.n
-        cb([STATUS.get(int(s), 'timeout') for s in rows[:, 1]], rows[:, 4:4 + n].copy(),
-           rows[:, 4 + 2 * n:].copy(), rows[:, 3].copy())
-        if self.outstanding is None:
-            self._tick()
-
-    def _on_joint_states(self, msg):
-        if self.n is None and len(msg.position):
-            self.n = len(msg.position)
+        self.arm.hold(self.q_home, self.joints.tau_home, self._then(then), teleport=True)
 
     # ------------------------------------------------------------ state machine
     def _tick(self):
-        if self.outstanding is not None:
-            rid, msg, pub, t0, cb = self.outstanding
-            if time.monotonic() - t0 > self.p['reply_timeout']:
-                if self._resends >= self.p['max_resends']:
-                    self._give_up(f'the arm did not answer request {rid} after {self._resends} resends '
-                                  '(is the arm node running? are joint_lower/joint_upper inside its limits?)')
-                    return
-                self._resends += 1
-                self.counts['resent'] += 1
-                self.get_logger().warning(f'no reply to arm request {rid}; sending it again',
-                                          throttle_duration_sec=2.0)
-                self.outstanding = (rid, msg, pub, time.monotonic(), cb)
-                pub.publish(msg)
+        if self.arm.busy:
             return
         if self.state == 'wait_graph':
-            if self.n and self.pub_settle.get_subscription_count() and self.pub_step.get_subscription_count() \
-                    and self.pub_hold.get_subscription_count():
-                try:
-                    self.tau_home = self._per_joint('tau_home')
-                    self.box = self._per_joint('sst_torque_box')
-                    self.lower = self._per_joint('joint_lower')
-                    self.upper = self._per_joint('joint_upper')
-                    if np.any(self.upper <= self.lower):
-                        raise ValueError("parameters 'joint_lower'/'joint_upper': need lower < upper")
-                except ValueError as exc:
-                    self.get_logger().error(f'{exc}: symmetry discovery stays idle')
-                    self.state = 'error'
-                    self.reason = str(exc)
-                    return
-                self.state = 'home'
-                self._settle(self.tau_home, self._after_first_home)
+            self._wait_graph()
         elif self.state == 'sst':
             self._sst_step()
         elif self.state == 'discover':
             self._discover_step()
 
-    def _after_first_home(self, status, Q, T, t):
-        if status[0] != 'settled':
-            self.get_logger().error(f'tau_home does not hold the arm still ({status[0]}); retrying')
-            self._settle(self.tau_home, self._after_first_home)
+    def _on_joints(self, n):
+        """n is known (from joint_states): check the per-joint parameters, or idle in state error."""
+        try:
+            self.joints = joint_config(self.p, n)
+        except ParameterError as exc:
+            self._fail(str(exc))
+
+    def _wait_graph(self):
+        if self.joints is None:
             return
-        self.q_home = Q[0]
-        from isl_ros.sst_exploration import SSTExploration
-        self.explorer = SSTExploration(self.tau_home, self.box, step=self.p['sst_step'], rng=self.rng)
+        if self.arm.ready():
+            self.state = 'home'
+            self.arm.settle(self.joints.tau_home, self._then(self._after_first_home))
+
+    def _after_first_home(self, out):
+        if not out.settled:
+            self.get_logger().error(f'tau_home does not hold the arm still ({out.status}); retrying')
+            self.arm.settle(self.joints.tau_home, self._then(self._after_first_home))
+            return
+        self.q_home = out.q
+        self.explorer = SSTExploration(self.joints.tau_home, self.joints.sst_torque_box, step=self.p.sst_step,
+                                       rng=self.rng)
         self.state = 'sst'
         self.get_logger().info(f'home {np.round(self.q_home, 4).tolist()}; exploring the SST '
-                               f"({self.p['sst_samples']} valid torques)")
+                               f'({self.p.sst_samples} valid torques)')
 
     def _sst_step(self):
-        if self.counts['sst_valid'] >= self.p['sst_samples']:
+        if self.counts['sst_valid'] >= self.p.sst_samples:
             self._start_discovery()
             return
 
-        def done(status, Q, T, t):
-            home = self.explorer.observe(T[0], status[0], Q[0])
-            if status[0] == 'settled':
-                self.counts['sst_valid'] += 1
-            else:
-                self.counts['sst_invalid'] += 1
-            if home:
-                self._home(lambda *a: None)
-        self._settle(self.explorer.next_torque(), done)
+        def done(out):
+            self.counts['sst_valid' if out.settled else 'sst_invalid'] += 1
+            if not self.arm.busy:
+                self._tick()
+        self.arm.sst_step(self.explorer, done, home=lambda: self._home(lambda _: None))
 
     def _start_discovery(self):
-        pts = np.asarray(self.explorer.points, dtype=float)
+        p, pts = self.p, np.asarray(self.explorer.points, dtype=float)
         self.sst_points = pts
-        self.pub_sst.publish(encode_rows(SST_SCHEMA, pts))
-        k = min(self.p['n_targets'], len(pts))
-        targets = pts[self.rng.choice(len(pts), size=k, replace=False)]
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        c, h = (lo + hi) / 2, (hi - lo) / 2 * self.p['via_scale']
-        if self.p['method'] == 'feedback':
-            from isl_ros.level_set_search import LevelSetSearch
-            self.sd = LevelSetSearch(list(targets), self.lower, self.upper, n_starts=self.p['feedback_starts'],
-                                     tol=self.p['feedback_tol'], max_iter=self.p['feedback_max_iter'],
-                                     dedup_tol=self.p['dedup_tol'], rng=self.rng)
-            self.state = 'discover'
-            self.get_logger().info(f'SST from {len(pts)} torques; discovering by feedback (Newton on PD holds) '
-                                   f"with {k} target torques x {2 ** self.n} sign patterns, "
-                                   f"{self.p['feedback_starts']} starts each")
-            return
-        n_pr = self.p['n_pr'] or 2 ** self.n
-        pmin, pmax = self.p['p_n_min'], self.p['p_n_max']
-        self.sd = sym.SymmetryDiscovery(list(targets), n_pr=n_pr,
-                                        p_n=lambda rng: int(rng.integers(pmin, pmax + 1)),
-                                        p_tau=sym.uniform_box_p_tau(c - h, c + h), rng=self.rng,
-                                        dedup_tol=self.p['dedup_tol'], max_settle_steps=2)
+        self.pub_sst.publish(wire.SST_TABLE.encode(pts, self.n))
+        k = min(p.n_targets, len(pts))
+        targets = list(pts[self.rng.choice(len(pts), size=k, replace=False)])
         self.state = 'discover'
+        if p.method == 'feedback':
+            self.sd = LevelSetSearch(targets, self.joints.joint_lower, self.joints.joint_upper,
+                                     n_starts=p.feedback_starts, tol=p.feedback_tol, max_iter=p.feedback_max_iter,
+                                     dedup_tol=p.dedup_tol, rng=self.rng)
+            self.get_logger().info(f'SST from {len(pts)} torques; discovering by feedback (Newton on PD holds) '
+                                   f'with {k} target torques x {2 ** self.n} sign patterns, '
+                                   f'{p.feedback_starts} starts each')
+            return
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        c, h = (lo + hi) / 2, (hi - lo) / 2 * p.via_scale
+        n_pr = p.n_pr or 2 ** self.n
+        self.sd = sym.SymmetryDiscovery(targets, n_pr=n_pr,
+                                        p_n=lambda rng: int(rng.integers(p.p_n_min, p.p_n_max + 1)),
+                                        p_tau=sym.uniform_box_p_tau(c - h, c + h), rng=self.rng,
+                                        dedup_tol=p.dedup_tol, max_settle_steps=2)
         self.get_logger().info(f'SST from {len(pts)} torques; discovering with {k} target torques, '
                                f'{n_pr} profiles each')
 
-    def _feedback_step(self):
-        """One round of the feedback search: every pending Newton hold in one hold request."""
-        Q, F = self.sd.next_holds()
-        rows = np.column_stack([np.zeros(len(Q)), np.ones(len(Q)), Q, F])
-
-        def done(status, Qs, T, t):
-            self.counts['holds'] += len(status)
-            for s in status:
-                key = {'settled': 'settled', 'joint_limit': 'joint_limit'}.get(s, 'timeouts')
-                self.counts[key] += 1
-            self.sd.observe(Qs, T, status)
-        self._send(self.pub_hold, HOLD_REQUEST, rows, done)
+    def _count(self, status):
+        self.counts[{'settled': 'settled', 'joint_limit': 'joint_limit'}.get(status, 'timeouts')] += 1
 
     def _discover_step(self):
         sd = self.sd
@@ -293,118 +217,102 @@ class SymmetryDiscoveryNode(Node):
             # leave the arm at home, at rest: a feedback search ends at an arbitrary (often
             # unstable) hold, from which whoever comes next could not settle tau_home
             self.state = 'final_home'
-            self._home(lambda *a: self._finish())
-            return
-        if self.p['method'] == 'feedback':
+            self._home(lambda _: self._finish())
+        elif self.p.method == 'feedback':
             self._feedback_step()
-            return
-        act = sd.next_command()
+        else:
+            self._profile_step(sd.next_command())
+
+    def _feedback_step(self):
+        """One round of the feedback search: every pending Newton hold in one hold request."""
+        Q, F = self.sd.next_holds()
+
+        def done(outs):
+            self.counts['holds'] += len(outs)
+            for o in outs:
+                self._count(o.status)
+            self.sd.observe([o.q for o in outs], [o.tau_applied for o in outs], [o.status for o in outs])
+        self.arm.hold_batch(Q, self._then(done), tau_ff=F, teleport=True)
+
+    def _profile_step(self, act):
+        """One action of Alg. 3: home, a whole torque profile (one request), or the settle at its end."""
+        sd = self.sd
         if act.kind == 'home':
-            self._home(lambda status, Q, T, t: (sd.observe(self.q_home, 'settled')))
+            self._home(lambda _: sd.observe(self.q_home, 'settled'))
         elif act.kind == 'apply':
             prof = sd.remaining_profile()
-            rows = np.column_stack([np.zeros(len(prof)), np.full(len(prof), self.p['step_duration']), prof])
             self.counts['profiles'] += 1
             self.counts['steps_sent'] += len(prof)
-            info = (act.target_index, act.profile_index, act.upsilon)
 
-            def done(status, Q, T, t):
-                self.trajectories.append((info, Q, T, t, status))
-                self.pub_traj.publish(encode_rows(TRAJECTORY, np.column_stack(
-                    [np.full(len(Q), info[0]), np.full(len(Q), info[1]), t, Q, T])))
-                for s, q in zip(status, Q):
-                    sd.observe(q, 'joint_limit' if s == 'joint_limit' else 'moving')
-                    if s == 'joint_limit':
+            def done(outs):
+                rows = wire.TRAJECTORY.pack(self.n, target=act.target_index, profile=act.profile_index,
+                                            sim_time=[o.sim_time for o in outs], q=[o.q for o in outs],
+                                            tau=[o.tau_applied for o in outs])
+                self.pub_traj.publish(wire.TRAJECTORY.encode(rows, self.n))
+                for o in outs:
+                    sd.observe(o.q, 'joint_limit' if o.status == 'joint_limit' else 'moving')
+                    if o.status == 'joint_limit':
                         self.counts['joint_limit'] += 1
                         break
-            self._send(self.pub_step, STEP_REQUEST, rows, done)
+            self.arm.step_profile(prof, self.p.step_duration, self._then(done))
         else:  # settle
-            def done(status, Q, T, t):
-                s = status[0]
-                if s == 'settled':
-                    self.counts['settled'] += 1
-                elif s == 'joint_limit':
-                    self.counts['joint_limit'] += 1
-                else:
-                    self.counts['timeouts'] += 1
-                sd.observe(Q[0], {'settled': 'settled', 'joint_limit': 'joint_limit'}.get(s, 'moving'))
-            self._settle(act.tau, done)
+
+            def done(out):
+                self._count(out.status)
+                sd.observe(out.q, {'settled': 'settled', 'joint_limit': 'joint_limit'}.get(out.status, 'moving'))
+            self.arm.settle(act.tau, self._then(done))
 
     def _finish(self):
         self.state = 'learning'
         sets = self.sd.level_sets()
-        snap = self.p['snap_tol'] or None
-        res = sym.learn_primary_relations(sets, inlier_tol=self.p['inlier_tol'], snap_tol=snap,
-                                          rng=np.random.default_rng(self.p['seed']),
-                                          lower=self.lower, upper=self.upper)
-        self.result = res
-        rels = list(res.relations)
-        for raw, r in zip(res.raw, rels):
+        search = sym.RelationSearch(inlier_tol=self.p.inlier_tol, snap_tol=self.p.snap_tol or None)
+        res = self.result = sym.learn_primary_relations(sets, search, rng=np.random.default_rng(self.p.seed),
+                                                        lower=self.joints.joint_lower, upper=self.joints.joint_upper)
+        for raw, r in zip(res.raw, res.relations):
             self.get_logger().info(
                 f'relation Upsilon={r.upsilon} A={np.round(raw.A, 4).tolist()} d={np.round(raw.d, 4).tolist()} '
                 f'rms={raw.rms:.2e} rad support={raw.support} tau* coverage={raw.coverage:.2f} -> '
                 + (f'snapped to A={r.A.astype(int).tolist()} d/pi={np.round(r.d / np.pi).astype(int).tolist()} '
                    f'(rms {r.rms:.2e})' if r.exact else 'not snapped (kept raw)'))
-        if self.p['require_exact']:
-            dropped = [r for r in rels if not r.exact]
-            for r in dropped:
-                self.get_logger().warning(f'relation Upsilon={r.upsilon} does not snap to an exact primary relation '
-                                          f'(rms {r.rms:.2e}, support {r.support}): not published')
-            self.dropped_inexact = len(dropped)
-            rels = [r for r in rels if r.exact]
-        bad = sym.check_relations(rels)
-        if bad:
-            self.get_logger().error(f'discovered relations are unusable and not published: {bad}')
-            self.reason = '; '.join(bad)
-            rels = []
-        if rels and self.p['close_group'] and all(r.exact for r in rels):
-            gens = rels
-            rels = []
-            for g in sym.close_group(gens):
-                if not g.is_identity():
-                    rels.append(next((r for r in gens if r.same_map(g, 1e-9)), g))
+        rels, dropped, problems = sym.relations_to_publish(res.relations, self.p.require_exact, self.p.close_group)
+        self.dropped_inexact = len(dropped)
+        for r in dropped:
+            self.get_logger().warning(f'relation Upsilon={r.upsilon} does not snap to an exact primary relation '
+                                      f'(rms {r.rms:.2e}, support {r.support}): not published')
+        if problems:
+            self.reason = '; '.join(problems)
+            self.get_logger().error(f'discovered relations are unusable and not published: {problems}')
         if not rels:
             self.reason = self.reason or res.reason or 'no relation found'
             self.get_logger().warning(f'no primary relation discovered: {self.reason}; publishing an empty set '
                                       '(learning goes on without symmetries)')
-        rows = sym.relations_to_rows(rels, self.lower, self.upper)
         self.published = rels
-        self.pub_rel.publish(encode_rows(sym.RELATIONS_SCHEMA, rows)
-                             if len(rows) else _empty(sym.RELATIONS_SCHEMA, sym.relation_columns(self.n)))
+        rows = sym.relations_to_rows(rels, self.joints.joint_lower, self.joints.joint_upper)
+        self.pub_rel.publish(wire.RELATIONS.encode(rows, self.n))
         self.state = 'done'
         n_pts = sum(len(v) for s in sets for v in s.values())
         self.get_logger().info(f'done: {n_pts} level-set points over {len(sets)} tau*, '
-                               f'{len(rels)} relations published on /isl/primary_relations')
+                               f'{len(rels)} relations published on {wire.PRIMARY_RELATIONS}')
         self._publish_diagnostics()
 
     # ------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self):
-        st = DiagnosticStatus(name='isl_ros/symmetry_discovery', hardware_id='arm')
-        st.level = DiagnosticStatus.WARN if (self.rejects.total or (self.state == 'done' and not self.published)
-                                             or self.state == 'error') else DiagnosticStatus.OK
-        st.message = self.state if not self.reason else f'{self.state}: {self.reason}'
+        bad = self.rejects.total or (self.state == 'done' and not self.published) or self.state == 'error'
+        message = self.state if not self.reason else f'{self.state}: {self.reason}'
+        sd, arm = self.sd, self.arm.counters
         kv = dict(self.counts)
-        sd = self.sd
-        kv.update({'state': self.state, 'rejected': self.rejects.total,
+        kv.update({'state': self.state, 'rejected': self.rejects.total, 'resent': arm['resends'],
+                   'arm_requests': arm['requests'], 'robot_time_s': round(arm['robot_time_s'], 3),
                    'targets_done': 0 if sd is None else sd.targets_done,
                    'level_set_points': 0 if sd is None else sum(len(v) for r in sd.results
                                                                 for v in r.level_sets.values()),
                    'relations': -1 if self.published is None else len(self.published),
-                   'dropped_inexact': getattr(self, 'dropped_inexact', 0),
+                   'dropped_inexact': self.dropped_inexact,
                    'rejected_candidates': 0 if self.result is None else len(self.result.rejected),
                    'reason': self.reason})
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in kv.items()]
-        arr = DiagnosticArray(status=[st])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(arr)
-
-
-def _empty(schema, columns):
-    from std_msgs.msg import MultiArrayDimension
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=schema, size=0, stride=0),
-                      MultiArrayDimension(label='columns', size=columns, stride=columns)]
-    return msg
+        level = ERROR if self.state == 'error' else (WARN if bad else OK)
+        self.pub_diag.publish(status_array(self, 'isl_ros/symmetry_discovery', level, message, kv,
+                                           hardware_id='arm'))
 
 
 NODE_CLASS = SymmetryDiscoveryNode

@@ -27,21 +27,31 @@ import csv
 import json
 import math
 import os
-import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
+import yaml
+from rclpy.parameter import Parameter
 
-from isl_ros.procutil import die_with_parent
+from isl_ros import wire
+from isl_ros.lattice import lattice_in_box, lattice_in_region
+from isl_ros.learners import make_learner
+from isl_ros.learners.trig import relation_subspaces
+from isl_ros.metrics import rmse
+from isl_ros.ros.arm_client import ArmClient
+from isl_ros.ros.runtime import Runtime
+from isl_ros.sim.ground_truth import GroundTruth
+from isl_ros.sim.robots import load_spec
+from isl_ros.symmetry import analytic, close_group, wrap_angle
+from isl_ros.tools.launch_file import NodeSpec
+from isl_ros.tools.processes import NodeProcess
 
 ROBOTS = ('2r', '3r')
 KINDS = ('mlp', 'trig', 'trig_basis', 'llm', 'knn', 'gp')
 # trig_basis: trig with its basis confined by the robot's analytic relations (learners.trig.restrict);
 # without --symmetries the samples are still the plain lattice, only the basis uses the relations
-HOLD_REQUEST = 'isl_ros/hold_request/v1'
-SETTLED = 'isl_ros/settled/v1'
-STATUS = {0: 'settled', 1: 'joint_limit', 2: 'timeout'}
 
 
 def parse_args(argv=None):
@@ -88,15 +98,12 @@ def parse_args(argv=None):
 # ----------------------------------------------------------------------------- symmetry helpers
 def analytic_group(robot):
     """The analytic primary relations (closed group, identity first) of the simulated robot."""
-    from isl_ros.symmetry import (analytic_primary_relations_2r, analytic_primary_relations_3r_hanging,
-                                  close_group)
-    rels = {'2r': analytic_primary_relations_2r, '3r': analytic_primary_relations_3r_hanging}[robot]()
+    rels = {'2r': analytic.primary_relations_2r, '3r': analytic.primary_relations_3r_hanging}[robot]()
     return close_group(rels)
 
 
 def orbit_in_range(Q, group, lower, upper):
     """Orbits g(q) of the rows of Q: array (m, |G|, n) and a mask (m, |G|) of members inside the limits."""
-    from isl_ros.symmetry import wrap_angle
     As = np.array([g.A for g in group])
     ds = np.array([g.d for g in group])
     orb = wrap_angle(np.einsum('gij,mj->mgi', As, np.atleast_2d(Q)) + ds[None])
@@ -148,164 +155,57 @@ def augment_rows(Q, T, group, lower, upper):
     return orb[i, g], ups[g] * np.asarray(T)[i], i
 
 
-def lattice_configurations(N, lower, upper, contains=None, rng=None):
-    """About N rank-1-lattice configurations of the box (inside ``contains`` if given).
-
-    Whole box: exactly N points (random Cranley-Patterson shift from ``rng``).
-    In a region: the lattice size M is chosen so that the number of points
-    inside is as close to N as possible (the lattice structure is kept).
-    """
-    from isl_ros.lattice import lattice_in_box
-    shift = rng.uniform(size=len(lower)) if rng is not None else None
-    if contains is None:
-        return lattice_in_box(N, lower, upper, shift=shift)
-    probe = lattice_in_box(max(4000, 20 * N), lower, upper, shift=shift)
-    frac = max(np.mean(contains(probe)), 1e-6)
-    M0 = int(round(N / frac))
-    best = None
-    for M in range(max(N, M0 - 12), M0 + 13):
-        X = lattice_in_box(M, lower, upper, shift=shift)
-        X = X[contains(X)]
-        if best is None or abs(len(X) - N) < abs(len(best) - N):
-            best = X
-        if len(X) == N:
-            break
-    return best
-
-
-# ----------------------------------------------------------------------------- arm client
-class HoldClient:
-    """Sends /arm/hold_request messages (``rows`` per message) and collects the /arm/settled replies."""
-
-    def __init__(self, node, spin_once, rows=64):
-        from std_msgs.msg import Float64MultiArray
-
-        from isl_ros.nodes.arm import QOS_SETTLE
-        self.node, self.spin_once, self.rows = node, spin_once, int(rows)
-        self.pub = node.create_publisher(Float64MultiArray, '/arm/hold_request', QOS_SETTLE)
-        self.replies = {}
-        self.n = None
-        node.create_subscription(Float64MultiArray, '/arm/settled', self._on_settled, QOS_SETTLE)
-        # request ids from a random base: replies to anyone else's requests (other clients of the
-        # same arm, or another graph on the same domain id) are never mistaken for ours
-        self.next_id = int(np.random.default_rng().integers(1, 2 ** 40)) * 1024
-        self.messages = 0
-        self.ignored = 0
-        self.resent = 0
-
-    def _on_settled(self, msg):
-        from isl_ros.nodes.common import BadMessage, decode_rows
-        try:
-            rows = decode_rows(msg, SETTLED, columns=None if self.n is None else 4 + 3 * self.n)
-        except BadMessage:
-            self.ignored += 1
-            return
-        for r in rows:
-            self.replies[int(r[0])] = r
-
-    def wait_for_arm(self, timeout=20.0):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if self.pub.get_subscription_count() > 0 and self.node.count_publishers('/arm/settled') > 0:
-                return True
-            self.spin_once(0.05)
-        return False
-
-    def hold(self, Q, tau_ff=None, teleport=True, timeout_per_row=30.0, progress=None):
-        """Hold every row of Q; returns (q settled, tau applied, status codes, clamped flags)."""
-        from isl_ros.nodes.common import encode_rows
-        Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        n = self.n = Q.shape[1]
-        ff = np.zeros_like(Q) if tau_ff is None else np.atleast_2d(np.asarray(tau_ff, dtype=float))
-        ids = np.arange(self.next_id, self.next_id + len(Q))
-        self.next_id += len(Q)
-        for s in range(0, len(Q), self.rows):
-            sl = slice(s, s + self.rows)
-            rows = np.column_stack([ids[sl], np.full(len(ids[sl]), 1.0 if teleport else 0.0), Q[sl], ff[sl]])
-            msg = encode_rows(HOLD_REQUEST, rows)
-            self.pub.publish(msg)
-            self.messages += 1
-            t0 = time.monotonic()
-            end = t0 + timeout_per_row * len(rows)
-            resend = t0 + 5.0 + 0.5 * len(rows)
-            last = int(ids[sl][-1])
-            while last not in self.replies:
-                now = time.monotonic()
-                if now > end:
-                    raise RuntimeError(f'no reply from the arm node for hold rows {int(ids[sl][0])}..{last}')
-                if now > resend:          # a lost message (e.g. sent just before discovery matched): the
-                    self.pub.publish(msg)  # request is idempotent (teleport), duplicate replies are harmless
-                    self.resent += 1
-                    resend = now + 5.0 + 0.5 * len(rows)
-                self.spin_once(0.01)
-            if progress:
-                progress(min(s + self.rows, len(Q)), len(Q))
-        R = np.array([self.replies.pop(int(i)) for i in ids])
-        return R[:, 4:4 + n], R[:, 4 + 2 * n:4 + 3 * n], R[:, 1].astype(int), R[:, 2] > 0.5
-
-
+# ----------------------------------------------------------------------------- the arm
 class ArmSession:
-    """The arm node, in this process (one EventsExecutor) or as a subprocess, plus a HoldClient."""
+    """The arm node, in this process (one EventsExecutor) or as a subprocess, and an ArmClient for it."""
 
     def __init__(self, robot, separate_process=False, rows=64, arm_params=None):
-        import rclpy
-        from rclpy.experimental import EventsExecutor
-        from rclpy.parameter import Parameter
-        env_id = os.environ.get('ROS_DOMAIN_ID', '')
-        self.domain_id = int(env_id) if env_id.isdigit() else int(np.random.default_rng().integers(1, 101))
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=self.domain_id)
-        self.executor = EventsExecutor(context=self.ctx)
-        self.node = rclpy.create_node('batch_client', context=self.ctx)
-        self.executor.add_node(self.node)
+        self.rows = int(rows)
+        self.rt = Runtime(name='batch')              # the environment's ROS_DOMAIN_ID, as every ROS tool
+        self.node = self.rt.create_node('batch_client')
         self.arm, self.proc = None, None
         params = {'robot': robot, 'real_time_factor': 1.0, **(arm_params or {})}
         if separate_process:
-            env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id))
-            env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-            cmd = [sys.executable, '-m', 'isl_ros.nodes.arm', '--ros-args', '-r', '__node:=arm']
-            for k, v in params.items():
-                cmd += ['-p', f'{k}:={v}']
-            import tempfile
-            self.log = tempfile.TemporaryFile()       # not a pipe: a chatty arm must never block on it
-            self.proc = subprocess.Popen(cmd, env=env, stdout=self.log, stderr=subprocess.STDOUT,
-                                         preexec_fn=die_with_parent)
+            fd, log = tempfile.mkstemp(prefix='batch_arm_', suffix='.log')   # not a pipe: a chatty arm
+            os.close(fd)                                                      # must never block on it
+            spec = NodeSpec('isl_ros', 'arm', name='arm', params=params, label='arm')
+            self.proc = NodeProcess(spec.command(), 'arm', log=log).start(self.rt.env())
         else:
-            from isl_ros.nodes.arm import ArmNode
-            self.arm = ArmNode(context=self.ctx, parameter_overrides=[Parameter(k, value=v)
-                                                                      for k, v in params.items()])
-            self.executor.add_node(self.arm)
-        self.client = HoldClient(self.node, lambda t: self.executor.spin_once(timeout_sec=t), rows)
-        if not self.client.wait_for_arm(30.0):
-            err = ''
-            if self.proc is not None and self.proc.poll() is not None:
-                self.log.seek(0)
-                err = self.log.read().decode(errors='replace')[-500:]
+            from isl_ros.nodes.arm import ArmNode     # the simulator only when it runs here
+            self.arm = self.rt.add(ArmNode(context=self.rt.context, parameter_overrides=[
+                Parameter(k, value=v) for k, v in params.items()]))
+        # resent after 5 s + 0.5 s per row without a reply (a message lost during discovery: the
+        # request is idempotent with teleport, duplicate replies are harmless)
+        self.client = ArmClient(self.node, 'sim', ids=wire.BATCH_IDS, reply_timeout=5.0, row_timeout=0.5,
+                                max_resends=10)
+        if not self.rt.spin_until(self.client.ready, 30.0):
+            err = self.proc.output_tail() if self.proc is not None and not self.proc.running() else ''
             self.close()
             raise RuntimeError(f'the arm node did not come up {err}')
 
+    def hold(self, Q, tau_ff=None, teleport=True, progress=None):
+        """Hold every row of Q (``rows`` per message); returns (q settled, tau applied, status codes, clamped)."""
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        F = np.zeros_like(Q) if tau_ff is None else np.atleast_2d(np.asarray(tau_ff, dtype=float))
+        outs = []
+        for s in range(0, len(Q), self.rows):
+            sl = slice(s, s + self.rows)
+            outs += self.client.wait(self.rt.spin_once,
+                                     lambda done: self.client.hold_batch(Q[sl], done, F[sl], teleport))
+            if progress:
+                progress(min(s + self.rows, len(Q)), len(Q))
+        return (np.array([o.q for o in outs]), np.array([o.tau_applied for o in outs]),
+                np.array([wire.STATUS_CODES[o.status] for o in outs]), np.array([o.clamped for o in outs]))
+
     def close(self):
-        import rclpy
-        if self.proc is not None and self.proc.poll() is None:
-            import signal
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-        for node in (self.arm, self.node):
-            if node is not None:
-                try:
-                    self.executor.remove_node(node)
-                    node.destroy_node()
-                except Exception:  # pragma: no cover
-                    pass
-        self.executor.shutdown()
-        rclpy.try_shutdown(context=self.ctx)
+        if self.proc is not None:
+            self.proc.stop()
+            os.unlink(self.proc.log_path)
+        self.rt.close()
 
 
 # ----------------------------------------------------------------------------- the pipeline
-def check_relations(client, group, q, tau, lower, upper, k=8):
+def check_relations(session, group, q, tau, lower, upper, k=8):
     """Hold g(q_i) with feed-forward Upsilon_g tau_i for k measured pairs; residuals per relation.
 
     A correct relation leaves the PD idle: the arm stays at g(q_i) and measures Upsilon tau_i.
@@ -329,7 +229,7 @@ def check_relations(client, group, q, tau, lower, upper, k=8):
     out = {'pairs': int(len(idx)), 'relations': []}
     if not rows:
         return out
-    qs, ts, st, _ = client.hold(np.array(rows), np.array(ffs))
+    qs, ts, st, _ = session.hold(np.array(rows), np.array(ffs))
     dq = np.abs(qs - np.array(rows)).max(axis=1)
     dt = np.abs(ts - np.array(ffs)).max(axis=1)
     for g in range(1, len(group)):
@@ -350,11 +250,9 @@ def check_relations(client, group, q, tau, lower, upper, k=8):
 
 
 def make(kind, n, seed, hyper, group=None):
-    from isl_ros.learners import make_learner
     h = {'mlp': {'seed': seed, 'n_init': 2}, 'gp': {'seed': seed}}.get(kind, {})
     h.update(hyper.get(kind, {}))
     if kind == 'trig_basis':
-        from isl_ros.learners.trig import relation_subspaces
         model = make_learner('trig', n, **h)
         model.restrict(relation_subspaces(model.features, [g for g in group if not g.is_identity()], n))
         return model
@@ -362,7 +260,7 @@ def make(kind, n, seed, hyper, group=None):
 
 
 def fit_batch(kind, X, Y, n, seed, hyper, group=None):
-    """A learner of ``kind`` fitted in batch on (X, Y): peers refit once, trig/llm fold all rows in."""
+    """A learner of ``kind`` fitted in batch on (X, Y): baselines refit once, trig/llm fold all rows in."""
     model = make(kind, n, seed, hyper, group)
     t = time.perf_counter()
     if hasattr(model, 'fit'):
@@ -379,13 +277,9 @@ def grid_targets(lower, upper, k):
 
 
 def run(args):
-    from isl_ros.metrics import rmse
-    from isl_ros.sim.ground_truth import GroundTruth
-    from isl_ros.sim.robots import load_spec
 
     hyper = {}
     for item in args.hyper:
-        import yaml
         key, _, value = item.partition('=')
         kind, _, name = key.partition('.')
         if kind not in KINDS or not name:
@@ -402,26 +296,26 @@ def run(args):
     t0 = time.perf_counter()
     if group is not None:
         contains = domain_for(spec, group)
-        Q_lat = lattice_configurations(args.lattice, lo, hi, contains, rng)
+        Q_lat = lattice_in_region(args.lattice, lo, hi, contains, shift=rng.uniform(size=n))
         frac = float(np.mean(contains(grid_targets(lower, upper, 30 if n <= 2 else 16))))
     else:
-        Q_lat = lattice_configurations(args.lattice, lo, hi, None, rng)
+        Q_lat = lattice_in_box(args.lattice, lo, hi, shift=rng.uniform(size=n))
         frac = 1.0
     say(f'{len(Q_lat)} lattice configurations ({"BCTS in the joint range, " + str(round(100 * frac, 1)) + "% of it" if group else "whole joint range"})')
 
     session = ArmSession(args.robot, args.separate_process, args.batch_rows)
     try:
         t_hold = time.perf_counter()
-        q, tau, status, clamped = session.client.hold(
+        q, tau, status, clamped = session.hold(
             Q_lat, progress=None if args.quiet else (lambda k, m: say(f'held {k}/{m}') if k % 640 == 0 or k == m else None))
         hold_s = time.perf_counter() - t_hold
         ok = status == 0
         say(f'{ok.sum()} settled, {(status == 1).sum()} joint limit, {(status == 2).sum()} timeout '
-            f'({hold_s:.1f} s, {session.client.messages} messages)')
+            f"({hold_s:.1f} s, {session.client.counters['requests']} messages)")
         q, tau = q[ok], tau[ok]
         check = None
         if group is not None and not args.no_check:
-            check = check_relations(session.client, group, q, tau, lower, upper)
+            check = check_relations(session, group, q, tau, lower, upper)
             say(f"relation check: max |dtau| {check.get('max_dtau_nm')} Nm, max |dq| {check.get('max_dq_rad')} rad; "
                 f"control (wrong Upsilon) min |dtau| {check.get('control_wrong_upsilon_min_dtau_nm')} Nm")
         noise = rng.normal(0.0, args.noise, size=tau.shape) if args.noise > 0 else np.zeros_like(tau)
@@ -453,13 +347,13 @@ def run(args):
         # Fig. 11: hold every test target with the learned feed-forward; the PD closes the rest.
         reached = {}
         for kind in args.kinds:
-            qr, _, st, _ = session.client.hold(Q_test, models[kind].predict(Q_test))
+            qr, _, st, _ = session.hold(Q_test, models[kind].predict(Q_test))
             reached[kind] = (qr, st)
             results[kind]['hold_offset_rms_rad'] = float(np.sqrt(np.mean(np.sum((qr - Q_test) ** 2, axis=1))))
         measured_rmse = rmse(tau, gt.gravity_torque(q))
         gt.close()
-        c = session.client
-        hold_stats = (c.messages, c.resent, c.ignored)
+        c = session.client.counters
+        hold_stats = (c['requests'], c['resends'], c['rejected'])
     finally:
         session.close()
     meta = {'robot': spec.name, 'joint_names': list(spec.joint_names), 'n_joints': n,
@@ -471,7 +365,7 @@ def run(args):
                           meta=dict(meta, learner=kind))
     metrics = {
         'robot': spec.name, 'lattice_n': int(args.lattice), 'symmetries': bool(group is not None),
-        'relations': 'analytic (symmetry.analytic_primary_relations_%s)' % (
+        'relations': 'analytic (symmetry.analytic.primary_relations_%s)' % (
             '3r_hanging' if args.robot == '3r' else '2r') if group is not None else None,
         'group_order': len(group) if group is not None else 1,
         'bcts_fraction_of_range': frac, 'lattice_configurations': int(len(Q_lat)),
@@ -520,7 +414,7 @@ def format_table(m):
 
 
 def plot(path, spec, Q_test, G_test, models, reached, metrics, q_held=None, X_aug=None):
-    import matplotlib
+    import matplotlib                  # matplotlib only for the last step (and never at import: CLI tests)
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     n = spec.n

@@ -9,7 +9,12 @@ the torque RMSE against the exact G over the whole joint range.
 import argparse
 import os
 
-from isl_ros.targets import DEFAULT_TASK, TABLE1
+from isl_ros.evaluation import Evaluator
+from isl_ros.learners import load_learner
+from isl_ros.report import evaluate_model, write_summary
+from isl_ros.sim.robots import load_spec
+from isl_ros.evaluation import random_stable_targets
+from isl_ros.targets import DEFAULT_TASK, TABLE1, task_targets
 
 
 def main(argv=None):
@@ -21,12 +26,6 @@ def main(argv=None):
     ap.add_argument('--urdf', default='')
     ap.add_argument('--task', default='', help=f'one of {", ".join(TABLE1)}; default: per robot')
     args = ap.parse_args(argv)
-
-    from isl_ros.evaluation import Evaluator
-    from isl_ros.learners import load_learner
-    from isl_ros.report import evaluate_model, write_summary
-    from isl_ros.sim.robots import load_spec
-    from isl_ros.targets import random_stable_task, task_targets
 
     try:
         model = load_learner(args.model)
@@ -45,12 +44,12 @@ def main(argv=None):
     os.makedirs(args.out, exist_ok=True)
     ev = Evaluator(spec)
     if task_name == 'random_stable':      # as `learn --urdf` makes them (seed 0)
-        task, targets = random_stable_task(spec, ev.gt, seed=0)
+        task, targets = random_stable_targets(spec, ev.gt, seed=0)
     else:
         if task_name not in TABLE1 or TABLE1[task_name].robot != spec.name:
             raise SystemExit(f"--task: '{task_name}' is not a task for robot {spec.name}")
         task = TABLE1[task_name]
-        targets = task_targets(task, ev.gt, spec.lower, spec.upper)
+        targets = task_targets(task, spec)
     metrics, r_train, r_test = evaluate_model(args.out, spec, task, targets, ev, model)
     metrics['model'] = os.path.abspath(args.model)
     metrics['samples'] = meta.get('samples_applied')

@@ -1,35 +1,43 @@
 """``ros2 run isl_ros learn``: one command to learn an inverse statics model live.
 
-Starts the arm, learner and babbler nodes (separate processes by default; all
-on one EventsExecutor with ``--in-process``; with ``--arm-process`` the arm in
-its own process and the learning nodes composed here), shows progress (samples,
-samples/s, current error estimate), stops at the sample budget, then evaluates
-the saved model against the simulator's ground truth and writes into ``--out``:
+Starts the graph of ``isl_ros/launch/learn.launch.yaml`` (arm, learner, babbler; with
+``--symmetries`` first ``symmetry_discovery.launch.yaml``) with this run's parameters added,
+as separate processes by default, all on one EventsExecutor with ``--in-process``, or with
+``--arm-process`` the arm in its own process and the learning nodes composed here.  It shows
+progress (samples, samples/s, current error estimate), stops at the sample budget, then
+evaluates the saved model against the simulator's ground truth and writes into ``--out``:
 ``model.npz``, ``metrics.json``, ``samples.csv``, ``learning_curve.csv``,
 ``targets_train.csv``, ``targets_test.csv``, ``table.md`` and PNG plots.
 
-The monitor in this process is the evaluation side: it may use ground truth
-(to score the learner's answers for the learning curve), the nodes never do.
+The graph runs on the environment's ``ROS_DOMAIN_ID`` (``--private-domain`` for a private
+one), so other ROS tools see it while it learns.  The monitor in this process is the
+evaluation side: it may use ground truth (to score the learner's answers for the learning
+curve), the nodes never do.
 """
 import argparse
 import os
-import signal
-import subprocess
 import sys
-import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
+import yaml
+from std_msgs.msg import Float64MultiArray
 
-from isl_ros.procutil import die_with_parent
-from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME, random_stable_task
+from isl_ros import defaults, wire
+from isl_ros.evaluation import Evaluator, random_stable_targets
+from isl_ros.ros.runtime import Runtime
+from isl_ros.sim.robots import load_spec
+from isl_ros.report import format_table, write_report
+from isl_ros.symmetry import relations_to_rows
+from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME, task_targets
+from isl_ros.tools.data_hooks import RunData, add_arguments
+from isl_ros.tools import launch_file
+from isl_ros.tools.learn_monitor import Monitor
+from isl_ros.tools.packages import find_launch_file
+from isl_ros.tools.session import Session
 
-EVAL_ID_BASE = 1_000_000_000
-# Valid torques collected to estimate the SST.  The SST is explored before
-# bootstrapping and never grows afterwards (a τ+ outside it goes to its nearest
-# vertex), so a hull from too few points starves targets whose torque lies
-# outside it (measured on the 3R: 200 points -> 3.8 mm, 1000 points -> 0.4 mm).
-SST_SAMPLES = {'2r': 200, '3r': 1000, '4r': 1000}
+LEARNING = ('arm', 'learner', 'babbler')
 
 
 def parse_args(argv=None):
@@ -40,7 +48,9 @@ def parse_args(argv=None):
                     'configurations, task random_stable)')
     ap.add_argument('--task', default='', help=f'Table 1 row: {", ".join(TABLE1)} (default per robot)')
     ap.add_argument('--out', required=True, help='output directory')
-    ap.add_argument('--max-samples', type=int, default=5000, help='sample budget (default 5000)')
+    ap.add_argument('--max-samples', type=int, default=0,
+                    help="sample budget (default: the Table 1 row's documented budget for the learner, "
+                         'isl_ros/defaults.py; 5000 for other tasks)')
     ap.add_argument('--learner', default='llm', choices=['llm', 'trig'], help='regressor (default llm)')
     ap.add_argument('--mode', default='goal_babbling', choices=['goal_babbling', 'direction_sampling'])
     ap.add_argument('--in-process', action='store_true', help='all nodes on one executor in this process')
@@ -51,7 +61,7 @@ def parse_args(argv=None):
     ap.add_argument('--eval-every', type=int, default=0,
                     help='samples between learning-curve points (default: budget/20)')
     ap.add_argument('--sst-samples', type=int, default=0,
-                    help='valid torques for the SST estimate (default per robot: 2r 200, 3r/4r 1000)')
+                    help='valid torques for the SST estimate (default: isl_ros/defaults.py per robot and learner)')
     ap.add_argument('--param', action='append', default=[], metavar='NODE.NAME:=VALUE',
                     help='extra node parameter, e.g. learner.radius:=0.2 (YAML value)')
     ap.add_argument('--quiet', action='store_true', help='no progress lines')
@@ -64,19 +74,19 @@ def parse_args(argv=None):
                     help="with --symmetries: how level-set points are found: 'profiles' = Alg. 3 (open-loop "
                          "torque profiles, stable configurations only), 'feedback' = Newton steps on PD holds "
                          '(unstable partners too; symmetry_discovery method:=feedback)')
-    from isl_ros.tools.data_hooks import add_arguments  # data hook (issue 14): --record, --view
-    add_arguments(ap)
-    return ap.parse_args(argv)
+    ap.add_argument('--private-domain', action='store_true',
+                    help='run the graph on a private ROS_DOMAIN_ID (default: the environment\'s, so that '
+                         '`ros2 topic echo /learned_torque` in another terminal sees it)')
+    add_arguments(ap)                   # --record, --view (isl_ros.tools.data_hooks)
+    args = ap.parse_args(argv)
+    if args.in_process and args.arm_process:
+        ap.error('--in-process and --arm-process exclude each other')
+    return args
 
 
 # Alg. 3 p_tau: via torques in the SST's box scaled by this.  With the full box most 3R
 # profiles end at a joint limit and nothing is discovered (EXPERIMENTS.md section 2.1).
 DISCOVERY_VIA_SCALE = {'3r': 0.3}
-
-
-def _yaml_value(text):
-    import yaml
-    return yaml.safe_load(text)
 
 
 def build_params(args, spec, targets):
@@ -101,370 +111,209 @@ def build_params(args, spec, targets):
         if getattr(args, 'discovery', 'profiles') == 'feedback':
             params['symmetry_discovery'].update({'method': 'feedback', 'n_targets': 8, 'joint_lower': spec.lower.tolist(),
                                                  'joint_upper': spec.upper.tolist()})
+    params['learner'].update(defaults.learner_params(spec.name, args.learner))   # the published runs' defaults
     for item in args.param:
         key, _, value = item.partition(':=')
         node, _, name = key.partition('.')
         if node not in params or not name:
             raise SystemExit(f'--param {item!r}: expected NODE.NAME:=VALUE with NODE in {list(params)}')
-        params[node][name] = _yaml_value(value)
+        params[node][name] = yaml.safe_load(value)
     return params
-
-
-class Monitor:
-    """Evaluation-side observer: progress, the learning curve, the sample log."""
-
-    def __init__(self, node, evaluator, targets, n, eval_every, budget, quiet):
-        from diagnostic_msgs.msg import DiagnosticArray
-        from std_msgs.msg import Float64MultiArray
-        from isl_ros.nodes.learner import LATCHED, RELIABLE
-        from isl_ros.nodes.common import encode_rows
-        self.node, self.ev, self.targets, self.n = node, evaluator, targets, n
-        self.eval_every, self.budget, self.quiet = eval_every, budget, quiet
-        self.encode_rows = encode_rows
-        self.samples = []
-        self.sst_points = None
-        self.curve = []
-        self.babbler = {}
-        self.learner = {}
-        self.next_eval = eval_every
-        self.pending_eval = None
-        self.t0 = time.monotonic()
-        self.last_print = 0.0
-        self.pub_req = node.create_publisher(Float64MultiArray, '/isl/predict_request', RELIABLE)
-        node.create_subscription(Float64MultiArray, '/isl/samples', self._on_samples, RELIABLE)
-        node.create_subscription(Float64MultiArray, '/isl/predict_reply', self._on_reply, RELIABLE)
-        node.create_subscription(Float64MultiArray, '/isl/sst', self._on_sst, LATCHED)
-        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
-        node.create_subscription(Float64MultiArray, '/isl/primary_relations', self._on_relations, LATCHED)
-        self.relation_rows = None
-        self.discovery = {}
-        self.data = None                 # data hook (issue 14): RunData, told of each curve point
-        node.create_timer(0.5, self._progress)
-
-    @property
-    def done(self):
-        return self.babbler.get('state') == 'done' and self.pending_eval is None
-
-    def _on_samples(self, msg):
-        from isl_ros.nodes.common import BadMessage, decode_rows
-        try:
-            self.samples.extend(decode_rows(msg, 'isl_ros/sample/v1').tolist())
-        except BadMessage:
-            return
-        if len(self.samples) >= self.next_eval and self.pending_eval is None:
-            self._request_eval()
-
-    def _on_sst(self, msg):
-        from isl_ros.nodes.common import decode_rows
-        self.sst_points = decode_rows(msg, 'isl_ros/sst/v1')
-
-    def _on_relations(self, msg):
-        from isl_ros.nodes.common import BadMessage, decode_rows
-        try:
-            self.relation_rows = decode_rows(msg, 'isl_ros/primary_relations/v1')
-        except BadMessage:
-            return
-
-    def _on_diag(self, msg):
-        for st in msg.status:
-            kv = {k.key: k.value for k in st.values}
-            if st.name == 'isl_ros/symmetry_discovery':
-                self.discovery = kv
-            elif st.name == 'isl_ros/babbler':
-                self.babbler = kv
-            elif st.name == 'isl_ros/learner':
-                self.learner = kv
-
-    def _request_eval(self):
-        from isl_ros.nodes.common import subscribed_by
-        if not subscribed_by(self.node, '/isl/predict_request', 'learner'):
-            return                       # not discovered yet: _progress asks again
-        Q = np.vstack([self.targets.train_q, self.targets.test_q])
-        rid = EVAL_ID_BASE + len(self.curve)
-        seq = self.samples[-1][0] if self.samples else -1
-        rows = np.column_stack([np.full(len(Q), rid), np.full(len(Q), seq), Q])
-        self.pending_eval = (rid, len(self.samples))
-        self._eval_msg = self.encode_rows('isl_ros/predict_request/v1', rows)
-        self._eval_sent = time.monotonic()
-        self.pub_req.publish(self._eval_msg)
-
-    def _on_reply(self, msg):
-        from isl_ros.nodes.common import BadMessage, decode_rows
-        if self.pending_eval is None:
-            return
-        try:
-            rows = decode_rows(msg, 'isl_ros/predict_reply/v1')
-        except BadMessage:
-            return
-        rid, count = self.pending_eval
-        if int(rows[0, 0]) != rid:
-            return
-        k = len(self.targets.train_q)
-        tau_hat = rows[:, 1:]
-        Q = np.vstack([self.targets.train_q, self.targets.test_q])
-        train, test, torque = self.ev.curve_point(Q, tau_hat, k)
-        self.curve.append([count, train, test, torque,
-                           time.monotonic() - self.t0])
-        if self.data is not None:        # data hook (issue 14): the live view's curve and targets
-            self.data.curve_point(*self.curve[-1])
-            self.data.targets(tau_hat)
-        self.pending_eval = None
-        self.next_eval = count + self.eval_every
-        if self.babbler.get('state') == 'done' or (self.budget and count >= self.budget):
-            self.next_eval = float('inf')
-
-    def final_eval_needed(self):
-        return not self.curve or self.curve[-1][0] < len(self.samples)
-
-    def _progress(self):
-        if self.pending_eval is not None and time.monotonic() - self._eval_sent > 3.0:
-            self._eval_sent = time.monotonic()          # a request lost during discovery: send again
-            self.pub_req.publish(self._eval_msg)
-        elif self.pending_eval is None and len(self.samples) >= self.next_eval:
-            self._request_eval()
-        if self.quiet:
-            return
-        s = len(self.samples)
-        el = time.monotonic() - self.t0
-        err = f'train {self.curve[-1][1] * 1e3:.3f} mm, test {self.curve[-1][2] * 1e3:.3f} mm, ' \
-              f'torque {self.curve[-1][3]:.4f} Nm' if self.curve else 'no estimate yet'
-        state = self.babbler.get('state', 'starting')
-        rate = self.babbler.get('samples_per_s', '-')
-        pct = f'{100 * s / self.budget:5.1f}%' if self.budget else ''
-        print(f'[learn {el:7.1f}s] {state:10s} samples {s:7d}/{self.budget} {pct} '
-              f'({rate}/s)  error: {err}', flush=True)
-
-
-def _write_params_file(params, path):
-    import yaml
-    doc = {f'/{node}': {'ros__parameters': p} for node, p in params.items()}
-    with open(path, 'w') as f:
-        yaml.safe_dump(doc, f)
-
-
-def _start_processes(params, domain_id, out, nodes=('arm', 'learner', 'babbler')):
-    pfile = os.path.join(out, 'params.yaml')
-    _write_params_file(params, pfile)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    procs = {}
-    for node in nodes:
-        log = open(os.path.join(out, f'{node}.log'), 'w')
-        procs[node] = subprocess.Popen(
-            [sys.executable, '-m', f'isl_ros.nodes.{node}', '--ros-args', '-r', f'__node:={node}',
-             '--params-file', pfile], env=env, stdout=log, stderr=subprocess.STDOUT, preexec_fn=die_with_parent)
-    return procs
-
-
-def _stop_processes(procs, timeout=10.0):
-    for name in ('babbler', 'symmetry_discovery', 'learner', 'arm'):
-        p = procs.get(name)
-        if p and p.poll() is None:
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(timeout)
-            except subprocess.TimeoutExpired:
-                p.kill()
 
 
 def _publish_analytic_relations(node, spec):
     """Publish the robot's ANALYTIC primary relation set latched (an upper bound, not discovered)."""
-    from std_msgs.msg import Float64MultiArray  # noqa: F401
-    from isl_ros import symmetry as sym
-    from isl_ros.nodes.common import encode_rows
-    from isl_ros.nodes.learner import LATCHED
-    table = {'2r': (sym.analytic_primary_relations_2r, 'analytic 2R set S_A (8, upper bound)'),
-             '3r': (sym.analytic_primary_relations_3r_hanging,
+    from isl_ros.symmetry import analytic     # the evaluation side only; the learning side never imports it
+    table = {'2r': (analytic.primary_relations_2r, 'analytic 2R set S_A (8, upper bound)'),
+             '3r': (analytic.primary_relations_3r_hanging,
                     'analytic 3R set for sim/urdf/3r.urdf (16, assumes link COMs on the link axes; upper bound)')}
     if spec.name not in table:
         raise SystemExit(f"--relations analytic: no analytic relation set for robot '{spec.name}' (2r, 3r)")
     fn, label = table[spec.name]
-    rows = sym.relations_to_rows(fn(include_identity=False), spec.lower, spec.upper)
-    node._analytic_pub = node.create_publisher(Float64MultiArray, '/isl/primary_relations', LATCHED)
-    node._analytic_pub.publish(encode_rows(sym.RELATIONS_SCHEMA, rows))
+    rows = relations_to_rows(fn(include_identity=False), spec.lower, spec.upper)
+    node._analytic_pub = node.create_publisher(Float64MultiArray, wire.PRIMARY_RELATIONS, wire.LATCHED)
+    node._analytic_pub.publish(wire.RELATIONS.encode(rows, spec.n))
     return {'source': label}
 
 
-def run(args):
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    from rclpy.parameter import Parameter
+@dataclass
+class Plan:
+    """What one run learns and is judged on (evaluation side: the targets come with ground truth)."""
 
-    from isl_ros.evaluation import Evaluator
-    from isl_ros.sim.robots import load_spec
-    from isl_ros.targets import task_targets
+    spec: object
+    task: object
+    targets: object
+    evaluator: object
+    model_path: str
+    params: dict
 
+
+def plan_run(args):
+    """Robot, task, targets, the evaluator and the nodes' parameters of this run."""
     os.makedirs(args.out, exist_ok=True)
     spec = load_spec(robot=None if args.urdf else args.robot, urdf=args.urdf or None)
-    task_name = args.task or DEFAULT_TASK.get(spec.name) or 'random_stable'
+    args.task_name = args.task or DEFAULT_TASK.get(spec.name) or 'random_stable'
     ev = Evaluator(spec)
-    if task_name == 'random_stable':     # any URDF: random open-loop-stable goals and test targets
+    if args.task_name == 'random_stable':     # any URDF: random open-loop-stable goals and test targets
         try:
-            task, targets = random_stable_task(spec, ev.gt, seed=args.seed)
+            task, targets = random_stable_targets(spec, ev.gt, seed=args.seed)
         except ValueError as exc:
             raise SystemExit(f'--urdf: {exc}')
     else:
-        if task_name not in TABLE1:
-            raise SystemExit(f"--task: unknown task '{task_name}'; known: {', '.join(TABLE1)}, random_stable")
-        task = TABLE1[task_name]
+        if args.task_name not in TABLE1:
+            raise SystemExit(f"--task: unknown task '{args.task_name}'; known: {', '.join(TABLE1)}, random_stable")
+        task = TABLE1[args.task_name]
         if task.robot != spec.name:
-            raise SystemExit(f"--task {task_name} is for robot '{task.robot}', not '{spec.name}'")
-        targets = task_targets(task, ev.gt, spec.lower, spec.upper)
+            raise SystemExit(f"--task {args.task_name} is for robot '{task.robot}', not '{spec.name}'")
+        targets = task_targets(task, spec)
     model_path = os.path.join(os.path.abspath(args.out), 'model.npz')
     if os.path.exists(model_path):
         os.replace(model_path, model_path + '.previous')   # a fresh run, but keep the old model
-    args.task_name = task_name
-    if not args.sst_samples:
-        args.sst_samples = SST_SAMPLES.get(spec.name, 1000)
-    params = build_params(args, spec, targets)
-    from isl_ros.tools.data_hooks import RunData     # data hook (issue 14)
-    data = RunData(args)
-    params['babbler']['sample_subscribers'] += data.sample_subscribers
-    eval_every = args.eval_every or max(1, args.max_samples // 20)
+    args.sst_samples = args.sst_samples or defaults.sst_samples(spec.name, args.learner)
+    if not args.max_samples:
+        try:
+            args.max_samples = defaults.for_task(args.task_name, args.learner)['budget']
+        except ValueError:
+            args.max_samples = 5000
+    return Plan(spec, task, targets, ev, model_path, build_params(args, spec, targets))
 
-    domain_id = 1 + (os.getpid() % 100)
-    ctx = rclpy.Context()
-    # Ctrl-C / SIGTERM set a flag (never an exception inside rclpy): while babbling, the first stops
-    # the run and the model so far is evaluated and reported; a second one, or one earlier, aborts
-    stop = {'count': 0}
 
-    def on_signal(signum, frame):
-        stop['count'] += 1
+def learn_graph(args, params):
+    """The node entries of learn.launch.yaml (+ symmetry_discovery.launch.yaml), this run's parameters added."""
+    run_args = {'robot': args.robot, 'learner': args.learner, 'mode': args.mode, 'seed': str(args.seed),
+                'max_samples': str(args.max_samples)}
+    desc = launch_file.load(find_launch_file('isl_ros', 'learn.launch.yaml'), run_args)
+    specs = list(desc.nodes)
+    if 'symmetry_discovery' in params:
+        specs += launch_file.load(find_launch_file('isl_ros', 'symmetry_discovery.launch.yaml'),
+                                  {'seed': str(args.seed)}).nodes
+    for spec in specs:
+        spec.params.update(params.get(spec.name, {}))
+    return {spec.name: spec for spec in specs}
 
-    from rclpy.signals import SignalHandlerOptions
-    old_handlers = {}
-    if threading.current_thread() is threading.main_thread():
-        old_handlers = {sg: signal.signal(sg, on_signal) for sg in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-    executor = EventsExecutor(context=ctx)
 
-    def spin(timeout=0.05, allowed=0):
-        """One executor slice; KeyboardInterrupt (at this safe point) once more than ``allowed`` stops came."""
-        if stop['count'] > allowed:
-            raise KeyboardInterrupt()
-        executor.spin_once(timeout_sec=timeout)
-        if stop['count'] > allowed:
-            raise KeyboardInterrupt()
-    monitor_node = rclpy.create_node('learn_monitor', context=ctx)
-    executor.add_node(monitor_node)
-    monitor = Monitor(monitor_node, ev, targets, spec.n, eval_every, args.max_samples, args.quiet)
-    monitor.data = data                               # data hook (issue 14): recorder + view start first
-    data.start(ctx, executor, monitor_node)
-    nodes, procs = [], {}
-    symmetries = bool(getattr(args, 'symmetries', False))
-    use_analytic = symmetries and args.relations == 'analytic'
-    first = ['arm', 'learner'] + (['symmetry_discovery'] if symmetries and not use_analytic else [])
-    later = ['babbler']
-    if args.in_process and args.arm_process:
-        raise SystemExit('--in-process and --arm-process exclude each other')
-    local = set(params) if args.in_process else (set(params) - {'arm'} if args.arm_process else set())
-    classes = {}
-    if local:
-        from isl_ros.nodes.arm import ArmNode
-        from isl_ros.nodes.babbler import BabblerNode
-        from isl_ros.nodes.learner import LearnerNode
-        from isl_ros.nodes.symmetry_discovery import SymmetryDiscoveryNode
-        classes = {'arm': ArmNode, 'learner': LearnerNode, 'babbler': BabblerNode,
-                   'symmetry_discovery': SymmetryDiscoveryNode}
+class LearnRun:
+    """One live run: the session of nodes, the monitor, and the phases of ``run``."""
 
-    def start(names):
-        for name in [n for n in names if n in local]:
-            overrides = [Parameter(k, value=v) for k, v in params[name].items()]
-            node = classes[name](context=ctx, parameter_overrides=overrides)
-            executor.add_node(node)
-            nodes.append(node)
-        remote = [n for n in names if n not in local]
-        if remote:
-            procs.update(_start_processes(params, domain_id, args.out, remote))
+    def __init__(self, args, plan):
+        self.args, self.plan = args, plan
+        self.data = RunData(args)           # --record / --view
+        plan.params['babbler']['sample_subscribers'] += self.data.sample_subscribers
+        self.graph = learn_graph(args, plan.params)
+        # Ctrl-C / SIGTERM only count (isl_ros.ros.runtime): while babbling, the first stops the run
+        # and the model so far is evaluated and reported; a second one, or one earlier, aborts
+        self.rt = Runtime(domain_id=1 + os.getpid() % 100 if args.private_domain else None, name='learn')
+        self.session = Session(self.rt, args.out)
+        eval_every = args.eval_every or max(1, args.max_samples // 20)
+        self.monitor = Monitor(self.rt.create_node('learn_monitor'), plan.evaluator, plan.targets, plan.spec.n,
+                               eval_every, args.max_samples, args.quiet)
+        self.monitor.data = self.data
+        self.data.start(self.rt.context, self.rt.executor, self.monitor.node)   # recorder and view first
+        self.data_info = {}
+        self.t_start = time.monotonic()
 
-    relation_info = None
-    data_info = {}
-    interrupted = False
-    t_start = time.monotonic()
-    try:
-        start(first)
-        if use_analytic:
-            relation_info = _publish_analytic_relations(monitor_node, spec)
-        if symmetries:
-            t_sym = time.monotonic()
-            while monitor.relation_rows is None:
-                spin()
-                dead = [k for k, p in procs.items() if p.poll() is not None]
-                if dead:
-                    raise SystemExit(f'node(s) {dead} exited early; see {args.out}/<node>.log')
-            if relation_info is None:
-                # the node reports at 1 Hz: wait (briefly) for its final counts
-                t_done = time.monotonic()
-                while monitor.discovery.get('state') not in ('done', 'error') and time.monotonic() - t_done < 3.0:
-                    spin()
-                relation_info = {'source': f'discovered (symmetry_discovery node, {args.discovery})',
-                                 'discovery': dict(monitor.discovery)}
-            relation_info.update({'count': int(len(monitor.relation_rows)), 'rows': monitor.relation_rows.tolist(),
-                                  'wall_s': time.monotonic() - t_sym})
-            if not args.quiet:
-                print(f"[learn] relations ({relation_info['source']}): {relation_info['count']} published", flush=True)
-        # the monitor must hear the learner before babbling starts, or the first
-        # learning-curve points are lost to discovery (seconds across processes)
-        from isl_ros.nodes.common import published_by, subscribed_by
-        t_wait = time.monotonic()
-        while not (subscribed_by(monitor_node, '/isl/predict_request', 'learner')
-                   and published_by(monitor_node, '/isl/predict_reply', 'learner')
-                   and monitor.pub_req.get_subscription_count() > 0):
-            spin()
-            if time.monotonic() - t_wait > 30:
-                raise SystemExit(f'the learner node did not appear within 30 s; see {args.out}/learner.log')
-        start(later)
-        learner_node = next((nd for nd in nodes if nd.get_name() == 'learner'), None)
-        while not monitor.done and not stop['count']:
-            executor.spin_once(timeout_sec=0.05)
-            dead = [k for k, p in procs.items() if p.poll() is not None]
-            if dead and not stop['count']:
-                raise SystemExit(f'node(s) {dead} exited early; see {args.out}/<node>.log')
-        if stop['count']:
-            interrupted = True
-            print(f'[learn] interrupted after {len(monitor.samples)} samples: stopping and reporting the model '
-                  'so far (Ctrl-C again to abort)', flush=True)
-            babbler_node = next((nd for nd in nodes if nd.get_name() == 'babbler'), None)
-            if babbler_node is not None:
-                executor.remove_node(babbler_node)
-            _stop_processes({k: procs.pop(k) for k in ('babbler',) if k in procs})
-        if monitor.final_eval_needed() and not interrupted:
-            monitor.next_eval = len(monitor.samples)
-            while monitor.final_eval_needed() or monitor.pending_eval is not None:
-                if monitor.pending_eval is None:
-                    monitor._request_eval()
-                spin()
+    def start(self, *names):
+        """Start these nodes: here with --in-process (and all but the arm with --arm-process), else as processes."""
+        for name in names:
+            here = self.args.in_process or (self.args.arm_process and name != 'arm')
+            self.session.start([self.graph[name]], in_process=here)
+
+    def spin_until(self, predicate, timeout=None, what='', allowed=0):
+        """Spin until ``predicate()``; SystemExit if a node process died or ``timeout`` passed."""
+        def done():
+            dead = self.session.dead()
+            if dead:
+                raise SystemExit(f'node(s) {dead} exited early; see {self.args.out}/<node>.log')
+            return predicate()
+        if not self.rt.spin_until(done, timeout, allowed=allowed):
+            raise SystemExit(f'{what} did not happen within {timeout:g} s; see {self.args.out}/<node>.log')
+
+    def relations(self):
+        """Primary relations first (discovered, or the analytic set); their info for metrics.json."""
+        t0, m = time.monotonic(), self.monitor
+        if self.args.relations == 'analytic':
+            info = _publish_analytic_relations(m.node, self.plan.spec)
+        else:
+            self.start('symmetry_discovery')
+        self.spin_until(lambda: m.relation_rows is not None)
+        if self.args.relations != 'analytic':
+            # the node reports at 1 Hz: wait (briefly) for its final counts
+            self.rt.spin_until(lambda: m.discovery.get('state') in ('done', 'error'), 3.0)
+            info = {'source': f'discovered (symmetry_discovery node, {self.args.discovery})',
+                    'discovery': dict(m.discovery)}
+        info.update({'count': int(len(m.relation_rows)), 'rows': m.relation_rows.tolist(),
+                     'wall_s': time.monotonic() - t0})
+        if not self.args.quiet:
+            print(f"[learn] relations ({info['source']}): {info['count']} published", flush=True)
+        return info
+
+    def babble(self):
+        """Start the babbler once the monitor hears the learner and the arm; run to the budget.
+
+        (Without that wait the first learning-curve points are lost to discovery, seconds
+        across processes.)  Returns whether a Ctrl-C stopped it early.
+        """
+        m = self.monitor
+        self.spin_until(lambda: m.learner_ready() and m.arm.ready(), 30.0, 'the learner and the arm appearing')
+        self.start('babbler')
+
+        def finished():
+            if m.babbler.get('state') == 'error':
+                raise SystemExit(f"the babbler stopped: {m.babbler.get('reason', '')}")
+            return m.done or self.rt.stops.count > 0
+        self.spin_until(finished, allowed=1)
+        if not self.rt.stops.count:
+            return False
+        print(f'[learn] interrupted after {len(m.samples)} samples: stopping and reporting the model '
+              'so far (Ctrl-C again to abort)', flush=True)
+        self.session.stop('babbler')
+        return True
+
+    def finish(self, interrupted):
+        """The last learning-curve point, a learner status that has seen every sample, the checkpoint."""
+        m = self.monitor
+        if not interrupted and m.final_eval_needed():
+            self.spin_until(lambda: (m.request_final_eval(), not m.final_eval_needed() and m.pending_eval is None)[1])
         # the learner reports at 1 Hz: wait for a status that has seen every sample, so
         # metrics.json does not carry a stale snapshot
-        t_status = time.monotonic()
-        while int(monitor.learner.get('samples_applied', -1)) < len(monitor.samples) \
-                and time.monotonic() - t_status < 3.0:
-            spin(allowed=1)
-        wall = time.monotonic() - t_start
-        if learner_node is not None:
-            learner_node.checkpoint()
+        self.rt.spin_until(lambda: int(m.learner.get('samples_applied', -1)) >= len(m.samples), 3.0, allowed=1)
+        wall = time.monotonic() - self.t_start
+        learner = self.session.node('learner')
+        if learner is not None:
+            learner.checkpoint()
         else:
-            _stop_processes({k: procs.pop(k) for k in ('babbler', 'symmetry_discovery', 'learner') if k in procs})
+            self.session.stop('babbler', 'symmetry_discovery', 'learner')
+        return wall
+
+    def close(self):
+        try:
+            self.data_info = self.data.stop(self.rt.executor)     # the bag is complete before the nodes go
+        finally:
+            self.session.close()
+
+
+def run(args):
+    plan = plan_run(args)
+    live = LearnRun(args, plan)
+    relation_info, interrupted = None, False
+    try:
+        live.start('arm', 'learner')
+        if args.symmetries:
+            relation_info = live.relations()
+        interrupted = live.babble()
+        wall = live.finish(interrupted)
     finally:
-        data_info = data.stop(executor)               # data hook (issue 14): the bag is complete
-        for node in nodes:
-            executor.remove_node(node)
-            node.destroy_node()
-        _stop_processes(procs)
-        executor.shutdown()
-        rclpy.try_shutdown(context=ctx)
-        for sg, h in old_handlers.items():
-            signal.signal(sg, h)
-    from isl_ros.report import write_report
-    metrics = write_report(args.out, spec, task, targets, ev, model_path, np.asarray(monitor.samples),
-                           monitor.curve, monitor.sst_points,
+        live.close()
+    m = live.monitor
+    metrics = write_report(args.out, plan.spec, plan.task, plan.targets, plan.evaluator, plan.model_path,
+                           np.asarray(m.samples), m.curve, m.sst_points,
                            run_info={'wall_s': wall, 'in_process': bool(args.in_process),
                                      'arm_process': bool(args.arm_process),
                                      'learner': args.learner, 'mode': args.mode, 'seed': args.seed,
-                                     'babbler': monitor.babbler, 'learner_status': monitor.learner,
+                                     'babbler': m.babbler, 'learner_status': m.learner,
                                      'symmetries': relation_info, 'interrupted': interrupted,
-                                     'data': data_info})
-    ev.close()
+                                     'data': live.data_info})
+    plan.evaluator.close()
     return metrics
 
 
@@ -475,7 +324,6 @@ def main(argv=None):
     except KeyboardInterrupt:
         print('[learn] aborted', file=sys.stderr, flush=True)
         return 130
-    from isl_ros.report import format_table
     print(format_table(metrics))
     return 130 if metrics.get('run', {}).get('interrupted') else 0
 
