@@ -14,7 +14,7 @@ from setuptools import setup
 PACKAGE = 'isl_ros'
 HERE = os.path.dirname(os.path.abspath(__file__))
 
-NODES = ['arm', 'learner', 'babbler', 'symmetry_discovery']
+NODES = ['arm', 'learner', 'babbler', 'symmetry_discovery', 'compensator']
 TOOLS = ['learn', 'evaluate', 'batch', 'launch_graph']
 
 

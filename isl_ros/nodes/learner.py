@@ -20,6 +20,7 @@ from isl_ros.learners import load_learner, make_learner
 from isl_ros.learners.llm import LOCAL_FITS, ONLINE_DEFAULTS as LLM
 from isl_ros.nodes.common import (BadMessage, RejectCounter, declare, decode_rows,
                                   encode_rows, require, run_node)
+from isl_ros.ros.model_stream import ModelPublisher  # model stream (wire.LEARNED_MODEL), issue 12
 
 SAMPLE_SCHEMA = 'isl_ros/sample/v1'
 REQUEST_SCHEMA = 'isl_ros/predict_request/v1'
@@ -89,6 +90,12 @@ class LearnerNode(Node):
         p['relation_tolerance'] = declare(self, 'relation_tolerance', 0.05,
                                           "relation_mode 'basis': reject a relation that raises the weighted RMS "
                                           'residual of the samples learned so far by more than this (Nm)')
+        # --- model stream (wire.LEARNED_MODEL, isl_ros/ros/model_stream.py) ---
+        p['model_period'] = declare(self, 'model_period', 1.0,
+                                    'Seconds (wall clock) between publications of the model on isl/model while it '
+                                    'changes and someone listens (and on every checkpoint); 0 = on checkpoints only')
+        require(p['model_period'] >= 0, 'model_period', 'must be >= 0')
+        # --- end model stream ---
         self.p = p
         require(p['learner'] in ('llm', 'trig'), 'learner', f"must be 'llm' or 'trig', got '{p['learner']}'")
         require(p['relation_mode'] in ('augment', 'basis'), 'relation_mode',
@@ -137,6 +144,8 @@ class LearnerNode(Node):
         self.pub_learned = self.create_publisher(JointState, '/learned_torque', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.pub_sst = self.create_publisher(Float64MultiArray, '/isl/sst', LATCHED)
+        self.model_pub = ModelPublisher(self, p['model_period'],     # model stream (wire.LEARNED_MODEL)
+                                        lambda: None if self.model is None else (self.model, self._meta()))
         self.create_subscription(Float64MultiArray, '/isl/samples', self._on_samples, RELIABLE)
         self.create_subscription(Float64MultiArray, '/isl/predict_request', self._on_request, RELIABLE)
         self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10)
@@ -229,6 +238,7 @@ class LearnerNode(Node):
         if self.model is None or not self.p['model_path'] or not self._dirty:
             return False
         self.model.save(self.p['model_path'], meta=self._meta())
+        self.model_pub.publish_file(self.p['model_path'])        # model stream (wire.LEARNED_MODEL)
         self._dirty = False
         return True
 
