@@ -282,23 +282,27 @@ def test_missing_or_bad_model_file_stops_the_node_naming_model(ros_graph, models
     assert client.get_publishers_info_by_topic('/effort_controller/commands') == []
 
 
-def test_bad_model_exits_with_code_2_and_sigterm_stops_within_2_s(models, tmp_path):
+def test_bad_model_exits_with_code_2_and_sigint_sigterm_stop_within_2_s(models, tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(_domain()))
     cmd = [sys.executable, '-m', 'isl_ros.nodes.compensator', '--ros-args', '-p']
-    r = subprocess.run(cmd + [f'model:={tmp_path}/none.npz'], env=env, capture_output=True, text=True, timeout=30)
-    assert r.returncode == 2 and "parameter 'model'" in r.stderr
-    p = subprocess.Popen(cmd + [f"model:={models['a']}"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                         text=True)
+    procs = [subprocess.Popen(cmd + [f"model:={models['a']}", '-r', f'__node:=comp_{sig.name}'], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for sig in (signal.SIGINT, signal.SIGTERM)]
     try:
-        for line in p.stdout:
-            if 'compensator: mode' in line:
-                break
-        t0 = time.monotonic()
-        p.send_signal(signal.SIGTERM)
-        assert p.wait(timeout=5) == 0
-        assert time.monotonic() - t0 < 2.0
+        r = subprocess.run(cmd + [f'model:={tmp_path}/none.npz'], env=env, capture_output=True, text=True,
+                           timeout=30)
+        assert r.returncode == 2 and "parameter 'model'" in r.stderr
+        for p, sig in zip(procs, (signal.SIGINT, signal.SIGTERM)):
+            for line in p.stdout:
+                if 'compensator: mode' in line:
+                    break
+            t0 = time.monotonic()
+            p.send_signal(sig)
+            assert p.wait(timeout=5) == 0, sig
+            assert time.monotonic() - t0 < 2.0, sig
     finally:
-        p.kill()
+        for p in procs:
+            p.kill()
 
 
 def _domain():

@@ -18,7 +18,7 @@ PKG_DIR = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__
 SIM_DIR = os.path.join(PKG_DIR, 'sim')
 BIN = os.path.dirname(sys.executable)
 COLCON = os.path.join(BIN, 'colcon')
-EXECUTABLES = ['arm', 'learner', 'babbler', 'symmetry_discovery', 'learn', 'evaluate', 'batch',
+EXECUTABLES = ['arm', 'learner', 'babbler', 'symmetry_discovery', 'compensator', 'learn', 'evaluate', 'batch',
                'launch_graph', 'ros2']
 PY = f'python{sys.version_info.major}.{sys.version_info.minor}'
 

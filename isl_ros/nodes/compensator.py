@@ -44,8 +44,8 @@ PARAMS = (
           "'' = follow the live learner on isl/model", read_only=True),
     Param('kp', [5.0], 'hold: stiffness Kp [Nm/rad]', kind='floats', per_joint=True, range=(0, None),
           read_only=True),
-    Param('kd', [0.5], 'hold: damping Kd [Nm s/rad]', kind='floats', per_joint=True, range=(0, None),
-          read_only=True),
+    Param('kd', [0.1], 'hold: damping Kd [Nm s/rad] (a sampled velocity feedback needs Kd·Δt/I < ~1 on the '
+          'lightest joint)', kind='floats', per_joint=True, range=(0, None), read_only=True),
     Param('joints', [''], "joint names, in the order of the commands; [''] = the order of the first joint state "
           '(joints are always matched by name)', kind='strs', read_only=True),
     Param('torque_limits', [], 'clamp |τ_j| to this [Nm] (counted); [] = no clamp (finite values only)',
