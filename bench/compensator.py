@@ -234,6 +234,28 @@ class Graph:
 
 
 # ------------------------------------------------------------------------------------ runs
+def retried(run):
+    """Run again (at most twice) when joint states went stale during the run.
+
+    On this shared 2-core machine the arm can miss real time for over a second; the
+    compensator then (as documented) stops and, when states return, holds where the arm
+    is, which would be measured as a hold error.  Such runs are recorded and repeated.
+    """
+    def wrapped(graph, *a):
+        stale = []
+        for _ in range(3):
+            s0, r0 = graph.comp.counts['stale_periods'], len(graph.rtf)
+            out = run(graph, *a)
+            stale.append(graph.comp.counts['stale_periods'] - s0)
+            out['rtf_min'] = min(graph.rtf[r0:], default=None)
+            if not stale[-1]:
+                break
+        out['stale_runs'] = sum(1 for k in stale if k)
+        return out
+    return wrapped
+
+
+@retried
 def hold_one(graph, q_ref, args):
     """Reference from home: -> dict(status, err_rad, settle_s, q)."""
     from sensor_msgs.msg import JointState
@@ -258,6 +280,7 @@ def hold_one(graph, q_ref, args):
     return {'status': 'timeout', 'err_rad': float(np.abs(q - q_ref).max()), 'settle_s': None, 'q': q.tolist()}
 
 
+@retried
 def drift_one(graph, q0, args):
     """compensate mode from q0 at rest -> dict(drift_rad after drift_time, trace [(t, err)])."""
     graph.start_at(q0)
@@ -328,7 +351,9 @@ def summary_rows(result):
                          'settled': sum(x['status'] == 'settled' for x in h),
                          'median': float(np.median(e)), 'max': float(e.max()),
                          'max_stable': float(e[stable].max()), 'max_unstable': float(e[~stable].max()),
-                         'within_2mrad': int((e <= 2.0).sum()), 'model_error_nm': r['model_error_nm'][v]})
+                         'within_2mrad': int((e <= 2.0).sum()), 'model_error_nm': r['model_error_nm'][v],
+                         'stale_runs': sum(x.get('stale_runs', 0) for x in h),
+                         'stale_left': sum(x.get('stale_runs', 0) == 3 for x in h)})
     return rows
 
 
@@ -347,14 +372,18 @@ def write_markdown(result, path):
              'Error = max_j |q_j − q_ref,j| [mrad], over every reference, timeouts included (their error at '
              f"{a['settle_max']:g} s).  Half the references are stable under a constant torque, half are not "
              '(the 2R pointing straight up is one of them).  `model error` = max |Ĝ − G| over the references [Nm].', '',
+             '`repeated`: runs repeated because joint states went stale (the arm missed real time on this '
+             'shared machine; the compensator then holds where it finds the arm); a reference still stale '
+             'after 3 runs would be counted with its last run\'s error.', '',
              '| robot | Ĝ | references | settled | median [mrad] | max [mrad] | max, stable [mrad] | '
-             'max, unstable [mrad] | within 2 mrad | model error [Nm] |',
-             '|---|---|---|---|---|---|---|---|---|---|']
+             'max, unstable [mrad] | within 2 mrad | model error [Nm] | repeated |',
+             '|---|---|---|---|---|---|---|---|---|---|---|']
     names = {'learned': 'learned (`learn`, trig)', 'kp_only': 'none (Kp alone)', 'exact': 'exact G'}
     for r in summary_rows(result):
+        repeated = str(r['stale_runs']) + (f" ({r['stale_left']} still stale)" if r['stale_left'] else '')
         lines.append(f"| {r['robot']} | {names[r['variant']]} | {r['refs']} | {r['settled']} | {r['median']:.4g} | "
                      f"{r['max']:.4g} | {r['max_stable']:.4g} | {r['max_unstable']:.4g} | "
-                     f"{r['within_2mrad']}/{r['refs']} | {r['model_error_nm']:.2g} |")
+                     f"{r['within_2mrad']}/{r['refs']} | {r['model_error_nm']:.2g} | {repeated} |")
     lines += ['', f"## Drift in compensate mode (τ = Ĝ(q)) over {a['drift_time']:g} s", '',
               'max_j |q_j(t) − q_j(0)| [mrad], the arm released at rest at q(0).', '',
               '| robot | Ĝ | start | stable | after %g s [mrad] | max over the window [mrad] |' % a['drift_time'],
@@ -411,7 +440,7 @@ def plot(result, path):
 def main(argv=None):
     args = parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
-    result = {'machine': machine(), 'command': 'python bench/compensator.py ' + ' '.join(argv or sys.argv[1:]),
+    result = {'machine': machine(), 'command': ' '.join(['python bench/compensator.py'] + (argv or sys.argv[1:])),
               'args': vars(args), 'robots': {}}
     t0 = time.monotonic()
     for robot in args.robots:
