@@ -39,6 +39,11 @@ sys.path.insert(0, HERE)
 from bench_learning import machine  # noqa: E402
 
 VARIANTS = ('learned', 'kp_only', 'exact')
+NS = '/bench_compensator'
+"""Every topic of the bench's graph lives under this namespace: a stray graph on the same domain id (``learn``
+picks its own, issue 12 section 3) must neither feed this arm nor command it."""
+ARM_TOPICS = ('/joint_states', '/effort_controller/commands', '/clock', '/diagnostics', '/arm/settle_request',
+              '/arm/hold_request', '/arm/step_request', '/arm/settled', '/arm/reset')
 ROLL_MAX_4R = 1.2      # rad: near shoulder roll = pi/2 the 4R's pitch and yaw axes align (see docstring of refs)
 
 
@@ -153,24 +158,28 @@ class Graph:
         self.ex = EventsExecutor(context=self.ctx)
         self.spec, self.args = spec, args
         self.arm = self._add(ArmNode, {'robot': spec.name, 'physics_rate': args.rate, 'publish_rate': args.rate,
-                                       'real_time_factor': 1.0})
+                                       'real_time_factor': 1.0},
+                             cli_args=['--ros-args'] + [a for t in ARM_TOPICS for a in ('-r', f'{t}:={NS}{t}')])
         self.client = rclpy.create_node('bench_client', context=self.ctx)
         self.ex.add_node(self.client)
-        self.states, self.rtf = [], []
-        self.client.create_subscription(JointState, '/joint_states', self._on_state, 100)
-        self.client.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
+        self.states, self.rtf, self.foreign_states = [], [], 0
+        self.client.create_subscription(JointState, f'{NS}/joint_states', self._on_state, 100)
+        self.client.create_subscription(DiagnosticArray, f'{NS}/diagnostics', self._on_diag, 10)
         from std_msgs.msg import Float64MultiArray
-        self.pub_reset = self.client.create_publisher(Float64MultiArray, '/arm/reset', 10)
-        self.pub_ref = self.client.create_publisher(JointState, '/compensator/reference', 10)
+        self.pub_reset = self.client.create_publisher(Float64MultiArray, f'{NS}/arm/reset', 10)
+        self.pub_ref = self.client.create_publisher(JointState, f'{NS}/compensator/reference', 10)
         self.comp = None
 
-    def _add(self, cls, params):
+    def _add(self, cls, params, **kwargs):
         from rclpy.parameter import Parameter
-        node = cls(context=self.ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        node = cls(context=self.ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()], **kwargs)
         self.ex.add_node(node)
         return node
 
     def _on_state(self, msg):
+        if list(msg.name) != list(self.spec.joint_names):
+            self.foreign_states += 1           # not this arm's: never measured
+            return
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         self.states.append((t, np.array(msg.position), np.array(msg.velocity)))
         del self.states[:-5000]
@@ -194,8 +203,8 @@ class Graph:
         self.comp = self._add(CompensatorNode, {
             'model': model, 'mode': mode, 'kp': self.args.kp, 'kd': self.args.kd,
             'joints': list(self.spec.joint_names), 'torque_limits': list(self.spec.torque_limits),
-            'state_timeout': 1.0})
-        self.enable_cli = self.client.create_client(SetBool, '/compensator/enable')
+            'state_timeout': 1.0}, namespace=NS)
+        self.enable_cli = self.client.create_client(SetBool, f'{NS}/compensator/enable')
         while not self.enable_cli.service_is_ready():
             self.spin(0.05)
 
@@ -333,6 +342,7 @@ def run_robot(robot, args):
         res['rtf_achieved'] = {'min': min(graph.rtf) if graph.rtf else None,
                                'median': float(np.median(graph.rtf)) if graph.rtf else None}
         res['commands_sent_last'] = graph.comp.counts['commands_sent'] if graph.comp else None
+        res['foreign_states'] = graph.foreign_states
     finally:
         graph.close()
         gt.close()

@@ -236,6 +236,28 @@ def test_clamps_counted_and_within_limits(ros_graph, models, gt):
     assert rig.diag()[2]['clamps'] == '1'
 
 
+def test_a_model_gone_bad_commands_nothing_and_the_node_lives(ros_graph, models):
+    """Whatever the model returns (NaN, inf, the wrong length) or raises, the gate sends nothing."""
+    rig = Rig(ros_graph, {'model': models['a'], 'mode': 'hold', 'torque_limits': [5.0, 5.0]})
+    assert rig.state([0.1, 0.2]).tolist() == [1.0, 2.0]
+
+    class Bad:
+        def __init__(self, out):
+            self.out = out
+
+        def predict(self, X):
+            if isinstance(self.out, Exception):
+                raise self.out
+            return np.array([self.out])
+    good = rig.node.view.model
+    for out in ([math.nan, 0.0], [math.inf, 0.0], [1.0], [1.0, 2.0, 3.0], RuntimeError('boom')):
+        rig.node.view.model = Bad(out)
+        assert rig.quiet([0.1, 0.2]), out
+    rig.node.view.model = good
+    assert rig.state([0.1, 0.2]).tolist() == [1.0, 2.0]
+    assert rig.diag()[2]['unsafe_refused'] == '5'
+
+
 def test_stale_states_command_nothing_and_recover_after_an_arm_restart(ros_graph, models):
     """The arm dies: diagnostics say so, nothing is commanded; a new arm (sim time from 0): commands again."""
     from isl_ros.nodes.arm import ArmNode

@@ -219,7 +219,11 @@ class CompensatorNode(Node):
             self.q_ref = q.copy()                             # the configuration seen on enabling
         if self.cfg.learn_while_working:
             self._observe(self.last_stamp, q, qd_msg)
-        self._send(control_torque(self.cfg.mode, self.view.predict(q), q, qd, self.q_ref, self.kp, self.kd))
+        try:
+            tau = control_torque(self.cfg.mode, self.view.predict(q), q, qd, self.q_ref, self.kp, self.kd)
+        except Exception as exc:                              # a model that fails must not take the node down
+            tau = exc
+        self._send(tau)
 
     def _freshness(self, t):
         """A good state after a stale period re-enables; a stamp that went back (an arm restart, a
@@ -289,6 +293,8 @@ class CompensatorNode(Node):
     def _send(self, tau):
         """Every command goes through :func:`safe_command`; an unsafe one is counted and not sent."""
         try:
+            if isinstance(tau, Exception):
+                raise UnsafeCommand(f'the model failed to predict: {tau!r}')
             cmd = safe_command(tau, self.matcher.n, self.limits)
         except UnsafeCommand as exc:
             self.counts['unsafe_refused'] += 1
