@@ -61,6 +61,7 @@ def parse_args(argv=None):
     ap.add_argument('--out', default=os.path.join(HERE, 'results'))
     ap.add_argument('--work', default=os.path.join(ROOT, 'runs', 'bench_compensator'),
                     help='where the learned models are written')
+    ap.add_argument('--replot', action='store_true', help='only rewrite the table and plot from --out/compensator.json')
     return ap.parse_args(argv)
 
 
@@ -105,6 +106,13 @@ def zero_model(spec, path):
     return path
 
 
+def nearest_sample(learn_dir, Q):
+    """Joint-space distance [rad] from each row of Q to the nearest sample ``learn`` took (its samples.csv)."""
+    S = np.genfromtxt(os.path.join(learn_dir, 'samples.csv'), delimiter=',', names=True)
+    X = np.column_stack([S[f'q{j + 1}'] for j in range(Q.shape[1])])
+    return [float(np.linalg.norm(X - q, axis=1).min()) for q in Q]
+
+
 def model_error(path, gt, Q):
     """max |Ĝ(q) - G(q)| [Nm] over the configurations Q (ground truth: benchmark only)."""
     from isl_ros.learners import load_learner
@@ -141,6 +149,36 @@ def drift_starts(spec, gt, refs):
     """home (stable), the first stable reference, the first unstable one (the 2R: pointing up)."""
     first = {s: next(q for q, st in refs if st == s) for s in (True, False)}
     return [('home', spec.home.copy()), ('stable', first[True]), ('unstable', first[False])]
+
+
+def singularity_check(args, k=20, seconds=10.0):
+    """Why the 4R's roll is capped: the plain ArmSim loop (no ROS), exact G + the same PD at ``--rate``,
+    from home to k references with roll up to the joint box's and to ROLL_MAX_4R -> failures (> 1 mrad)."""
+    from isl_ros.sim.arm_sim import ArmSim
+    from isl_ros.sim.ground_truth import GroundTruth
+    from isl_ros.sim.robots import load_spec
+    spec = load_spec('4r')
+    sim, gt = ArmSim(spec, physics_rate=args.rate), GroundTruth(spec)
+    out = {}
+    for label, roll_max in (('roll_full', spec.upper[1] - 0.15), ('roll_capped', ROLL_MAX_4R)):
+        rng = np.random.default_rng(1)
+        lo, hi = spec.lower + 0.15, spec.upper - 0.15
+        hi[1] = roll_max
+        failed = 0
+        for _ in range(k):
+            r = rng.uniform(lo, hi)
+            sim.reset(spec.home)
+            q, qd = sim.state()
+            for _ in range(int(seconds * args.rate)):
+                tau = gt.gravity_torque(q) + args.kp * (r - q) - args.kd * qd
+                sim.set_torque(np.clip(tau, -spec.torque_limits, spec.torque_limits))
+                sim.step(1)
+                q, qd = sim.state()
+            failed += bool(np.abs(q - r).max() > 1e-3)
+        out[label] = {'roll_max': float(roll_max), 'references': k, 'failed': failed}
+    sim.close()
+    gt.close()
+    return out
 
 
 # ------------------------------------------------------------------------------------ the graph
@@ -319,7 +357,9 @@ def run_robot(robot, args):
     res = {'spec': {'joints': list(spec.joint_names), 'torque_limits': spec.torque_limits.tolist(),
                     'home': spec.home.tolist()},
            'learn': learn_info, 'model_error_nm': {v: model_error(p, gt, Q) for v, p in models.items()},
-           'references': [{'q': q.tolist(), 'stable': bool(s)} for q, s in refs], 'hold': {}, 'drift': {}}
+           'references': [{'q': q.tolist(), 'stable': bool(s), 'nearest_sample_rad': d}
+                          for (q, s), d in zip(refs, nearest_sample(os.path.dirname(learned), Q))],
+           'hold': {}, 'drift': {}}
     graph = Graph(spec, args)
     try:
         for v in VARIANTS:
@@ -367,6 +407,16 @@ def summary_rows(result):
     return rows
 
 
+def dump(result, path):
+    """The raw result file: traces rounded to what a plot shows (t to 1 ms, errors to 4 digits), compact."""
+    for r in result['robots'].values():
+        for ds in r['drift'].values():
+            for d in ds:
+                d['trace'] = [[round(t, 3), float(f'{e:.4g}')] for t, e in d['trace']]
+    with open(path, 'w') as fh:
+        json.dump(result, fh, separators=(',', ':'))
+
+
 def write_markdown(result, path):
     a = result['args']
     lines = ['# Compensator: hold error and drift on the simulated arms', '',
@@ -381,7 +431,10 @@ def write_markdown(result, path):
              f"## Hold: steady-state error at {a['refs']} references per robot (from home)", '',
              'Error = max_j |q_j − q_ref,j| [mrad], over every reference, timeouts included (their error at '
              f"{a['settle_max']:g} s).  Half the references are stable under a constant torque, half are not "
-             '(the 2R pointing straight up is one of them).  `model error` = max |Ĝ − G| over the references [Nm].', '',
+             '(the 2R pointing straight up is one of them).  `model error` = max |Ĝ − G| over the references [Nm].  '
+             f'The 4R\'s references keep its shoulder roll ≤ {ROLL_MAX_4R} rad: near roll = π/2 its pitch and yaw '
+             'axes align, their difference mode has almost no inertia, and a joint-space PD sampled at 100-200 Hz '
+             'goes unstable there even with the exact G ' + _singular_text(result), '',
              '`repeated`: runs repeated because joint states went stale (the arm missed real time on this '
              'shared machine; the compensator then holds where it finds the arm); a reference still stale '
              'after 3 runs would be counted with its last run\'s error.', '',
@@ -405,10 +458,39 @@ def write_markdown(result, path):
                              f"{'yes' if d['stable'] else 'no'} | {d['drift_rad'] * 1e3:.4g} | {d['max_rad'] * 1e3:.4g} |")
     lines += ['', 'Learned models: ' + '; '.join(
         f"{k}: {v['learn']['samples']} samples, torque RMSE {v['learn']['torque_rmse_nm']:.2g} Nm"
-        for k, v in result['robots'].items()) + '.', '',
-        'Plot: `compensator.png`; every reference, trace and setting: `compensator.json`.', '']
+        for k, v in result['robots'].items()) + ' (metrics.json `samples`; with `--max-samples '
+        f"{a['learn_samples']}` the 3R's and 4R's SST exploration alone takes 1000 settles, all of them learned).  "
+        'A trig model is exact where its samples pin it down and extrapolates elsewhere: ' + extrapolation(result),
+        '',
+        'Plot: `bench/results/compensator.png`; every reference, trace and setting: '
+        '`bench/results/compensator.json`.', '']
     with open(path, 'w') as fh:
         fh.write('\n'.join(lines))
+
+
+def _singular_text(result):
+    c = result.get('singularity_check')
+    if not c:
+        return ''
+    f, p = c['roll_full'], c['roll_capped']
+    return (f"(the ArmSim loop without ROS, exact G, same gains and rate, 10 s from home: {f['failed']} of "
+            f"{f['references']} references with roll up to {f['roll_max']:.2f} rad not held within 1 mrad, "
+            f"{p['failed']} of {p['references']} with roll ≤ {p['roll_max']:.2f} rad).")
+
+
+def extrapolation(result):
+    """Where the learned Ĝ's hold errors are large: distance of those references to learn's samples."""
+    parts = []
+    for robot, r in result['robots'].items():
+        d = [ref.get('nearest_sample_rad') for ref in r['references']]
+        if None in d:
+            continue
+        e = [h['err_rad'] * 1e3 for h in r['hold']['learned']]
+        far = [(ei, di) for ei, di in zip(e, d) if ei > 2.0]
+        parts.append(f"{robot}: median distance of a reference to the nearest sample {np.median(d):.2f} rad"
+                     + (f"; the {len(far)} references above 2 mrad lie {min(x for _, x in far):.2f}-"
+                        f"{max(x for _, x in far):.2f} rad from it" if far else ''))
+    return '; '.join(parts) + '.'
 
 
 def plot(result, path):
@@ -432,7 +514,7 @@ def plot(result, path):
             if not ref['stable']:
                 ax.axvspan(i - 0.5, i + 0.5, color='0.92', zorder=0)
         ax.axhline(2e-3, color='k', lw=0.6, ls='--')
-        ax.set(title=f'{robot}: hold error (grey: unstable refs, hollow: timeout)', xlabel='reference',
+        ax.set(title=f'{robot}: hold error (grey: unstable refs, hollow: timeout)', xlabel='reference (< 1e-9: at 1e-9)',
                ylabel='max |q - q_ref| [rad]')
         ax.legend(fontsize=8)
         ax = axes[1, c]
@@ -441,7 +523,8 @@ def plot(result, path):
                 t, e = np.array(d['trace']).T
                 ax.semilogy(t, np.maximum(e, 1e-9), color=style[v][1], ls='-' if d['stable'] else '--',
                             label=f"{v}, {d['start']}")
-        ax.set(title=f'{robot}: compensate-mode drift', xlabel='t [s]', ylabel='max |q - q(0)| [rad]')
+        ax.set(title=f'{robot}: compensate-mode drift', xlabel='t [s] (< 1e-9: drawn at 1e-9)',
+               ylabel='max |q - q(0)| [rad]')
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -450,14 +533,30 @@ def plot(result, path):
 def main(argv=None):
     args = parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
+    if args.replot:
+        with open(os.path.join(args.out, 'compensator.json')) as fh:
+            result = json.load(fh)
+        if '4r' in result['robots'] and 'singularity_check' not in result:    # older result files
+            result['singularity_check'] = singularity_check(argparse.Namespace(**result['args']))
+        for robot, r in result['robots'].items():          # older result files: from learn's samples.csv
+            learn_dir = os.path.join(args.work, f'learn_{robot}')
+            if 'nearest_sample_rad' not in r['references'][0] and os.path.isdir(learn_dir):
+                d = nearest_sample(learn_dir, np.array([ref['q'] for ref in r['references']]))
+                for ref, di in zip(r['references'], d):
+                    ref['nearest_sample_rad'] = di
+        dump(result, os.path.join(args.out, 'compensator.json'))
+        write_markdown(result, os.path.join(args.out, 'compensator.md'))
+        plot(result, os.path.join(args.out, 'compensator.png'))
+        return 0
     result = {'machine': machine(), 'command': ' '.join(['python bench/compensator.py'] + (argv or sys.argv[1:])),
               'args': vars(args), 'robots': {}}
     t0 = time.monotonic()
+    if '4r' in args.robots:
+        result['singularity_check'] = singularity_check(args)
     for robot in args.robots:
         result['robots'][robot] = run_robot(robot, args)
     result['wall_s'] = time.monotonic() - t0
-    with open(os.path.join(args.out, 'compensator.json'), 'w') as fh:
-        json.dump(result, fh, indent=1)
+    dump(result, os.path.join(args.out, 'compensator.json'))
     write_markdown(result, os.path.join(args.out, 'compensator.md'))
     plot(result, os.path.join(args.out, 'compensator.png'))
     print(f"[bench] wrote {args.out}/compensator.{{json,md,png}} in {result['wall_s']:.0f} s")

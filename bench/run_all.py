@@ -17,6 +17,7 @@ BENCHES = [
     ('bench_learning.py', 'learning.md', []),
     ('bench_learning.py', 'learning_3r_17x11.md', ['--samples', '3000', '--task', '3r_17x11']),
     ('bench_learning.py', 'learning_4r_16x16x2.5.md', ['--samples', '2000', '--task', '4r_16x16x2.5']),
+    ('compensator.py', 'compensator.md', []),          # about 20 minutes of real time (issue 12)
 ]
 
 INTRO = """# Benchmarks
