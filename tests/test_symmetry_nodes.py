@@ -247,6 +247,7 @@ def test_learn_symmetries_in_process_smoke(tmp_path, monkeypatch):
     assert int(m['run']['learner_status']['augmented_samples']) > 0
 
 
+@pytest.mark.timeout(300)
 def test_learn_symmetries_feedback_discovery_in_process(tmp_path, monkeypatch):
     import json
     from conftest import fresh_domain_id
@@ -325,6 +326,7 @@ def test_babbler_bcts_rejects_bad_relation_messages_and_keeps_exploring_everywhe
     assert babbler.bcts is None, 'the BCTS is built once q_home is known (after homing)'
 
 
+@pytest.mark.timeout(300)
 def test_feedback_discovery_finds_the_whole_analytic_2r_group(ros_graph):
     """method=feedback: Newton on PD holds finds the unstable partners too -> all 8 analytic relations."""
     from isl_ros.nodes.arm import ArmNode

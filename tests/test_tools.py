@@ -24,6 +24,7 @@ def _run(args, **kw):
                           timeout=240, **kw)
 
 
+@pytest.mark.timeout(300)
 @pytest.mark.parametrize('way', [['--in-process'], [], ['--arm-process']],
                          ids=['in-process', 'processes', 'arm-process'])
 def test_learn_writes_model_metrics_tables_and_plots(tmp_path, way):
@@ -90,6 +91,7 @@ def test_learn_any_urdf_uses_random_stable_targets(tmp_path):
     assert m['task_rmse_m'] < 1e-3
 
 
+@pytest.mark.timeout(300)
 def test_symmetry_experiment_quick_writes_its_tables_and_figures(tmp_path):
     out = tmp_path / 'sym'
     r = _run(['isl_ros.tools.symmetry_experiment', '--quick', '--out', str(out)])
@@ -131,6 +133,7 @@ def test_learn_discovery_feedback_configures_the_discovery_node():
         learn.parse_args(['--robot', '3r', '--symmetries', '--discovery', 'magic', '--out', 'x'])
 
 
+@pytest.mark.timeout(300)
 @pytest.mark.parametrize('way', [['--in-process'], []], ids=['in-process', 'processes'])
 def test_learn_is_visible_to_other_ros_tools_and_ctrl_c_reports_the_model_so_far(tmp_path, way):
     """learn runs on the environment's domain: another process's `ros2 topic echo /learned_torque --once`
