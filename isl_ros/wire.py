@@ -115,17 +115,99 @@ def source_id(fully_qualified_name):
     return zlib.crc32(fully_qualified_name.encode()) & 0x7FFFFFFF
 
 
+# ---------------------------------------------------------------------------- plausibility
+# A finite but absurd value (a torque of 1e300 Nm, a position of 1e6 rad) would poison a model
+# as surely as a NaN, so every decoded value must also be plausible: these bounds are part of the
+# contract (msgs_doc/learning.md, "Plausibility bounds") and enforced where a message is decoded
+# (Table.decode, joint_state).  They are sanity bounds of a measurement, not control limits.
+MAX_POSITION = 100.0        # rad: |q| (16 turns; also joint limits and relation offsets)
+MAX_VELOCITY = 1000.0       # rad/s: |q̇| of a joint state
+MAX_TORQUE = 1.0e4          # Nm: |τ| of a sample, request, reply, command or joint state effort
+MAX_TIME = 1.0e9            # s: sim time stamps in tables (about 32 years)
+MAX_DURATION = 1.0e3        # s: a step-request row
+MAX_COUNT = 2 ** 53         # ids and sequence numbers: integers exact in float64
+MAX_ROWS = 100_000          # rows of one table message
+
+
+@dataclass(frozen=True)
+class Bound:
+    """The plausible values of one table field: ``lo <= v <= hi``, an integer if ``integer``, one of
+    ``values`` if given."""
+
+    lo: float
+    hi: float
+    integer: bool = False
+    values: tuple = ()
+
+    def violation(self, v):
+        """None, or why the array ``v`` breaks the bound (the first offending value named)."""
+        v = np.asarray(v, dtype=float)
+        if self.values:
+            bad = ~np.isin(v, self.values)
+            want = f'one of {list(self.values)}'
+        else:
+            bad = (v < self.lo) | (v > self.hi)
+            want = f'in [{self.lo:g}, {self.hi:g}]'
+            if self.integer:
+                bad |= v != np.round(v)
+                want = f'an integer {want}'
+        if not bad.any():
+            return None
+        return f'{v[bad].ravel()[0]!r} is not {want}'
+
+
+def _b(hi, lo=None, integer=False):
+    return Bound(-hi if lo is None else lo, hi, integer)
+
+
+FIELD_BOUNDS = {
+    'q': _b(MAX_POSITION), 'qd': _b(MAX_VELOCITY), 'tau': _b(MAX_TORQUE), 'tau_ff': _b(MAX_TORQUE),
+    'id': _b(MAX_COUNT, 1, True), 'source': _b(2 ** 31 - 1, 0, True), 'seq': _b(MAX_COUNT, 1, True),
+    'after_seq': _b(MAX_COUNT, -1, True), 'w': _b(1.0, 0.0),
+    'teleport': Bound(0, 1, values=(0.0, 1.0)), 'duration': _b(MAX_DURATION, 0.0),
+    'status': Bound(0, 3, values=tuple(float(c) for c in sorted(STATUS_NAMES))),
+    'clamped': Bound(0, 1, values=(0.0, 1.0)), 'sim_time': _b(MAX_TIME, 0.0),
+    'target': _b(MAX_COUNT, 0, True), 'profile': _b(MAX_COUNT, 0, True),
+    'upsilon': Bound(-1, 1, values=(-1.0, 1.0)), 'A': _b(MAX_POSITION), 'd': _b(MAX_POSITION),
+    'lower': _b(MAX_POSITION), 'upper': _b(MAX_POSITION), 'exact': Bound(0, 1, values=(0.0, 1.0)),
+    'rms': _b(MAX_TORQUE, 0.0), 'support': _b(MAX_COUNT, 0, True),
+}
+"""Default bound of each field name; a :class:`Table` overrides one with its own ``bounds``."""
+
+
 # ---------------------------------------------------------------------------- row tables
 @dataclass(frozen=True)
 class Table:
     """A row-table schema: its name and the fields of a row, in order.
 
     ``fields`` is a tuple of ``(name, width)``; a width is an int, ``'n'`` (one
-    value per joint) or ``'nn'`` (an n x n matrix, row-major).
+    value per joint) or ``'nn'`` (an n x n matrix, row-major).  ``bounds``: ``(field, Bound)``
+    pairs that override :data:`FIELD_BOUNDS` for this table; ``min_rows``: the fewest rows a
+    message may have (0 where an empty table means something, e.g. an empty relation set).
     """
 
     name: str
     fields: tuple
+    bounds: tuple = ()
+    min_rows: int = 1
+
+    def bound(self, field):
+        """The :class:`Bound` of ``field`` in this table (None: only finiteness is checked)."""
+        return dict(self.bounds).get(field, FIELD_BOUNDS.get(field))
+
+    def check(self, rows, n):
+        """Raise :class:`BadMessage` unless every field of ``rows`` is within its bound."""
+        if len(rows) < self.min_rows:
+            raise BadMessage(f"'{self.name}' needs at least {self.min_rows} row(s), got {len(rows)}")
+        if len(rows) > MAX_ROWS:
+            raise BadMessage(f"'{self.name}' has {len(rows)} rows (at most {MAX_ROWS})")
+        if not len(rows):
+            return
+        for field, values in self.unpack(rows, n).items():
+            b = self.bound(field)
+            why = None if b is None else b.violation(values)
+            if why is not None:
+                raise BadMessage(f"'{self.name}' field '{field}': {why} (plausibility bound, msgs_doc/learning.md)")
 
     def _widths(self, n):
         return [{'n': n, 'nn': n * n}.get(w, w) for _, w in self.fields]
@@ -186,13 +268,15 @@ class Table:
         """Unpack a Float64MultiArray written by :meth:`encode` -> (rows, n).
 
         Raises :class:`BadMessage` if the schema label, the sizes or the number of
-        columns do not match (for ``n`` joints, when given), or if any value is NaN
-        or infinite.
+        columns do not match (for ``n`` joints, when given), if any value is NaN
+        or infinite, or if a field is beyond its plausibility bound (:meth:`check`).
         """
         dims = msg.layout.dim
         if len(dims) != 2 or dims[0].label != self.name:
             got = dims[0].label if dims else '<no layout>'
             raise BadMessage(f"expected schema '{self.name}', got '{got}'")
+        if dims[1].label != 'columns':
+            raise BadMessage(f"'{self.name}': layout.dim[1] must be labelled 'columns', got '{dims[1].label}'")
         n_rows, n_cols = int(dims[0].size), int(dims[1].size)
         if n is not None and n_cols != self.columns(n):
             raise BadMessage(f"'{self.name}' needs {self.columns(n)} columns for {n} joints, got {n_cols}")
@@ -202,7 +286,9 @@ class Table:
         if not np.all(np.isfinite(data)):
             raise BadMessage(f"'{self.name}' contains NaN or infinite values")
         found = self.joints(n_cols) if n is None else n
-        return data.reshape(n_rows, n_cols), found
+        rows = data.reshape(n_rows, n_cols)
+        self.check(rows, found)
+        return rows, found
 
 
 SAMPLE = Table('isl_ros/sample/v2', (('source', 1), ('seq', 1), ('w', 1), ('tau', 'n'), ('q', 'n')))
@@ -228,12 +314,92 @@ SETTLED_REP = Table('isl_ros/settled/v1', (('id', 1), ('status', 1), ('clamped',
                                            ('q', 'n'), ('qd', 'n'), ('tau', 'n')))
 """simulated arm -> client: one row per request row; status is a status code."""
 TRAJECTORY = Table('isl_ros/discovery_trajectory/v1', (('target', 1), ('profile', 1), ('sim_time', 1),
-                                                       ('q', 'n'), ('tau', 'n')))
+                                                       ('q', 'n'), ('tau', 'n')), min_rows=0)
 """symmetry_discovery -> anyone: the joint trajectory of one Alg. 3 profile (Fig. 10 data)."""
 RELATIONS = Table('isl_ros/primary_relations/v1', (('upsilon', 'n'), ('A', 'nn'), ('d', 'n'), ('lower', 'n'),
                                                    ('upper', 'n'), ('exact', 1), ('rms', 1), ('support', 1),
-                                                   ('source', 1)))
+                                                   ('source', 1)),
+                  bounds=(('source', Bound(0, 4, values=tuple(float(v) for v in sorted(RELATION_SOURCE_NAMES)))),),
+                  min_rows=0)
 """Primary relations (Sec. IV-B): q' = A q + d with G(q') = Upsilon G(q); the joint limits in every row."""
 
 TABLES = {t.name: t for t in (SAMPLE, PREDICT_REQ, PREDICT_REP, SST_TABLE, GOALS_TABLE, SETTLE_REQ, HOLD_REQ, STEP_REQ,
                               SETTLED_REP, TRAJECTORY, RELATIONS)}
+
+
+# ---------------------------------------------------------------------------- joint states
+@dataclass(frozen=True)
+class JointStateArrays:
+    """A checked ``sensor_msgs/JointState``: names (maybe empty), q, q̇ and effort (None when absent)."""
+
+    names: tuple
+    q: np.ndarray
+    qd: object
+    effort: object
+
+    @property
+    def n(self):
+        return len(self.q)
+
+
+def joint_state(msg, n=None, names=None):
+    """Check a ``sensor_msgs/JointState`` against its contract (``msgs_doc/learning.md``,
+    "Plausibility bounds") -> :class:`JointStateArrays`, in the order of ``names`` when given.
+
+    Raises :class:`BadMessage` for: no positions; names neither empty nor one per position, or
+    repeated; velocity or effort neither empty nor one per position; NaN/inf; |q| >
+    :data:`MAX_POSITION`, |q̇| > :data:`MAX_VELOCITY`, |effort| > :data:`MAX_TORQUE`; a joint count
+    other than ``n``; with ``names``: a joint of ``names`` missing (the message's names may be in any
+    order, extra joints are ignored; a message without names must then have them in this order).
+    """
+    q = np.asarray(msg.position, dtype=float)
+    k = q.size
+    if k == 0:
+        raise BadMessage('joint state without positions')
+    got = tuple(str(v) for v in msg.name)
+    if got and len(got) != k:
+        raise BadMessage(f'joint state: {k} positions for {len(got)} names')
+    if len(set(got)) != len(got):
+        raise BadMessage(f'joint state names a joint twice: {list(got)}')
+    arrays = {}
+    for field, values, limit in (('velocity', msg.velocity, MAX_VELOCITY), ('effort', msg.effort, MAX_TORQUE)):
+        v = np.asarray(values, dtype=float)
+        if v.size not in (0, k):
+            raise BadMessage(f'joint state: {v.size} {field} values for {k} positions')
+        arrays[field] = v if v.size else None
+    for field, v, limit in (('position', q, MAX_POSITION), ('velocity', arrays['velocity'], MAX_VELOCITY),
+                            ('effort', arrays['effort'], MAX_TORQUE)):
+        if v is None:
+            continue
+        if not np.all(np.isfinite(v)):
+            raise BadMessage(f'joint state {field} holds NaN or infinite values')
+        if np.any(np.abs(v) > limit):
+            raise BadMessage(f'joint state {field} beyond the plausibility bound {limit:g} '
+                             f'({float(np.abs(v).max()):g})')
+    qd, effort = arrays['velocity'], arrays['effort']
+    if names:
+        names = tuple(names)
+        if got:
+            missing = [nm for nm in names if nm not in got]
+            if missing:
+                raise BadMessage(f'joint state lacks joints {missing} (has {list(got)})')
+            idx = [got.index(nm) for nm in names]
+            q, qd, effort = q[idx], None if qd is None else qd[idx], None if effort is None else effort[idx]
+        elif k != len(names):
+            raise BadMessage(f'joint state without names has {k} positions, expected {len(names)}')
+        got = names
+    if n is not None and len(q) != n:
+        raise BadMessage(f'joint state has {len(q)} joints, expected {n}')
+    return JointStateArrays(got, q, qd, effort)
+
+
+def check_values(values, n, limit, what):
+    """``values`` as n finite floats within ±limit (a plain command array), or :class:`BadMessage`."""
+    v = np.asarray(values, dtype=float)
+    if v.shape != (n,):
+        raise BadMessage(f'{what}: expected {n} values, got {v.size}')
+    if not np.all(np.isfinite(v)):
+        raise BadMessage(f'{what}: NaN or infinite value')
+    if np.any(np.abs(v) > limit):
+        raise BadMessage(f'{what}: beyond the plausibility bound {limit:g} ({float(np.abs(v).max()):g})')
+    return v

@@ -197,12 +197,10 @@ class ArmNode(Node):
         return applied, clamped
 
     def _on_command(self, msg):
-        data = np.asarray(msg.data, dtype=float)
-        if data.shape != (self.n,):
-            self.rejects.reject(wire.EFFORT_COMMANDS, f'expected {self.n} values, got {data.size}')
-            return
-        if not np.all(np.isfinite(data)):
-            self.rejects.reject(wire.EFFORT_COMMANDS, 'NaN or infinite value')
+        try:                          # n finite values within the plausibility bound (then clamped)
+            data = wire.check_values(msg.data, self.n, wire.MAX_TORQUE, 'torque command')
+        except BadMessage as exc:
+            self.rejects.reject(wire.EFFORT_COMMANDS, str(exc))
             return
         self.cmd_received += 1
         self._apply(data)
