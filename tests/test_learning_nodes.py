@@ -182,15 +182,63 @@ def test_learner_resumes_from_its_checkpoint_after_a_kill(ros_graph, tmp_path):
     learner.destroy_node()
 
 
-@pytest.mark.parametrize('content', [b'not a model', None])
-def test_unreadable_or_foreign_model_is_moved_aside_not_lost(ros_graph, tmp_path, content):
+def _bad_model_file(path, what):
+    """A model file that must not be resumed: corrupt, truncated, foreign, a future version, another robot."""
+    import io
+    import json
+    import zipfile
+    from isl_ros.learners import make_learner
+    good = make_learner('trig', 2)
+    good.partial_fit([[0.1, 0.2]], [[1.0, 2.0]])
+    if what == 'other_robot':
+        good.save(str(path), meta={'robot': '3r', 'joint_names': ['x', 'y']})
+        return
+    good.save(str(path), meta={'robot': '2r'})
+    data = path.read_bytes()
+    if what == 'corrupt':
+        path.write_bytes(b'not a model')
+    elif what == 'truncated':
+        path.write_bytes(data[:len(data) // 2])
+    elif what == 'foreign':                      # an npz, but not a learner file
+        buf = io.BytesIO()
+        np.savez(buf, weights=np.zeros(3))
+        path.write_bytes(buf.getvalue())
+    elif what == 'future_version':
+        with zipfile.ZipFile(io.BytesIO(data)) as z:
+            entries = {n: z.read(n) for n in z.namelist()}
+        header = json.loads(str(np.load(io.BytesIO(entries['header.npy']))))
+        header['version'] = 2
+        buf = io.BytesIO()
+        np.save(buf, np.array(json.dumps(header)))
+        entries['header.npy'] = buf.getvalue()
+        out = io.BytesIO()
+        with zipfile.ZipFile(out, 'w') as z:
+            for n, b in entries.items():
+                z.writestr(n, b)
+        path.write_bytes(out.getvalue())
+
+
+BAD_MODELS = {'corrupt': 'not a readable learner file', 'truncated': 'not a readable learner file',
+              'foreign': 'not a learner file', 'future_version': 'format version 2 is not supported',
+              'other_robot': "model is for robot '3r'"}
+
+
+@pytest.mark.parametrize('what', sorted(BAD_MODELS))
+def test_an_unusable_model_file_stops_the_learner_naming_it_and_changes_nothing(ros_graph, tmp_path, what):
     path = tmp_path / 'model.npz'
-    if content is None:   # a valid model, saved for another robot
-        from isl_ros.learners import make_learner
-        make_learner('trig', 2).save(str(path), meta={'robot': '3r', 'joint_names': ['x', 'y']})
-    else:
-        path.write_bytes(content)
-    learner = trig_learner(ros_graph, model_path=str(path), robot='2r')
+    _bad_model_file(path, what)
+    before = path.read_bytes()
+    with pytest.raises(ParameterError, match="parameter 'model_path'") as info:
+        trig_learner(ros_graph, model_path=str(path), robot='2r')
+    assert str(path) in str(info.value) and BAD_MODELS[what] in str(info.value) and 'start_fresh' in str(info.value)
+    assert path.read_bytes() == before and os.listdir(tmp_path) == ['model.npz'], 'never a silent fallback'
+
+
+@pytest.mark.parametrize('what', ['corrupt', 'other_robot'])
+def test_start_fresh_moves_an_unusable_model_aside_and_starts_from_scratch(ros_graph, tmp_path, what):
+    path = tmp_path / 'model.npz'
+    _bad_model_file(path, what)
+    learner = trig_learner(ros_graph, model_path=str(path), robot='2r', start_fresh=True)
     assert learner.load_error
     assert learner.samples_applied == 0
     aside = [p for p in os.listdir(tmp_path) if p.startswith('model.npz.rejected-')]
@@ -198,6 +246,18 @@ def test_unreadable_or_foreign_model_is_moved_aside_not_lost(ros_graph, tmp_path
     c = Client(ros_graph)
     c.wait_connected()
     assert np.allclose(c.predict([[0.1, 0.2]], rid=3, after=-1), 0.0), 'still answering'
+
+
+def test_bad_model_file_exits_with_code_2_naming_it(tmp_path):
+    import subprocess
+    import sys
+    from conftest import fresh_domain_id
+    path = tmp_path / 'model.npz'
+    _bad_model_file(path, 'truncated')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
+    r = subprocess.run([sys.executable, '-m', 'isl_ros.nodes.learner', '--ros-args', '-p', f'model_path:={path}'],
+                       env=env, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "parameter 'model_path'" in r.stderr and str(path) in r.stderr, r.stderr[-500:]
 
 
 @pytest.mark.parametrize('node, name, value', [

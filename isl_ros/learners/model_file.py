@@ -2,7 +2,9 @@
 input checks all learners share.
 
 File format (version 1): a NumPy ``.npz`` archive written atomically (temporary
-file in the same directory, fsync, ``os.replace``).  Entry ``header`` holds a
+file in the same directory, fsync, ``os.replace``, fsync of the directory), so a crash
+during a save leaves the previous model or the new one, never a truncated one (only a
+``.<name>.*.tmp`` file, which :func:`remove_stale_temporaries` clears).  Entry ``header`` holds a
 JSON document ``{"format": "isl_ros.learner", "version": 1, "kind": ...,
 "hyper": {...}, "meta": {...}}``; every other entry is a state array of the
 learner.  Pickle is never used (``allow_pickle=False``).
@@ -79,10 +81,48 @@ def save_npz(path, kind, hyper, meta, arrays):
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+        _fsync_directory(directory)          # the rename itself survives a power cut
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _fsync_directory(directory):
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def stale_temporaries(path):
+    """The temporary files :func:`save_npz` leaves beside ``path`` when the writer is killed mid-save."""
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path)) or '.'
+    prefix = '.' + os.path.basename(path) + '.'
+    try:
+        names = os.listdir(directory)
+    except OSError:
+        return []
+    return sorted(os.path.join(directory, f) for f in names if f.startswith(prefix) and f.endswith('.tmp'))
+
+
+def remove_stale_temporaries(path):
+    """Remove those temporary files (they are never a model: the model is only ever renamed into place)."""
+    removed = []
+    for tmp in stale_temporaries(path):
+        try:
+            os.unlink(tmp)
+            removed.append(os.path.basename(tmp))
+        except OSError:
+            pass
+    return removed
 
 
 def read_npz(path, kind=None):

@@ -17,6 +17,7 @@ from std_msgs.msg import Float64MultiArray
 
 from isl_ros import wire
 from isl_ros.learners import load_learner, make_learner
+from isl_ros.learners.model_file import remove_stale_temporaries
 from isl_ros.learners.llm import LOCAL_FITS, ONLINE_DEFAULTS as LLM
 from isl_ros.learners.trig import relation_subspaces
 from isl_ros.ros.model_stream import ModelPublisher
@@ -54,6 +55,9 @@ PARAMS = (
           range=(0, 1), positive=True),
     Param('model_path', '', "file the model is loaded from at start (if it exists) and checkpointed to; '' = "
           'no persistence'),
+    Param('start_fresh', False, "a model_path file that cannot be resumed (corrupt, truncated, foreign, a future "
+          "format version, another robot or other joints): false = stop with an error naming it; true = move it "
+          "aside to '<model_path>.rejected-<time>' and start from scratch", read_only=True),
     Param('checkpoint_period', 5.0, 'seconds (wall clock) between atomic checkpoints; 0 = only on shutdown',
           range=(0, None)),
     Param('model_period', 1.0, 'seconds (wall clock) between publications of the model on isl/model while it '
@@ -100,9 +104,14 @@ class LearnerNode(Node):
         self.basis_relations = []      # relation_mode 'basis': the relations the coefficients obey
         self.relations_rejected = 0
         self.load_error = ''
+        self.resumed = None            # what was resumed from model_path (samples, per-source last seq)
         self._last_state_pub = 0.0
         self._dirty = False
-        self._try_resume()
+        try:
+            self._try_resume()
+        except ParameterError:
+            self.destroy_node()
+            raise
         if self.model is None and cfg.n_joints > 0:
             self._create_model(cfg.n_joints)
         self._create_topics()
@@ -148,31 +157,37 @@ class LearnerNode(Node):
         return True
 
     def _try_resume(self):
+        """Resume from ``model_path`` if it exists.  A file that cannot be used (corrupt, truncated,
+        foreign, a future format version, another robot or other joints) stops the node naming it
+        (ParameterError); only with ``start_fresh`` is it moved aside and learning starts from scratch."""
         path = self.p.model_path
-        if not path or not os.path.exists(path):
+        if not path:
+            return
+        removed = remove_stale_temporaries(path)
+        if removed:
+            self.get_logger().warning(f'removed {len(removed)} temporary file(s) of interrupted checkpoints: {removed}')
+        if not os.path.exists(path):
             return
         try:
             model = load_learner(path)
             meta = dict(getattr(model, 'meta', {}) or {})
-            names = meta.get('joint_names') or []
+            names = list(meta.get('joint_names') or [])
             if self.p.robot and meta.get('robot') and meta['robot'] != self.p.robot:
                 raise ValueError(f"model is for robot '{meta['robot']}', this learner is for '{self.p.robot}'")
-            if self.joint_names and names and list(names) != self.joint_names:
+            if self.joint_names and names and names != self.joint_names:
                 raise ValueError(f'model is for joints {names}, this learner is for {self.joint_names}')
-        except (ValueError, OSError, KeyError) as exc:
-            bad = f'{path}.rejected-{int(time.time())}'
-            os.replace(path, bad)
-            self.load_error = str(exc)
-            self.get_logger().error(f"cannot resume from model_path '{path}': {exc}; "
-                                    f'moved it to {bad} (nothing deleted) and starting from scratch')
+            n = int(meta.get('n_joints', len(names) or 0)) or self._infer_n(model)
+            samples = int(meta.get('samples_applied', 0))
+            sources = {int(k): {key: int(v[key]) for key in ('last_seq', 'gaps', 'restarts')}
+                       for k, v in (meta.get('sources') or {}).items()}
+            sst = None if meta.get('sst') is None else np.asarray(meta['sst'], dtype=float)
+        except (ValueError, OSError, KeyError, TypeError) as exc:
+            self._refuse_model(path, exc)
             return
-        self.model = model
-        self.n = int(meta.get('n_joints', len(names) or 0)) or self._infer_n(model)
-        self.joint_names = list(names) or self.joint_names
-        self.samples_applied = int(meta.get('samples_applied', 0))
-        self.sources = {int(k): dict(v) for k, v in (meta.get('sources') or {}).items()}
-        if meta.get('sst') is not None:
-            self.sst_rows = np.asarray(meta['sst'], dtype=float)
+        self.model, self.n, self.samples_applied, self.sources, self.sst_rows = model, n, samples, sources, sst
+        self.resumed = {'path': path, 'samples_applied': samples,
+                        'last_seq': {str(k): v['last_seq'] for k, v in sources.items()}}
+        self.joint_names = names or self.joint_names
         if meta.get('relations'):
             try:
                 rels, lo, hi = relations_from_rows(np.asarray(meta['relations'], dtype=float))
@@ -182,6 +197,18 @@ class LearnerNode(Node):
                 self.get_logger().error(f'relations stored in the model are unusable ({exc}); ignoring them')
             else:
                 self._apply_relations()
+
+    def _refuse_model(self, path, exc):
+        """A model file that cannot be resumed: stop naming it, or (start_fresh) move it aside."""
+        if not self.p.start_fresh:
+            raise ParameterError(f"parameter 'model_path': cannot resume from '{path}': {exc}. Nothing was "
+                                 'changed; remove or fix the file, or set start_fresh:=true to move it aside '
+                                 'and start from scratch')
+        bad = f'{path}.rejected-{int(time.time())}'
+        os.replace(path, bad)
+        self.load_error = str(exc)
+        self.get_logger().error(f"cannot resume from model_path '{path}': {exc}; start_fresh: moved it to {bad} "
+                                '(nothing deleted) and starting from scratch')
 
     @staticmethod
     def _infer_n(model):
