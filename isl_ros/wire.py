@@ -272,9 +272,11 @@ class Table:
         or infinite, or if a field is beyond its plausibility bound (:meth:`check`).
         """
         dims = msg.layout.dim
-        if len(dims) != 2 or dims[0].label != self.name:
+        if not dims or dims[0].label != self.name:
             got = dims[0].label if dims else '<no layout>'
             raise BadMessage(f"expected schema '{self.name}', got '{got}'")
+        if len(dims) != 2:
+            raise BadMessage(f"'{self.name}': the layout must have 2 dimensions (rows, columns), got {len(dims)}")
         if dims[1].label != 'columns':
             raise BadMessage(f"'{self.name}': layout.dim[1] must be labelled 'columns', got '{dims[1].label}'")
         n_rows, n_cols = int(dims[0].size), int(dims[1].size)
