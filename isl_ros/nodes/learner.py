@@ -427,7 +427,7 @@ class LearnerNode(Node):
             'augmented_samples': self.augmented_samples, 'sequence_gaps': self.sequence_gaps,
             'sources': len(self.sources), 'source_restarts': sum(st['restarts'] for st in self.sources.values()),
             'prototypes': getattr(self.model, 'n_prototypes', 0) if self.model is not None else 0,
-            'rejected': self.rejects.total, 'late_replies': self.late_replies,
+            **self.rejects.values(), 'late_replies': self.late_replies,
             'relations': len(self.relations), 'relation_mode': self.p.relation_mode,
             'relations_rejected': self.relations_rejected,
             'free_coefficients': (getattr(self.model, 'n_free', '') if self.model is not None else ''),
