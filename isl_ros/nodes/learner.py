@@ -248,6 +248,7 @@ class LearnerNode(Node):
             f = wire.SAMPLE.unpack(rows, n)
             if np.any(f['w'] < 0):
                 raise BadMessage('negative sample weight')
+            self._check_order(f['source'], f['seq'])
         except BadMessage as exc:
             self.rejects.reject(wire.SAMPLES, str(exc))
             return
@@ -256,6 +257,17 @@ class LearnerNode(Node):
         self.samples_received += len(rows)
         self._learn(f['q'], f['tau'], f['w'])
         self._check_pending()
+
+    def _check_order(self, sources, seqs):
+        """BadMessage for a row whose seq is not new for its source: a duplicate or an out-of-order row
+        (seq <= the last one, other than 1, which is a restarted source) would be learned twice."""
+        last = {}
+        for source, seq in zip(sources.astype(int), seqs.astype(int)):
+            prev = last.get(source, self.sources.get(source, {}).get('last_seq', 0))
+            if seq <= prev and seq != 1:
+                raise BadMessage(f'sample seq {seq} of source {source} is not after {prev} '
+                                 '(a duplicate or out of order)')
+            last[source] = seq
 
     def _track(self, source, seq):
         """Per source: the last seq seen, gaps (a seq beyond last + 1), restarts (seq 1 again)."""
@@ -319,27 +331,23 @@ class LearnerNode(Node):
         self.pending = keep
 
     def _on_joint_states(self, msg):
-        n = len(msg.position)
-        if n == 0:
-            return
-        if not self.joint_names and msg.name:
-            self.joint_names = list(msg.name)
         try:
-            self._ensure_model(n, wire.JOINT_STATES)
-            if not np.all(np.isfinite(msg.position)):
-                raise BadMessage('non-finite positions')
+            js = wire.joint_state(msg, names=self.joint_names or None)
+            self._ensure_model(js.n, wire.JOINT_STATES)
         except BadMessage as exc:
             self.rejects.reject(wire.JOINT_STATES, str(exc))
             return
+        if not self.joint_names and js.names:
+            self.joint_names = list(js.names)
         now = time.monotonic()
         if now - self._last_state_pub < 1.0 / self.p.state_rate:
             return
         self._last_state_pub = now
         out = JointState()
         out.header = msg.header
-        out.name = list(msg.name)
-        out.position = list(msg.position)
-        out.effort = self.model.predict(np.asarray(msg.position)[None, :])[0].tolist()
+        out.name = list(js.names)
+        out.position = js.q.tolist()
+        out.effort = self.model.predict(js.q[None, :])[0].tolist()
         self.pub_learned.publish(out)
 
     def _on_sst(self, msg):

@@ -1,0 +1,231 @@
+"""The fuzz rigs of the nodes (:mod:`tests.support.fuzz`): learner, arm, compensator, babbler,
+symmetry_discovery, recorder, replay.  Each knows the node's input topics, what a good message
+does and how a bad one must be refused."""
+import math
+import os
+
+import numpy as np
+from hypothesis import strategies as st
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from isl_ros import wire
+from support.fuzz import JS_MUTATIONS, Rig, _field_columns, TorqueWitness, joint_state_case, mutate_table, table_kinds, table_msg
+
+NAMES = ['joint1', 'joint2']
+
+
+def floats(lo, hi):
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+
+
+def draw_rows(data, k, n, **fields):
+    """k rows of a table drawn field by field: ``fields`` maps a name to (strategy, width)."""
+    cols = []
+    for name, (strategy, width) in fields.items():
+        cols.append(np.array([[data.draw(strategy, label=name) for _ in range(width)] for _ in range(k)]))
+    return np.hstack(cols)
+
+
+def good_relation_rows():
+    """The 2R's analytic relation set (a valid isl/primary_relations table)."""
+    from isl_ros.symmetry import relations_to_rows
+    from isl_ros.symmetry.analytic import primary_relations_2r
+    return relations_to_rows(primary_relations_2r(include_identity=False), -np.pi * np.ones(2), np.pi * np.ones(2))
+
+
+# ============================================================================================ learner
+class LearnerRig(Rig):
+    """A trig learner (exact mirror: the same partial_fit calls on a reference learner)."""
+
+    name = 'learner'
+    topics = {wire.SAMPLES: table_kinds(wire.SAMPLE) + ('duplicate', 'out_of_order', 'gap', 'new_source'),
+              wire.PREDICT_REQUEST: table_kinds(wire.PREDICT_REQ),
+              wire.JOINT_STATES: ('good',) * 3 + JS_MUTATIONS,
+              wire.SST: table_kinds(wire.SST_TABLE),
+              wire.PRIMARY_RELATIONS: table_kinds(wire.RELATIONS) + ('singular', 'limits')}
+
+    def __init__(self, graph, tmp_path):
+        super().__init__(graph, tmp_path)
+        from isl_ros.learners import make_learner
+        from isl_ros.nodes.learner import LearnerNode
+        self.path = str(tmp_path / 'fuzz_learner.npz')
+        self.node = graph.add(LearnerNode, parameters={
+            'learner': 'trig', 'n_joints': 2, 'joint_names': NAMES, 'tau_home': [0.5, -0.5],
+            'model_path': self.path, 'checkpoint_period': 0.0, 'model_period': 0.0, 'state_rate': 1e6,
+            'use_relations': False, 'request_timeout': 0.0})
+        self.mirror = make_learner('trig', 2, tau_home=[0.5, -0.5])
+        c = self.client
+        self.pubs = {t: c.create_publisher(JointState if t == wire.JOINT_STATES else Float64MultiArray, t,
+                                           wire.LATCHED if t in (wire.SST, wire.PRIMARY_RELATIONS) else
+                                           (wire.STATE if t == wire.JOINT_STATES else wire.RELIABLE))
+                     for t in self.topics}
+        self.replies, self.learned = [], []
+        c.create_subscription(Float64MultiArray, wire.PREDICT_REPLY, self.replies.append, wire.RELIABLE)
+        c.create_subscription(JointState, wire.LEARNED_TORQUE, self.learned.append, wire.STATE)
+        self.sources = {}                     # source -> last seq sent in a good message
+        self.gaps = 0
+        self.next_id = 1
+        self.good_samples = 0
+        self.sst = self.relations = None
+        self.wait_matched(list(self.pubs.values()))
+        self.relation_rows = good_relation_rows()
+
+    # ---------------------------------------------------------------- cases
+    def _sample_rows(self, data, source=None, seq0=None):
+        k = data.draw(st.integers(1, 3), label='rows')
+        source = source if source is not None else data.draw(st.sampled_from([11, 12]), label='source')
+        seq0 = self.sources.get(source, 0) + 1 if seq0 is None else seq0
+        rows = draw_rows(data, k, 2, w=(floats(0, 1), 1), tau=(floats(-30, 30), 2), q=(floats(-3.2, 3.2), 2))
+        return source, np.column_stack([np.full(k, source), seq0 + np.arange(k), rows])
+
+    def send(self, data, topic, kind):
+        return getattr(self, '_send_' + {wire.SAMPLES: 'samples', wire.PREDICT_REQUEST: 'request',
+                                  wire.JOINT_STATES: 'state', wire.SST: 'sst',
+                                  wire.PRIMARY_RELATIONS: 'relations'}[topic])(data, topic, kind)
+
+    def _send_samples(self, data, topic, kind):
+        node = self.node
+        source, rows = self._sample_rows(data)
+        if kind in ('duplicate', 'out_of_order'):
+            last = self.sources.get(source, 0)
+            if last < 2:                       # nothing to repeat yet: a fresh source's seq 1 is good
+                kind = 'good'
+            else:
+                rows[:, 1] = last if kind == 'duplicate' else data.draw(st.integers(2, last), label='old seq')
+                rows = rows[:1]
+        elif kind == 'gap':
+            skip = data.draw(st.integers(1, 50), label='skip')
+            rows[:, 1] += skip
+            self.gaps += skip
+        elif kind == 'new_source':
+            source, rows = self._sample_rows(data, source=data.draw(st.integers(13, 2 ** 31 - 1), label='source'),
+                                             seq0=1)
+        good = kind in ('good', 'gap', 'new_source')
+        msg = table_msg(wire.SAMPLE, rows, 2) if good or kind in ('duplicate', 'out_of_order') \
+            else mutate_table(data, wire.SAMPLE, 2, rows, kind)
+        before, rej = node.samples_received, node.rejects.counts.get(topic, 0)
+        self.pubs[topic].publish(msg)
+        if good:
+            assert self.spin_until(lambda: node.samples_received == before + len(rows)), \
+                f'good samples not taken ({kind})'
+            f = wire.SAMPLE.unpack(rows, 2)
+            self.mirror.partial_fit(f['q'], f['tau'], sample_weight=f['w'])
+            self.sources[source] = int(rows[-1, 1])
+            self.good_samples += len(rows)
+        else:
+            self.expect_reject(node.rejects, topic, rej, kind)
+            assert node.samples_received == before
+        return not good
+
+    def _send_request(self, data, topic, kind):
+        k = data.draw(st.integers(1, 4), label='rows')
+        rid = self.next_id
+        self.next_id += 1
+        q = draw_rows(data, k, 2, q=(floats(-3.2, 3.2), 2))
+        rows = np.column_stack([np.full(k, rid), np.full(k, 11), np.full(k, -1), q])
+        n_rep, rej = len(self.replies), self.node.rejects.counts.get(topic, 0)
+        if kind == 'good':
+            self.pubs[topic].publish(table_msg(wire.PREDICT_REQ, rows, 2))
+            assert self.spin_until(lambda: any(m.data and m.data[0] == rid for m in self.replies[n_rep:])), \
+                'no reply to a good request'
+            reply = [m for m in self.replies[n_rep:] if m.data[0] == rid][0]
+            tau = wire.PREDICT_REP.decode(reply, 2)[0][:, 1:]
+            np.testing.assert_allclose(tau, self.mirror.predict(q), atol=1e-8)
+        else:
+            self.pubs[topic].publish(mutate_table(data, wire.PREDICT_REQ, 2, rows, kind))
+            self.expect_reject(self.node.rejects, topic, rej, kind)
+            self.spin_for(0.002)
+            assert not any(m.data and m.data[0] == rid for m in self.replies[n_rep:]), 'a bad request was answered'
+
+    def _send_state(self, data, topic, kind):
+        msg, q, _, _ = joint_state_case(data, NAMES, kind)
+        n_out, rej = len(self.learned), self.node.rejects.counts.get(topic, 0)
+        self.pubs[topic].publish(msg)
+        if kind == 'good':
+            assert self.spin_until(lambda: len(self.learned) > n_out), 'no learned_torque for a good joint state'
+            out = self.learned[-1]
+            assert list(out.name) == NAMES and np.allclose(out.position, q)
+            np.testing.assert_allclose(out.effort, self.mirror.predict(q[None, :])[0], atol=1e-8)
+        else:
+            self.expect_reject(self.node.rejects, topic, rej, kind)
+            assert len(self.learned) == n_out
+
+    def _send_sst(self, data, topic, kind):
+        k = data.draw(st.integers(3, 8), label='rows')
+        rows = draw_rows(data, k, 2, tau=(floats(-30, 30), 2))
+        rej = self.node.rejects.counts.get(topic, 0)
+        if kind == 'good':
+            self.pubs[topic].publish(table_msg(wire.SST_TABLE, rows, 2))
+            assert self.spin_until(lambda: self.node.sst_rows is not None
+                                   and np.array_equal(self.node.sst_rows, rows)), 'good SST not taken'
+            self.sst = rows
+        else:
+            self.pubs[topic].publish(mutate_table(data, wire.SST_TABLE, 2, rows, kind))
+            self.expect_reject(self.node.rejects, topic, rej, kind)
+            assert (self.sst is None and self.node.sst_rows is None) or np.array_equal(self.node.sst_rows, self.sst)
+
+    def _send_relations(self, data, topic, kind):
+        rows = self.relation_rows.copy()
+        k = data.draw(st.integers(0 if kind == 'good' else 1, len(rows)), label='relations')
+        rows = rows[:k]
+        rej = self.node.rejects.counts.get(topic, 0)
+        cols = _field_columns(wire.RELATIONS, 2)
+        if kind == 'singular':
+            rows[0, cols['A']] = 0.0
+        elif kind == 'limits':                                               # lower >= upper
+            rows[:, cols['lower']], rows[:, cols['upper']] = 1.0, 0.5
+        if kind == 'good':
+            self.pubs[topic].publish(table_msg(wire.RELATIONS, rows, 2))
+            assert self.spin_until(lambda: self.node.relations == rows.tolist()), 'good relations not taken'
+            self.relations = rows.tolist()
+        else:
+            msg = table_msg(wire.RELATIONS, rows, 2) if kind in ('singular', 'limits') \
+                else mutate_table(data, wire.RELATIONS, 2, rows, kind)
+            self.pubs[topic].publish(msg)
+            self.expect_reject(self.node.rejects, topic, rej, kind)
+            assert self.node.relations == (self.relations or [])
+
+    def burst(self, rng, k):
+        """k sample messages back to back (a tenth of them bad), in chunks the RELIABLE queue holds."""
+        node = self.node
+        for chunk in range(0, k, 500):
+            before, rej = node.samples_received, node.rejects.counts.get(wire.SAMPLES, 0)
+            good_rows = n_bad = 0
+            for i in range(chunk, min(k, chunk + 500)):
+                source = int(rng.choice([11, 12]))
+                seq = self.sources.get(source, 0) + 1
+                q, tau = rng.uniform(-3, 3, 2), rng.uniform(-30, 30, 2)
+                rows = wire.SAMPLE.pack(2, source=source, seq=seq, w=rng.uniform(), tau=tau, q=q)
+                if i % 10 == 9:
+                    rows[0, 3 + int(rng.integers(4))] = float(rng.choice([1e300, -1e6, np.nan]))
+                    n_bad += 1
+                else:
+                    self.mirror.partial_fit(rows[:, 5:7], rows[:, 3:5], sample_weight=rows[:, 2])
+                    self.sources[source] = seq
+                    good_rows += 1
+                self.pubs[wire.SAMPLES].publish(table_msg(wire.SAMPLE, rows, 2))
+            assert self.spin_until(lambda: node.samples_received == before + good_rows
+                                   and node.rejects.counts.get(wire.SAMPLES, 0) == rej + n_bad, 30.0), \
+                (node.samples_received - before, good_rows)
+            self.good_samples += good_rows
+            self.fig.rejected += n_bad
+            self.fig.accepted += good_rows
+
+    # ---------------------------------------------------------------- after
+    def finish(self):
+        from isl_ros.learners import load_learner
+        node = self.node
+        assert node.checkpoint() or not node._dirty
+        model = load_learner(self.path)                 # read back what was saved: the same checks as a resume
+        probe = np.random.default_rng(0).uniform(-3, 3, (50, 2))
+        np.testing.assert_allclose(model.predict(probe), self.mirror.predict(probe), atol=1e-8)
+        assert np.all(np.isfinite(model.predict(probe)))
+        meta = model.meta
+        assert meta['samples_applied'] == self.good_samples == node.samples_applied
+        assert {int(k): v['last_seq'] for k, v in meta['sources'].items()} == self.sources
+        assert node.sequence_gaps >= self.gaps
+        assert (meta['sst'] is None and self.sst is None) or np.array_equal(meta['sst'], self.sst)
+        assert meta['relations'] == (self.relations or [])
+        assert node.rejects.total == self.fig.rejected, (node.rejects.counts, self.fig.rejected)
+        return {'checkpoint_equals_mirror': True, 'rejected_by_topic': dict(node.rejects.counts)}
