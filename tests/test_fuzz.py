@@ -25,3 +25,8 @@ def _run(rig, capfd, examples=EXAMPLES, burst=0, logged=True):
 def test_fuzz_learner(ros_graph, tmp_path, capfd):
     f = _run(fuzz_rigs.LearnerRig(ros_graph, tmp_path), capfd, burst=1000)
     assert f['checkpoint_equals_mirror'] and len(f['rejected_by_topic']) == 5
+
+
+def test_fuzz_arm(ros_graph, tmp_path, capfd):
+    f = _run(fuzz_rigs.ArmRig(ros_graph, tmp_path), capfd, burst=2000)
+    assert len(f['rejected_by_topic']) == 5

@@ -352,9 +352,12 @@ class Rig:
         assert self.spin_until(lambda: all(p.get_subscription_count() > 0 for p in publishers), timeout), \
             f'{self.name}: not all fuzz publishers matched'
 
-    def example(self, data):
-        topic = data.draw(st.sampled_from(sorted(self.topics)), label='topic')
-        kind = data.draw(st.sampled_from(self.topics[topic]), label='kind')
+    def pairs(self):
+        """Every (topic, kind) pair of this rig ('good' as often as it is listed)."""
+        return [(t, k) for t in sorted(self.topics) for k in self.topics[t]]
+
+    def example(self, data, topic, kind):
+        """One case of (topic, kind), the message's contents drawn by hypothesis."""
         bad = self.send(data, topic, kind)
         self.fig.count(topic, kind, kind != 'good' if bad is None else bad)
 
@@ -372,18 +375,24 @@ class Rig:
 
 
 def run(rig, examples, burst=0, seed=0):
-    """Fuzz ``rig`` with ``examples`` hypothesis examples and a burst of ``burst`` messages; -> Figures dict.
+    """Fuzz ``rig``: about ``examples`` hypothesis examples spread over all its (topic, kind) pairs (each
+    pair its own hypothesis search), then a burst of ``burst`` messages; -> its figures as a dict.
 
     Raises AssertionError on the first example whose outcome is wrong (hypothesis then shrinks it)
     and :class:`Crash` if a callback raised."""
     t0 = time.monotonic()
-
-    @settings(max_examples=examples, deadline=None, database=None, derandomize=True,
-              suppress_health_check=list(HealthCheck))
-    @given(data=st.data())
-    def one(data):
-        rig.example(data)
-    one()
+    pairs = rig.pairs()
+    per_pair = {}
+    for p in pairs:
+        per_pair[p] = per_pair.get(p, 0) + 1
+    unit = max(1, round(examples / len(pairs)))
+    for (topic, kind), weight in per_pair.items():
+        @settings(max_examples=unit * weight, deadline=None, database=None, derandomize=True,
+                  suppress_health_check=list(HealthCheck))
+        @given(data=st.data())
+        def one(data):
+            rig.example(data, topic, kind)
+        one()
     rig.fig.seconds_examples = time.monotonic() - t0
     if burst:
         t1 = time.monotonic()

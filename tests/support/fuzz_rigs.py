@@ -229,3 +229,146 @@ class LearnerRig(Rig):
         assert meta['relations'] == (self.relations or [])
         assert node.rejects.total == self.fig.rejected, (node.rejects.counts, self.fig.rejected)
         return {'checkpoint_equals_mirror': True, 'rejected_by_topic': dict(node.rejects.counts)}
+
+
+# ============================================================================================ arm
+class ArmRig(Rig):
+    """The simulated 2R (cheap settles: 200 Hz physics, 0.3 s settle limit)."""
+
+    name = 'arm'
+    REQUESTS = {wire.ARM_SETTLE_REQUEST: wire.SETTLE_REQ, wire.ARM_HOLD_REQUEST: wire.HOLD_REQ,
+                wire.ARM_STEP_REQUEST: wire.STEP_REQ}
+    topics = {wire.EFFORT_COMMANDS: ('good',) * 3 + ('length', 'nonfinite', 'implausible'),
+              wire.ARM_SETTLE_REQUEST: table_kinds(wire.SETTLE_REQ),
+              wire.ARM_HOLD_REQUEST: table_kinds(wire.HOLD_REQ) + ('outside_limits',),
+              wire.ARM_STEP_REQUEST: table_kinds(wire.STEP_REQ) + ('long_duration',),
+              wire.ARM_RESET: ('good', 'good', 'length', 'nonfinite', 'implausible', 'outside_limits')}
+
+    def __init__(self, graph, tmp_path):
+        super().__init__(graph, tmp_path)
+        from isl_ros.nodes.arm import ArmNode
+        self.node = graph.add(ArmNode, parameters={'robot': '2r', 'physics_rate': 200.0, 'settle_max_time': 0.3,
+                                                   'settle_hold_time': 0.05})
+        c = self.client
+        self.pubs = {t: c.create_publisher(Float64MultiArray, t, wire.STATE if t in (wire.EFFORT_COMMANDS,
+                                                                                   wire.ARM_RESET)
+                                           else wire.ARM_REQUESTS) for t in self.topics}
+        self.replies, self.states = [], []
+        c.create_subscription(Float64MultiArray, wire.ARM_SETTLED, self.replies.append, wire.ARM_REQUESTS)
+        c.create_subscription(JointState, wire.JOINT_STATES, self.states.append, wire.STATE)
+        self.next_id = 1
+        self.limits = self.node.sim.torque_limits
+        self.wait_matched(list(self.pubs.values()))
+        assert self.spin_until(lambda: len(self.states) > 0, 5.0)
+
+    def send(self, data, topic, kind):
+        node = self.node
+        rej = node.rejects.counts.get(topic, 0)
+        tau_before = node.sim.tau.copy()
+        if topic == wire.EFFORT_COMMANDS:
+            return self._command(data, kind, rej, tau_before)
+        if topic == wire.ARM_RESET:
+            return self._reset(data, kind, rej, tau_before)
+        table = self.REQUESTS[topic]
+        rid = self.next_id
+        self.next_id += 1
+        k = data.draw(st.integers(1, 3), label='rows')
+        lo, hi = node.sim.lower, node.sim.upper
+        if topic == wire.ARM_SETTLE_REQUEST:
+            rows = np.column_stack([np.full(k, rid), draw_rows(data, k, 2, tau=(floats(-5, 5), 2))])
+        elif topic == wire.ARM_HOLD_REQUEST:
+            q = np.array([[data.draw(floats(lo[j] + 0.01, hi[j] - 0.01), label='q') for j in range(2)]
+                          for _ in range(k)])
+            rows = np.column_stack([np.full(k, rid), np.full(k, float(data.draw(st.booleans(), label='teleport'))),
+                                    q, draw_rows(data, k, 2, tau_ff=(floats(-2, 2), 2))])
+            if kind == 'outside_limits':
+                rows[0, 2] = hi[0] + data.draw(floats(0.01, 50), label='beyond')
+        else:
+            rows = np.column_stack([np.full(k, rid), draw_rows(data, k, 2, duration=(floats(0, 0.03), 1),
+                                                               tau=(floats(-5, 5), 2))])
+            if kind == 'long_duration':
+                rows[0, 1] = data.draw(floats(0.31, 999), label='duration')
+        n_rep = len(self.replies)
+        special = kind in ('outside_limits', 'long_duration')
+        self.pubs[topic].publish(table_msg(table, rows, 2) if kind == 'good' or special
+                                 else mutate_table(data, table, 2, rows, kind))
+        mine = lambda: [m for m in self.replies[n_rep:] if m.data and m.data[0] == rid]  # noqa: E731
+        if kind == 'good':
+            assert self.spin_until(mine, 5.0), f'no reply to a good {topic}'
+            got, _ = wire.SETTLED_REP.decode(mine()[0], 2)
+            assert len(got) == k and np.all(np.isfinite(got))
+            return False
+        self.expect_reject(node.rejects, topic, rej, kind)
+        assert not mine() and np.array_equal(node.sim.tau, tau_before), 'a bad request moved the arm'
+        return True
+
+    def _command(self, data, kind, rej, tau_before):
+        node = self.node
+        tau = [data.draw(floats(-50, 50), label='tau') for _ in range(2)]
+        if kind == 'length':
+            tau = tau[:data.draw(st.sampled_from([0, 1]), label='k')] if data.draw(st.booleans()) else tau + [0.0]
+        elif kind == 'nonfinite':
+            tau[data.draw(st.integers(0, 1))] = data.draw(st.sampled_from([math.nan, math.inf, -math.inf]))
+        elif kind == 'implausible':
+            tau[data.draw(st.integers(0, 1))] = data.draw(st.sampled_from([1e300, -1e300, 2e4, -1e5]))
+        before = node.cmd_received
+        self.pubs[wire.EFFORT_COMMANDS].publish(Float64MultiArray(data=[float(v) for v in tau]))
+        if kind == 'good':
+            assert self.spin_until(lambda: node.cmd_received == before + 1)
+            np.testing.assert_allclose(node.sim.tau, np.clip(tau, -self.limits, self.limits))
+            return False
+        self.expect_reject(node.rejects, wire.EFFORT_COMMANDS, rej, kind)
+        assert node.cmd_received == before and np.array_equal(node.sim.tau, tau_before), 'last command not kept'
+        return True
+
+    def _reset(self, data, kind, rej, tau_before):
+        node = self.node
+        lo, hi = node.sim.lower, node.sim.upper
+        q = [data.draw(floats(lo[j] + 0.01, hi[j] - 0.01), label='q') for j in range(2)]
+        if kind == 'good' and data.draw(st.booleans(), label='home'):
+            q = []
+        elif kind == 'length':
+            q = q[:1] if data.draw(st.booleans()) else q + [0.0]
+        elif kind == 'nonfinite':
+            q[0] = math.nan
+        elif kind == 'implausible':
+            q[1] = data.draw(st.sampled_from([1e300, -1e6]))
+        elif kind == 'outside_limits':
+            q[0] = hi[0] + 0.5
+        n_js = len(self.states)
+        self.pubs[wire.ARM_RESET].publish(Float64MultiArray(data=[float(v) for v in q]))
+        if kind == 'good':
+            want = node.spec.home if not q else np.array(q)
+            assert self.spin_until(lambda: any(np.allclose(m.position, want, atol=1e-9)
+                                               for m in self.states[n_js:])), 'a good reset did not teleport'
+            return False
+        self.expect_reject(node.rejects, wire.ARM_RESET, rej, kind)
+        return True
+
+    def burst(self, rng, k):
+        """k effort commands back to back (a third of them bad): the state stream keeps the newest (KEEP_LAST 10)."""
+        node = self.node
+        c0, r0 = node.cmd_received, node.rejects.total
+        for i in range(k):
+            tau = rng.uniform(-20, 20, 2)
+            if i % 3 == 2:
+                tau[int(rng.integers(2))] = float(rng.choice([np.nan, 1e300, -np.inf]))
+            self.pubs[wire.EFFORT_COMMANDS].publish(Float64MultiArray(data=tau.tolist()))
+        self.spin_for(0.5)
+        taken, refused = node.cmd_received - c0, node.rejects.total - r0
+        assert taken + refused <= k and taken <= k - k // 3 and refused <= k // 3
+        self.fig.accepted += taken
+        self.fig.rejected += refused
+        self.burst_lost = k - taken - refused
+
+    def finish(self):
+        node = self.node
+        assert np.all(np.isfinite(node.sim.tau)) and np.all(np.abs(node.sim.tau) <= self.limits + 1e-12)
+        q, qd = node.sim.state()
+        assert np.all(np.isfinite(q)) and np.all(np.isfinite(qd))
+        good = Float64MultiArray(data=[1.0, 0.5])
+        before = node.cmd_received
+        self.pubs[wire.EFFORT_COMMANDS].publish(good)
+        assert self.spin_until(lambda: node.cmd_received == before + 1), 'the arm takes no command after the fuzz'
+        assert all(np.all(np.isfinite(m.position)) for m in self.states)
+        return {'rejected_by_topic': dict(node.rejects.counts), 'burst_dropped_by_qos': getattr(self, 'burst_lost', 0)}
