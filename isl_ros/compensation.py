@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from isl_ros import wire
+
 MODES = ('compensate', 'hold')
 
 
@@ -87,9 +89,11 @@ class JointMatcher:
                 raise Rejected('sizes', f'joint state: {len(values)} {field} values for {k} names')
         pos = np.asarray(position, dtype=float)
         vel = np.asarray(velocity, dtype=float) if len(velocity) else None
-        if not (np.all(np.isfinite(pos)) and (vel is None or np.all(np.isfinite(vel)))
-                and np.all(np.isfinite(np.asarray(effort, dtype=float)))):
+        eff = np.asarray(effort, dtype=float)
+        if not (np.all(np.isfinite(pos)) and (vel is None or np.all(np.isfinite(vel))) and np.all(np.isfinite(eff))):
             raise Rejected('non_finite', 'joint state holds NaN or infinite values')
+        if np.any(np.abs(eff) > wire.MAX_TORQUE):
+            raise Rejected('implausible', f'joint state effort beyond {wire.MAX_TORQUE:g} Nm')
         if np.any(np.abs(pos) > self.max_position) or (vel is not None and np.any(np.abs(vel) > self.max_velocity)):
             raise Rejected('implausible', f'joint state beyond |q| <= {self.max_position:g} rad or '
                                           f'|qd| <= {self.max_velocity:g} rad/s')
@@ -166,6 +170,9 @@ def check_model(model, joints):
     probe = view.predict(np.zeros(n))
     if probe.shape != (n,) or not np.all(np.isfinite(probe)):
         raise ModelMismatch(f'model predicts {probe.tolist()} at q = 0 (not {n} finite torques)')
+    if np.any(np.abs(probe) > wire.MAX_TORQUE):
+        raise ModelMismatch(f'model predicts {probe.tolist()} Nm at q = 0, beyond the plausibility bound '
+                            f'{wire.MAX_TORQUE:g} Nm (an absurd model, never clamped into a command)')
     return view
 
 
