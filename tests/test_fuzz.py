@@ -30,3 +30,8 @@ def test_fuzz_learner(ros_graph, tmp_path, capfd):
 def test_fuzz_arm(ros_graph, tmp_path, capfd):
     f = _run(fuzz_rigs.ArmRig(ros_graph, tmp_path), capfd, burst=2000)
     assert len(f['rejected_by_topic']) == 5
+
+
+def test_fuzz_compensator(ros_graph, tmp_path, capfd):
+    f = _run(fuzz_rigs.CompensatorRig(ros_graph, tmp_path), capfd, burst=2000, logged=False)
+    assert f['commands_checked'] > 20 and f['models_rejected'] > 5

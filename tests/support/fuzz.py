@@ -25,7 +25,9 @@ import traceback
 from dataclasses import dataclass, field
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings, strategies as st
+import os
+
+from hypothesis import HealthCheck, Phase, given, settings, strategies as st
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from isl_ros import wire
@@ -374,6 +376,11 @@ class Rig:
         return {}
 
 
+# no shrinking by default: a rig is stateful (shrinking replays against a node that moved on) and a
+# failure already names its case; ISL_FUZZ_SHRINK=1 turns it on
+PHASES = (Phase.explicit, Phase.reuse, Phase.generate) + ((Phase.shrink,) if os.environ.get('ISL_FUZZ_SHRINK') else ())
+
+
 def run(rig, examples, burst=0, seed=0):
     """Fuzz ``rig``: about ``examples`` hypothesis examples spread over all its (topic, kind) pairs (each
     pair its own hypothesis search), then a burst of ``burst`` messages; -> its figures as a dict.
@@ -388,7 +395,7 @@ def run(rig, examples, burst=0, seed=0):
     unit = max(1, round(examples / len(pairs)))
     for (topic, kind), weight in per_pair.items():
         @settings(max_examples=unit * weight, deadline=None, database=None, derandomize=True,
-                  suppress_health_check=list(HealthCheck))
+                  suppress_health_check=list(HealthCheck), report_multiple_bugs=False, phases=PHASES)
         @given(data=st.data())
         def one(data):
             rig.example(data, topic, kind)
@@ -406,3 +413,44 @@ def run(rig, examples, burst=0, seed=0):
     out = rig.fig.as_dict()
     out.update(extra)
     return out
+
+
+# ------------------------------------------------------------------------------------------ model files
+MODEL_MUTATIONS = ('garbage', 'truncated', 'foreign', 'future_version', 'empty_bytes', 'not_json_header')
+
+
+def bad_model_bytes(good, kind, data=None):
+    """The bytes of a model file broken by ``kind`` (from the bytes ``good`` of a valid one)."""
+    import io
+    import json
+    import zipfile
+    cut = (data.draw(st.integers(1, len(good) - 1), label='cut') if data is not None else len(good) // 2)
+    if kind == 'garbage':
+        return bytes(data.draw(st.binary(min_size=1, max_size=64), label='bytes')) if data is not None \
+            else b'not a model'
+    if kind == 'truncated':
+        return good[:cut]
+    if kind == 'empty_bytes':
+        return b''
+    if kind == 'foreign':
+        buf = io.BytesIO()
+        np.savez(buf, weights=np.zeros(3))
+        return buf.getvalue()
+    with zipfile.ZipFile(io.BytesIO(good)) as z:
+        entries = {n: z.read(n) for n in z.namelist()}
+    if kind == 'future_version':
+        header = json.loads(str(np.load(io.BytesIO(entries['header.npy']))))
+        header['version'] = 2
+        text = json.dumps(header)
+    elif kind == 'not_json_header':
+        text = '{"format": "isl_ros.learner", "version": 1, '
+    else:
+        raise ValueError(kind)
+    buf = io.BytesIO()
+    np.save(buf, np.array(text))
+    entries['header.npy'] = buf.getvalue()
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, 'w') as z:
+        for n, b in entries.items():
+            z.writestr(n, b)
+    return out.getvalue()

@@ -10,7 +10,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import wire
-from support.fuzz import JS_MUTATIONS, Rig, _field_columns, TorqueWitness, joint_state_case, mutate_table, table_kinds, table_msg
+from support.fuzz import (JS_MUTATIONS, MODEL_MUTATIONS, Rig, TorqueWitness, _field_columns, bad_model_bytes,
+                          joint_state_case, mutate_table, table_kinds, table_msg)
 
 NAMES = ['joint1', 'joint2']
 
@@ -372,3 +373,210 @@ class ArmRig(Rig):
         assert self.spin_until(lambda: node.cmd_received == before + 1), 'the arm takes no command after the fuzz'
         assert all(np.all(np.isfinite(m.position)) for m in self.states)
         return {'rejected_by_topic': dict(node.rejects.counts), 'burst_dropped_by_qos': getattr(self, 'burst_lost', 0)}
+
+
+# ============================================================================================ compensator
+class CompensatorRig(Rig):
+    """A compensator in compensate mode following isl/model, torque limits [30, 10]; the witness reads every
+    command and each must be the clamped Ĝ(q) of the model in use."""
+
+    name = 'compensator'
+    LIMITS = np.array([30.0, 10.0])
+    REF_MUTATIONS = ('repeated_name', 'unknown_name', 'sizes', 'nonfinite', 'implausible', 'no_names')
+    topics = {wire.JOINT_STATES: ('good',) * 4 + JS_MUTATIONS,
+              '~/reference': ('good', 'good') + REF_MUTATIONS,
+              '~/enable': ('good', 'good', 'bad_type'),
+              wire.LEARNED_MODEL: ('good', 'good', 'other_joints', 'wrong_n', 'nan_model') + MODEL_MUTATIONS}
+
+    def __init__(self, graph, tmp_path):
+        super().__init__(graph, tmp_path)
+        from std_msgs.msg import UInt8MultiArray
+        from std_srvs.srv import SetBool
+        from rclpy.parameter_client import AsyncParameterClient
+        from isl_ros.nodes.compensator import CompensatorNode
+        self.node = graph.add(CompensatorNode, parameters={
+            'mode': 'compensate', 'model': '', 'joints': NAMES, 'torque_limits': self.LIMITS.tolist(),
+            'state_timeout': 60.0, 'diagnostics_period': 0.5})
+        c = self.client
+        self.witness = TorqueWitness(c, limits={'/': self.LIMITS})
+        self.pub_js = c.create_publisher(JointState, wire.JOINT_STATES, wire.STATE)
+        self.pub_ref = c.create_publisher(JointState, '/compensator/reference', wire.STATE)
+        self.pub_model = c.create_publisher(UInt8MultiArray, wire.LEARNED_MODEL, wire.LATCHED)
+        self.enable = c.create_client(SetBool, '/compensator/enable')
+        self.params = AsyncParameterClient(c, 'compensator')
+        self.UInt8MultiArray, self.SetBool = UInt8MultiArray, SetBool
+        self.wait_matched([self.pub_js, self.pub_ref, self.pub_model])
+        assert self.spin_until(self.enable.service_is_ready, 5.0)
+        assert self.spin_until(lambda: self.params.services_are_ready(), 5.0)
+        self.model = None
+        self.enabled = True
+        self.q_ref = None
+        self.n_cmds = 0
+        self._publish_model(self._model(np.array([1.0, 2.0]), NAMES))
+        assert self.spin_until(lambda: self.node.follower.revision == 1)
+        self._send_good_state(np.array([0.1, 0.2]))          # q_ref latched
+
+    # ---------------------------------------------------------------- helpers
+    def _model(self, tau_home, names):
+        from isl_ros.learners import make_learner
+        m = make_learner('trig', 2, tau_home=list(tau_home))
+        m.partial_fit(np.array([[0.3, -0.2], [1.0, 2.0], [-1.5, 0.5]]), np.array([[3.0, 1.0], [-2.0, 0.5],
+                                                                                    [5.0, -1.0]]) + tau_home)
+        m.meta = {'joint_names': list(names)}
+        return m
+
+    def _publish_model(self, model, raw=None):
+        from isl_ros.ros.model_stream import model_bytes
+        msg = self.UInt8MultiArray()
+        msg.data = raw if raw is not None else model_bytes(model, model.meta)
+        self.pub_model.publish(msg)
+        if raw is None:
+            self.model = model
+
+    def expected(self, q):
+        names = self.model.meta['joint_names']
+        idx = [NAMES.index(nm) for nm in names]
+        tau_model = self.model.predict(q[idx][None, :])[0]
+        tau = np.empty(2)
+        tau[idx] = tau_model
+        return np.clip(tau, -self.LIMITS, self.LIMITS)
+
+    def _send_good_state(self, q):
+        msg = JointState(name=NAMES, position=[float(v) for v in q])
+        msg.header.stamp.sec = 5
+        k = len(self.witness.commands)
+        self.pub_js.publish(msg)
+        assert self.spin_until(lambda: len(self.witness.commands) > k)
+        if self.q_ref is None:
+            self.q_ref = q.copy()
+
+    # ---------------------------------------------------------------- cases
+    def send(self, data, topic, kind):
+        return {wire.JOINT_STATES: self._state, '~/reference': self._reference, '~/enable': self._enable,
+                wire.LEARNED_MODEL: self._model_case}[topic](data, kind)
+
+    def _state(self, data, kind):
+        node = self.node
+        msg, q, _, _ = joint_state_case(data, NAMES, kind)
+        k, rej, states = len(self.witness.commands), node.rejects.total, node.counts['states']
+        self.pub_js.publish(msg)
+        if kind == 'good':
+            if not self.enabled:
+                assert self.spin_until(lambda: node.counts['states'] == states + 1)
+                self.spin_for(0.01)
+                assert len(self.witness.commands) == k, 'a command while disabled'
+                return False
+            assert self.spin_until(lambda: len(self.witness.commands) > k), 'no command for a good state'
+            np.testing.assert_allclose(self.witness.commands[-1][1], self.expected(q), atol=1e-9)
+            if self.q_ref is None:
+                self.q_ref = q.copy()
+            return False
+        assert self.spin_until(lambda: node.rejects.total == rej + 1), f'{kind} joint state not rejected'
+        self.spin_for(0.005)
+        assert node.rejects.total == rej + 1 and len(self.witness.commands) == k, 'a bad state commanded'
+        return True
+
+    def _reference(self, data, kind):
+        node = self.node
+        k = data.draw(st.integers(1, 2), label='joints')
+        names = list(data.draw(st.permutations(NAMES), label='names'))[:k]
+        pos = [data.draw(floats(-3, 3), label='q') for _ in names]
+        if kind == 'repeated_name':
+            names, pos = [names[0], names[0]], pos[:1] * 2
+        elif kind == 'unknown_name':
+            names[0] = 'elbow'
+        elif kind == 'sizes':
+            pos = pos + [0.0]
+        elif kind == 'nonfinite':
+            pos[0] = data.draw(st.sampled_from([math.nan, math.inf]))
+        elif kind == 'implausible':
+            pos[-1] = data.draw(st.sampled_from([1e6, -1e300, 100.5]))
+        elif kind == 'no_names':
+            names = []
+        rej, refs = node.rejects.total, node.counts['references']
+        self.pub_ref.publish(JointState(name=names, position=[float(v) for v in pos]))
+        if kind == 'good':
+            if self.q_ref is None and len(names) < len(NAMES):
+                assert self.spin_until(lambda: node.rejects.total == rej + 1)   # no base to complete yet
+                return True
+            assert self.spin_until(lambda: node.counts['references'] == refs + 1), 'good reference not taken'
+            if self.q_ref is None:
+                self.q_ref = np.zeros(len(NAMES))
+            for nm, v in zip(names, pos):
+                self.q_ref[NAMES.index(nm)] = v
+            np.testing.assert_allclose(node.q_ref, self.q_ref)
+            return False
+        assert self.spin_until(lambda: node.rejects.total == rej + 1), f'{kind} reference not rejected'
+        assert self.q_ref is None and node.q_ref is None or np.allclose(node.q_ref, self.q_ref)
+        return True
+
+    def _enable(self, data, kind):
+        from rclpy.parameter import Parameter
+        if kind == 'bad_type':
+            fut = self.params.set_parameters([Parameter('enabled', value=data.draw(
+                st.sampled_from(['yes', '1', 'true']), label='value'))])
+            assert self.spin_until(fut.done, 3.0)
+            assert not fut.result().results[0].successful and self.node.enabled == self.enabled
+            return True
+        flag = data.draw(st.booleans(), label='enable')
+        fut = self.enable.call_async(self.SetBool.Request(data=flag))
+        assert self.spin_until(fut.done, 3.0) and fut.result().success
+        if flag and not self.enabled:
+            self.q_ref = None                                 # re-enabling latches the next configuration
+        self.enabled = flag
+        assert self.node.enabled == flag
+        return False
+
+    def _model_case(self, data, kind):
+        from isl_ros.learners import make_learner
+        from isl_ros.ros.model_stream import model_bytes
+        node = self.node
+        rev, rej = node.follower.revision, node.follower.rejected
+        tau_home = np.array([data.draw(floats(-5, 5), label='tau_home') for _ in range(2)])
+        if kind == 'good':
+            self._publish_model(self._model(tau_home, data.draw(st.permutations(NAMES), label='order')))
+            assert self.spin_until(lambda: node.follower.revision == rev + 1), 'good model not taken'
+            return False
+        if kind == 'other_joints':
+            m = self._model(tau_home, ['x', 'y'])
+            raw = model_bytes(m, m.meta)
+        elif kind == 'wrong_n':
+            m = make_learner('trig', 3)
+            raw = model_bytes(m, {'joint_names': NAMES + ['joint3']})
+        elif kind == 'nan_model':                  # valid file, absurd content: predicts beyond any plausible torque
+            m = make_learner('trig', 2, tau_home=[1e300, 0.0])
+            raw = model_bytes(m, {'joint_names': NAMES})
+        else:
+            good = model_bytes(self._model(tau_home, NAMES), {'joint_names': NAMES})
+            raw = bad_model_bytes(good, kind, data)
+        self._publish_model(None, raw)
+        assert self.spin_until(lambda: node.follower.rejected == rej + 1), f'{kind} model not rejected'
+        assert node.follower.revision == rev
+        return True
+
+    # ---------------------------------------------------------------- after
+    def burst(self, rng, k):
+        """k joint states back to back, a third of them bad: KEEP_LAST 10 keeps the newest; no bad one commands."""
+        node = self.node
+        s0, r0 = node.counts['states'], node.rejects.total
+        for i in range(k):
+            q = rng.uniform(-3, 3, 2)
+            if i % 3 == 2:
+                q[int(rng.integers(2))] = float(rng.choice([np.nan, 1e300, -np.inf, 1e6]))
+            self.pub_js.publish(JointState(name=NAMES, position=q.tolist()))
+        self.spin_for(0.5)
+        self.fig.accepted += node.counts['states'] - s0
+        self.fig.rejected += node.rejects.total - r0
+
+    def finish(self):
+        node = self.node
+        if not self.enabled:
+            fut = self.enable.call_async(self.SetBool.Request(data=True))
+            assert self.spin_until(fut.done, 3.0)
+            self.enabled = True
+        self._send_good_state(np.array([0.3, 0.4]))          # alive and commanding
+        np.testing.assert_allclose(self.witness.commands[-1][1], self.expected(np.array([0.3, 0.4])), atol=1e-9)
+        assert self.witness.violations() == []
+        assert len(self.witness.commands) == node.counts['commands_sent']
+        return {'commands_checked': len(self.witness.commands), 'rejected_by_topic': dict(node.rejects.counts),
+                'models_rejected': node.follower.rejected}
