@@ -186,10 +186,11 @@ class BabblerNode(Node):
         self._continue()
 
     def _on_sst(self, msg):
-        if self.sst is not None:
-            return
-        try:
-            self.sst = SST(wire.SST_TABLE.decode(msg, self.n)[0])
+        try:                          # checked even when it is not needed: a bad message is always counted
+            rows = wire.SST_TABLE.decode(msg, self.n)[0]
+            if self.sst is not None:
+                return
+            self.sst = SST(rows)
             self.get_logger().info(f'using the SST received on {wire.SST}')
         except (BadMessage, ValueError) as exc:
             self.rejects.reject(wire.SST, str(exc))
@@ -410,6 +411,8 @@ class BabblerNode(Node):
     def _publish_diagnostics(self):
         if self.state == 'error':
             level, message = ERROR, f'error: {self.reason}'
+        elif self.arm.waiting:
+            level, message = WARN, f'{self.state}: {self.arm.waiting}'
         else:
             level, message = (OK if not self.rejects.total else WARN), self.state
         if self.t_babble is None:
@@ -423,7 +426,8 @@ class BabblerNode(Node):
                    'samples_per_s': round(done / max(elapsed, 1e-9), 1),
                    'resent': arm['resends'] + self.predict_resends, 'arm_requests': arm['requests'],
                    'robot_time_s': round(arm['robot_time_s'], 3),
-                   'rejected': self.rejects.total, 'bcts_order': self.bcts.order if self.bcts is not None else 0,
+                   **self.rejects.values(), 'waiting': self.arm.waiting, 'arm_silences': arm['arm_silences'],
+                   'bcts_order': self.bcts.order if self.bcts is not None else 0,
                    **{k: getattr(self.scheme, 'counters', {}).get(k, 0)
                       for k in ('projected', 'beyond_sst', 'sst_grown')},
                    'bcts_reference': (np.round(self.bcts.reference, 6).tolist() if self.bcts is not None else '')})

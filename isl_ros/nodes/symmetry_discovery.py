@@ -299,9 +299,12 @@ class SymmetryDiscoveryNode(Node):
     def _publish_diagnostics(self):
         bad = self.rejects.total or (self.state == 'done' and not self.published) or self.state == 'error'
         message = self.state if not self.reason else f'{self.state}: {self.reason}'
+        if self.arm.waiting and self.state != 'error':
+            message = f'{message}: {self.arm.waiting}'
         sd, arm = self.sd, self.arm.counters
         kv = dict(self.counts)
-        kv.update({'state': self.state, 'rejected': self.rejects.total, 'resent': arm['resends'],
+        kv.update({'state': self.state, **self.rejects.values(), 'resent': arm['resends'],
+                   'waiting': self.arm.waiting, 'arm_silences': arm['arm_silences'],
                    'arm_requests': arm['requests'], 'robot_time_s': round(arm['robot_time_s'], 3),
                    'targets_done': 0 if sd is None else sd.targets_done,
                    'level_set_points': 0 if sd is None else sum(len(v) for r in sd.results
@@ -310,7 +313,7 @@ class SymmetryDiscoveryNode(Node):
                    'dropped_inexact': self.dropped_inexact,
                    'rejected_candidates': 0 if self.result is None else len(self.result.rejected),
                    'reason': self.reason})
-        level = ERROR if self.state == 'error' else (WARN if bad else OK)
+        level = ERROR if self.state == 'error' else (WARN if bad or self.arm.waiting else OK)
         self.pub_diag.publish(status_array(self, 'isl_ros/symmetry_discovery', level, message, kv,
                                            hardware_id='arm'))
 

@@ -44,6 +44,7 @@ from isl_ros.wire import BadMessage
 
 RESET_TOL = 1e-9          # rad, rad/s: a reset is done when joint_states shows q at rest this exactly
 RESET_HOME_WAIT = 0.5     # s (wall): reset to the arm's own (unknown) home is assumed done after this
+ARM_SILENT = 1.0          # s (wall) without a joint state: the arm is gone (killed, restarting); requests wait
 
 
 @dataclass(frozen=True)
@@ -186,6 +187,9 @@ class SimBackend(ArmBackend):
             self.reset_until = None
             self.client._complete([self.client.state_outcome(None)])
         elif self.pending is not None:
+            if self.client.arm_silent(now):          # the arm is gone: wait for it (no resend used up); once
+                self.pending.postpone(now)           # it is back, the request is resent after reply_timeout
+                return
             reason = self.pending.check(now)
             if reason is not None:
                 self.pending = self.reset_target = None
@@ -214,9 +218,12 @@ class ArmClient:
         self.next_id = int(ids)
         self.reply_timeout, self.row_timeout, self.max_resends = reply_timeout, row_timeout, max_resends
         self.on_give_up, self.on_reject, self.on_joints = on_give_up, on_reject, on_joints
-        self.counters = {'requests': 0, 'rows': 0, 'resends': 0, 'robot_time_s': 0.0, 'rejected': 0}
+        self.counters = {'requests': 0, 'rows': 0, 'resends': 0, 'robot_time_s': 0.0, 'rejected': 0, 'arm_silences': 0}
         self.gave_up = ''
-        self.last_state = None       # the latest JointState
+        self.last_state = None       # the latest JointState (checked, in the arm's joint order)
+        self.joint_names = None      # the arm's joint names (from the first joint state that has them)
+        self.last_state_wall = None  # monotonic time of the latest joint state
+        self.waiting_since = None    # monotonic time the arm fell silent (None: it is there)
         self.sim_time = None         # the latest arm time seen (joint_states stamps, replies) [s]
         self._done = None            # (callback, one outcome or a list)
         self._t_request = None       # sim time when the outstanding request was sent
@@ -234,15 +241,52 @@ class ArmClient:
         """The arm is discovered: n is known and every request would reach it."""
         return self.n is not None and self.backend.ready()
 
-    def _on_joint_state(self, js):
-        if self.n is None and len(js.position):
-            self.n = len(js.position)
+    def _on_joint_state(self, msg):
+        """A checked joint state (wire.joint_state; bad ones are rejected and counted), in the arm's order."""
+        try:
+            checked = wire.joint_state(msg, n=self.n, names=self.joint_names)
+        except BadMessage as exc:
+            self._reject(wire.JOINT_STATES, str(exc))
+            return
+        js = JointState(header=msg.header, name=list(checked.names), position=checked.q.tolist(),
+                        velocity=[] if checked.qd is None else checked.qd.tolist(),
+                        effort=[] if checked.effort is None else checked.effort.tolist())
+        if self.joint_names is None and checked.names:
+            self.joint_names = list(checked.names)
+        now = time.monotonic()
+        if self.waiting_since is not None:
+            self.node.get_logger().info(f'the arm is back after {now - self.waiting_since:.1f} s without joint '
+                                        'states: going on')
+            self.waiting_since = None
+        self.last_state_wall = now
+        if self.n is None:
+            self.n = checked.n
             if self.on_joints is not None:
                 self.on_joints(self.n)
         self.last_state = js
         self._see_time(js.header.stamp.sec + js.header.stamp.nanosec * 1e-9)
         if hasattr(self.backend, 'on_joint_state'):
             self.backend.on_joint_state(js)
+
+    def arm_silent(self, now=None):
+        """True while no joint state came for ``ARM_SILENT`` s (the arm was killed or restarts): outstanding
+        requests then wait instead of using up their resends (logged once, shown by :attr:`waiting`)."""
+        now = time.monotonic() if now is None else now
+        if self.last_state_wall is None or now - self.last_state_wall <= ARM_SILENT:
+            return False
+        if self.waiting_since is None:
+            self.waiting_since = self.last_state_wall
+            self.counters['arm_silences'] += 1
+            self.node.get_logger().warning(f'no joint states from the arm for {now - self.last_state_wall:.1f} s: '
+                                           'waiting for it (requests are resent when it is back)')
+        return True
+
+    @property
+    def waiting(self):
+        """'' while the arm is there, else what the node waits for (for its diagnostics)."""
+        if self.waiting_since is None:
+            return ''
+        return f'waiting for the arm: no joint states for {time.monotonic() - self.waiting_since:.1f} s'
 
     def _see_time(self, t):
         self.sim_time = t if self.sim_time is None else max(self.sim_time, t)

@@ -34,3 +34,8 @@ class PendingRequest:
             self.on_resend(self)
         self.publisher.publish(self.msg)
         return None
+
+    def postpone(self, now=None):
+        """Nobody can answer now (the peer is gone): restart the timeout, use up no resend."""
+        self.t_sent = time.monotonic() if now is None else now
+
