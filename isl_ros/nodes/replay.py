@@ -27,6 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from isl_ros import bag, wire
+from isl_ros.ros.diagnostics import RejectCounter
 from isl_ros.ros.graph import subscribed_by
 from isl_ros.ros.params import Param, ParameterError, declare_params
 from isl_ros.ros.runtime import run_node
@@ -87,6 +88,7 @@ class ReplayNode(Node):
         self.wait_topics = [t for t in self.topics if t in learning]
         self.published = {t: 0 for t in self.topics}
         self.state, self.error = 'waiting', ''
+        self.rejects = RejectCounter(self)
         self.learner_received = None
         self._in_flight = deque()      # cumulative sample rows after each sample message not yet confirmed
         self._rows = 0
@@ -113,10 +115,12 @@ class ReplayNode(Node):
         for st in msg.status:
             if st.name == self.cfg.learner_status:
                 kv = {k.key: k.value for k in st.values}
-                try:
-                    got = int(kv.get('samples_received', -1))
-                except ValueError:
+                text = kv.get('samples_received', '')
+                if not (text.isascii() and text.isdigit() and len(text) <= 16):   # a count, < 2^53
+                    self.rejects.reject(f'{wire.DIAGNOSTICS}.samples_received',
+                                        f'{st.name}: samples_received {text[:40]!r} is not a count')
                     continue
+                got = int(text)
                 if got > (self.learner_received if self.learner_received is not None else -1):
                     self.learner_received, self._progress_t = got, time.monotonic()
 
