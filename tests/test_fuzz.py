@@ -35,3 +35,22 @@ def test_fuzz_arm(ros_graph, tmp_path, capfd):
 def test_fuzz_compensator(ros_graph, tmp_path, capfd):
     f = _run(fuzz_rigs.CompensatorRig(ros_graph, tmp_path), capfd, burst=2000, logged=False)
     assert f['commands_checked'] > 20 and f['models_rejected'] > 5
+
+
+def test_fuzz_babbler(ros_graph, tmp_path, capfd):
+    f = _run(fuzz_rigs.BabblerRig(ros_graph, tmp_path), capfd)
+    assert f['samples_during_fuzz'] > 0 and f['requests_checked'] > 10
+
+
+def test_fuzz_symmetry_discovery(ros_graph, tmp_path, capfd):
+    f = _run(fuzz_rigs.DiscoveryRig(ros_graph, tmp_path), capfd)
+    assert f['requests_checked'] > 10
+
+
+def test_fuzz_recorder_records_every_message_byte_for_byte(ros_graph, tmp_path, capfd):
+    f = fuzz.run(fuzz_rigs.RecorderRig(ros_graph, tmp_path), EXAMPLES)
+    assert f['crashes'] == 0 and sum(f['recorded'].values()) == f['sent'] > 50
+
+
+def test_fuzz_replay(ros_graph, tmp_path, capfd):
+    _run(fuzz_rigs.ReplayRig(ros_graph, tmp_path), capfd)

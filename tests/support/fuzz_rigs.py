@@ -11,7 +11,9 @@ from std_msgs.msg import Float64MultiArray
 
 from isl_ros import wire
 from support.fuzz import (JS_MUTATIONS, MODEL_MUTATIONS, Rig, TorqueWitness, _field_columns, bad_model_bytes,
-                          joint_state_case, mutate_table, table_kinds, table_msg)
+                          TABLE_MUTATIONS, joint_state_case, mutate_table, table_kinds, table_msg)
+
+TABLE_MUTATIONS_NONEMPTY = tuple(k for k in TABLE_MUTATIONS if k != 'empty')
 
 NAMES = ['joint1', 'joint2']
 
@@ -580,3 +582,269 @@ class CompensatorRig(Rig):
         assert len(self.witness.commands) == node.counts['commands_sent']
         return {'commands_checked': len(self.witness.commands), 'rejected_by_topic': dict(node.rejects.counts),
                 'models_rejected': node.follower.rejected}
+
+
+# ============================================================================================ babbler, discovery
+class _ArmClientRig(Rig):
+    """A node that drives the real arm through an ArmClient, fuzzed while it works: bad joint states and arm
+    replies, foreign-id replies (well-formed, somebody else's: ignored).  Every torque it requests is read by
+    the witness; it must go on working."""
+
+    def _arm(self):
+        from isl_ros.nodes.arm import ArmNode
+        self.arm = self.g.add(ArmNode, parameters={'robot': '2r'})
+        c = self.client
+        self.witness = TorqueWitness(c, limits={'/': self.arm.sim.torque_limits})
+        self.pubs = {wire.JOINT_STATES: c.create_publisher(JointState, wire.JOINT_STATES, wire.STATE),
+                     wire.ARM_SETTLED: c.create_publisher(Float64MultiArray, wire.ARM_SETTLED, wire.ARM_REQUESTS)}
+
+    def _counter(self, topic):
+        return self.node.rejects
+
+    def _settled_case(self, data, kind):
+        k = data.draw(st.integers(1, 3), label='rows')
+        rid = data.draw(st.integers(wire.CLIENT_IDS + 10 ** 6, wire.CLIENT_IDS + 2 * 10 ** 6), label='id')
+        rows = np.column_stack([np.full(k, rid), np.zeros(k), np.zeros(k), np.full(k, 1.0),
+                                draw_rows(data, k, 2, q=(floats(-3, 3), 2), qd=(floats(-1, 1), 2),
+                                          tau=(floats(-5, 5), 2))])
+        return table_msg(wire.SETTLED_REP, rows, 2) if kind == 'foreign_id' \
+            else mutate_table(data, wire.SETTLED_REP, 2, rows, kind)
+
+    def send(self, data, topic, kind):
+        if topic == wire.JOINT_STATES:
+            msg = joint_state_case(data, NAMES, kind)[0]
+        elif topic == wire.ARM_SETTLED:
+            msg = self._settled_case(data, kind)
+        else:
+            msg = self.case(data, topic, kind)
+        counter = self._counter(topic)
+        rej = counter.counts.get(topic, 0)
+        self.pubs[topic].publish(msg)
+        if kind in ('foreign_id', 'good'):
+            self.spin_for(0.01)
+            assert counter.counts.get(topic, 0) == rej, f'a good {topic} message was rejected'
+            return False
+        self.expect_reject(counter, topic, rej, kind)
+        return True
+
+    def check_torques(self):
+        bad = self.witness.violations()
+        assert not bad, bad[:3]
+        assert self.witness.requests, 'the node requested nothing'
+
+
+class BabblerRig(_ArmClientRig):
+    """Babbler (Direction Sampling, BCTS on) + arm + trig learner, fuzzed while it babbles."""
+
+    name = 'babbler'
+    topics = {wire.JOINT_STATES: JS_MUTATIONS,
+              wire.ARM_SETTLED: ('foreign_id',) + tuple(k for k in TABLE_MUTATIONS_NONEMPTY),
+              wire.PREDICT_REPLY: ('foreign_id',) + tuple(k for k in TABLE_MUTATIONS_NONEMPTY),
+              wire.SST: ('good',) + tuple(k for k in TABLE_MUTATIONS_NONEMPTY),
+              wire.PRIMARY_RELATIONS: ('good',) + tuple(k for k in TABLE_MUTATIONS_NONEMPTY)}
+    handle_timeout = 5.0
+
+    def __init__(self, graph, tmp_path):
+        super().__init__(graph, tmp_path)
+        from isl_ros.nodes.babbler import BabblerNode
+        from isl_ros.nodes.learner import LearnerNode
+        self._arm()
+        self.learner = graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
+        self.node = graph.add(BabblerNode, parameters={
+            'mode': 'direction_sampling', 'n_joints': 2, 'sst_samples': 15, 'sst_torque_box': [20.0, 8.0],
+            'bcts': True, 'seed': 1, 'use_latched_sst': False})
+        c = self.client
+        self.samples = []
+        c.create_subscription(Float64MultiArray, wire.SAMPLES, self.samples.append, wire.RELIABLE)
+        for t in (wire.PREDICT_REPLY, wire.SST, wire.PRIMARY_RELATIONS):
+            self.pubs[t] = c.create_publisher(Float64MultiArray, t, wire.RELIABLE if t == wire.PREDICT_REPLY
+                                              else wire.LATCHED)
+        assert self.spin_until(lambda: self.node.state == 'babble', 60.0), self.node.state
+        self.sst = self.node.sst
+        self.relation_rows = good_relation_rows()
+        self.relations = None
+        self.samples_at_start = self.node.counts['samples']
+
+    def case(self, data, topic, kind):
+        if topic == wire.PREDICT_REPLY:
+            k = data.draw(st.integers(1, 3), label='rows')
+            rid = wire.EVAL_IDS + data.draw(st.integers(0, 10 ** 6), label='id')
+            rows = np.column_stack([np.full(k, rid), draw_rows(data, k, 2, tau=(floats(-5, 5), 2))])
+            return table_msg(wire.PREDICT_REP, rows, 2) if kind == 'foreign_id' \
+                else mutate_table(data, wire.PREDICT_REP, 2, rows, kind)
+        if topic == wire.SST:
+            rows = draw_rows(data, data.draw(st.integers(3, 6), label='rows'), 2, tau=(floats(-5, 5), 2))
+            return table_msg(wire.SST_TABLE, rows, 2) if kind == 'good' \
+                else mutate_table(data, wire.SST_TABLE, 2, rows, kind)
+        rows = self.relation_rows[:data.draw(st.integers(1, len(self.relation_rows)), label='relations')]
+        if kind == 'good':
+            self.relations = len(rows)
+            return table_msg(wire.RELATIONS, rows, 2)
+        return mutate_table(data, wire.RELATIONS, 2, rows, kind)
+
+    def finish(self):
+        node = self.node
+        k = node.counts['samples']
+        assert self.spin_until(lambda: node.counts['samples'] >= k + 5, 20.0), 'the babbler stopped babbling'
+        assert node.state == 'babble' and node.sst is self.sst, 'the SST it explored was replaced'
+        if self.relations is not None:
+            assert len(node._relations) == self.relations
+        for m in self.samples:            # every sample it sent: within the contract, q inside the joint limits
+            rows, _ = wire.SAMPLE.decode(m, 2)
+            f = wire.SAMPLE.unpack(rows, 2)
+            assert np.all(f['q'] >= self.arm.sim.lower - 1e-6) and np.all(f['q'] <= self.arm.sim.upper + 1e-6)
+        probe = np.random.default_rng(1).uniform(-3, 3, (20, 2))
+        assert np.all(np.isfinite(self.learner.model.predict(probe)))
+        self.check_torques()
+        return {'samples_during_fuzz': node.counts['samples'] - self.samples_at_start,
+                'rejected_by_topic': dict(node.rejects.counts), 'requests_checked': len(self.witness.requests)}
+
+
+class DiscoveryRig(_ArmClientRig):
+    """symmetry_discovery (Alg. 3 profiles, 2 targets) + arm, fuzzed while it discovers; it must finish."""
+
+    name = 'symmetry_discovery'
+    topics = {wire.JOINT_STATES: JS_MUTATIONS,
+              wire.ARM_SETTLED: ('foreign_id',) * 2 + tuple(k for k in TABLE_MUTATIONS_NONEMPTY)}
+    handle_timeout = 8.0
+
+    def __init__(self, graph, tmp_path):
+        super().__init__(graph, tmp_path)
+        from isl_ros.nodes.symmetry_discovery import SymmetryDiscoveryNode
+        self._arm()
+        self.node = graph.add(SymmetryDiscoveryNode, parameters={'n_targets': 2, 'n_pr': 2, 'sst_samples': 10,
+                                                                 'sst_torque_box': [20.0, 8.0], 'seed': 0})
+        self.relations = []
+        self.client.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self.relations.append,
+                                        wire.LATCHED)
+        assert self.spin_until(lambda: self.node.state not in ('wait_graph', 'home'), 30.0), self.node.state
+
+    complete = False          # True (the bench): wait until discovery is done and has published its relations
+
+    def finish(self):
+        node = self.node
+        k = node.arm.counters['requests']
+        assert self.spin_until(lambda: node.arm.counters['requests'] >= k + 5 or node.state == 'done', 20.0), \
+            'discovery stopped working'
+        assert node.state != 'error', node.reason
+        out = {'rejected_by_topic': dict(node.rejects.counts), 'requests_checked': len(self.witness.requests)}
+        if self.complete:
+            assert self.spin_until(lambda: node.state in ('done', 'error'), 300.0), node.state
+            assert node.state == 'done', node.reason
+            assert self.spin_until(lambda: self.relations, 5.0), 'no relation set published'
+            wire.RELATIONS.decode(self.relations[-1], 2)
+            out['relations'] = len(node.published)
+        self.check_torques()
+        return out
+
+
+# ============================================================================================ recorder, replay
+class RecorderRig(Rig):
+    """The recorder takes every message as it is (it never decodes): each one, malformed or not, must be in
+    the bag, byte for byte, and the bag must be readable."""
+
+    name = 'recorder'
+    topics = {t: ('good',) + TABLE_MUTATIONS for t in (wire.SAMPLES, wire.SST, wire.PRIMARY_RELATIONS)}
+    TABLES = {wire.SAMPLES: wire.SAMPLE, wire.SST: wire.SST_TABLE, wire.PRIMARY_RELATIONS: wire.RELATIONS}
+
+    def __init__(self, graph, tmp_path):
+        super().__init__(graph, tmp_path)
+        from isl_ros.nodes.recorder import RecorderNode
+        self.out = str(tmp_path / 'fuzz_bag')
+        self.node = graph.add(RecorderNode, parameters={'out': self.out, 'topics': [wire.SAMPLES, wire.SST,
+                                                                                   wire.PRIMARY_RELATIONS]})
+        c = self.client
+        self.pubs = {t: c.create_publisher(Float64MultiArray, t, wire.RELIABLE if t == wire.SAMPLES else wire.LATCHED)
+                     for t in self.topics}
+        self.sent = {t: [] for t in self.topics}
+        self.wait_matched(list(self.pubs.values()))
+
+    def send(self, data, topic, kind):
+        table = self.TABLES[topic]
+        if topic == wire.PRIMARY_RELATIONS:
+            rows = good_relation_rows()[:1]
+        else:
+            k = data.draw(st.integers(1, 3), label='rows')
+            rows = draw_rows(data, k, 2, **{f: (floats(-3, 3), {'n': 2}.get(w, w)) for f, w in table.fields})
+        msg = table_msg(table, rows, 2) if kind == 'good' else mutate_table(data, table, 2, rows, kind)
+        topic_fq = '/' + topic
+        before = self.node.counts.get(topic_fq, 0)
+        self.pubs[topic].publish(msg)
+        assert self.spin_until(lambda: self.node.counts.get(topic_fq, 0) == before + 1), f'{kind} not recorded'
+        self.sent[topic].append(msg)
+        return False
+
+    def finish(self):
+        from isl_ros import bag
+        self.node.close()
+        reader = bag.open_reader(self.out)
+        got = {}
+        for topic, msgtype, _, raw in bag.messages(reader):
+            got.setdefault(topic.lstrip('/'), []).append(bag.typestore().deserialize_cdr(raw, msgtype))
+        reader.close()
+        for topic, msgs in self.sent.items():
+            back = got.get(topic, [])
+            assert len(back) == len(msgs), (topic, len(back), len(msgs))
+            for a, b in zip(msgs, back):
+                assert [d.label for d in a.layout.dim] == [d.label for d in b.layout.dim]
+                np.testing.assert_array_equal(np.asarray(a.data), np.asarray(b.data))   # NaN == NaN here
+        return {'recorded': {t: len(m) for t, m in self.sent.items()}}
+
+
+class ReplayRig(Rig):
+    """The replay node reads the learner's progress from /diagnostics: garbage counts are rejected, counted,
+    and never move its idea of how many samples the learner has."""
+
+    name = 'replay'
+    BAD = ('nan', '', '1e300', '12abc', '-5', '9' * 400, '٣', ' 7', '0x10')
+    topics = {wire.DIAGNOSTICS: ('good',) * 3 + tuple(f'bad:{i}' for i in range(len(BAD))) + ('no_key', 'other_status')}
+
+    def __init__(self, graph, tmp_path):
+        super().__init__(graph, tmp_path)
+        from diagnostic_msgs.msg import DiagnosticArray
+        from isl_ros import bag
+        from isl_ros.nodes.replay import ReplayNode
+        path = str(tmp_path / 'replay_bag')
+        with bag.BagWriter(path) as w:
+            w.add_topic('/isl/samples', 'std_msgs/msg/Float64MultiArray')
+            ts = bag.typestore()
+            for i in range(3):
+                rows = wire.SAMPLE.pack(2, source=5, seq=i + 1, w=1.0, tau=[0.0, 0.0], q=[0.1, 0.2])
+                m = ts.types['std_msgs/msg/Float64MultiArray'](
+                    layout=ts.types['std_msgs/msg/MultiArrayLayout'](dim=[
+                        ts.types['std_msgs/msg/MultiArrayDimension'](label=wire.SAMPLE.name, size=1, stride=7),
+                        ts.types['std_msgs/msg/MultiArrayDimension'](label='columns', size=7, stride=7)],
+                        data_offset=0), data=rows.ravel())
+                w.write('/isl/samples', i + 1, ts.serialize_cdr(m, 'std_msgs/msg/Float64MultiArray'))
+        self.node = graph.add(ReplayNode, parameters={'bag': path, 'wait_timeout': 0.0})
+        self.DiagnosticArray = DiagnosticArray
+        self.pub = self.client.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 50)
+        self.wait_matched([self.pub])
+        self.received = None
+
+    def send(self, data, topic, kind):
+        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+        node = self.node
+        value = str(data.draw(st.integers(0, 10 ** 9), label='count'))
+        if kind.startswith('bad:'):
+            value = self.BAD[int(kind[4:])]
+        values = [] if kind == 'no_key' else [KeyValue(key='samples_received', value=value)]
+        name = 'isl_ros/babbler' if kind == 'other_status' else 'isl_ros/learner'
+        msg = self.DiagnosticArray(status=[DiagnosticStatus(name=name, values=values)])
+        rej = node.rejects.total
+        self.pub.publish(msg)
+        if kind in ('good', 'other_status'):
+            if kind == 'good':
+                self.received = max(self.received or -1, int(value))
+                assert self.spin_until(lambda: node.learner_received == self.received), 'a good count was not read'
+            else:
+                self.spin_for(0.01)
+            assert node.rejects.total == rej
+            return False
+        assert self.spin_until(lambda: node.rejects.total == rej + 1), f'{kind} count not rejected'
+        assert node.learner_received == self.received
+        return True
+
+    def finish(self):
+        assert self.node.state == 'waiting'           # no learner here: it waits, nothing was replayed
+        return {'rejected_by_topic': dict(self.node.rejects.counts)}
