@@ -215,14 +215,15 @@ class ArmSim(OwnsClient):
         self._qd = np.array([s[1] for s in js])
         self.time = self.steps * self.dt + self._extra_time
 
-    def settle(self, tau, *, vel_tol=DEFAULT_VEL_TOL, hold_time=DEFAULT_HOLD_TIME, max_time=DEFAULT_MAX_TIME):
+    def settle(self, tau, *, vel_tol=DEFAULT_VEL_TOL, hold_time=DEFAULT_HOLD_TIME, max_time=DEFAULT_MAX_TIME,
+               abort=None):
         """Apply tau and step until still, stopped by a joint limit, or max_time.
 
         'settled': every |qd_j| < vel_tol at every step for hold_time (sim) seconds,
         no joint at a limit.  'joint_limit': a joint within limit_margin of a limit
         that is not moving away from it (ends at once; an arm that starts at a
         limit and is pulled off it, e.g. going home after a hit, is not stopped).
-        'timeout': neither within max_time.
+        'timeout': neither within max_time (or ``abort()`` became true: it is asked every 256 steps).
         """
         applied, clamped = self.set_torque(tau)
         start_steps = self.steps
@@ -233,7 +234,9 @@ class ArmSim(OwnsClient):
         still = 0
         status = 'timeout'
         step = self._step_once
-        for _ in range(max_steps):
+        for i in range(max_steps):
+            if abort is not None and not i & 255 and abort():
+                break
             js = step()
             hit = False
             moving = False
@@ -258,7 +261,7 @@ class ArmSim(OwnsClient):
                             steps * self.dt, steps)
 
     def hold(self, q_target, *, kp, kd=None, tau_ff=None, vel_tol=DEFAULT_VEL_TOL,
-             hold_time=DEFAULT_HOLD_TIME, max_time=DEFAULT_MAX_TIME, rate=1000.0):
+             hold_time=DEFAULT_HOLD_TIME, max_time=DEFAULT_MAX_TIME, rate=1000.0, abort=None):
         """Hold ``q_target`` with a PD controller plus feed-forward, until still.
 
         tau = tau_ff + kp (q* - q) - kd qd, clamped to the torque limits and
@@ -268,7 +271,7 @@ class ArmSim(OwnsClient):
         offset q* - q shows how good the feed-forward is.  Status as in
         :meth:`settle`.  A stiff PD needs small steps: the hold runs at ``rate``
         Hz (the physics time step is restored afterwards; the time spent is added
-        to the sim clock).
+        to the sim clock).  ``abort``: as in :meth:`settle`.
         """
         q_t = np.asarray(q_target, dtype=float)
         if q_t.shape != (self.n,) or not np.all(np.isfinite(q_t)):
@@ -283,7 +286,9 @@ class ArmSim(OwnsClient):
         q, qd = self.state()
         clamped_any = np.zeros(self.n, dtype=bool)
         still, status, steps = 0, 'timeout', 0
-        for _ in range(max_steps):
+        for i in range(max_steps):
+            if abort is not None and not i & 255 and abort():
+                break
             applied, clamped = self.set_torque(ff + kp * (q_t - q) - kd * qd)
             clamped_any |= clamped
             js = self._step_once()

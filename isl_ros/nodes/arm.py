@@ -22,7 +22,7 @@ from std_msgs.msg import Float64MultiArray, String
 from isl_ros import wire
 from isl_ros.ros.diagnostics import OK, WARN, RejectCounter, status_array
 from isl_ros.ros.params import Param, ParameterError, declare_params
-from isl_ros.ros.runtime import run_node
+from isl_ros.ros.runtime import run_node, stop_requested
 from isl_ros.sim import arm_sim
 from isl_ros.sim.arm_sim import ArmSim
 from isl_ros.sim.robots import ROBOTS, load_spec
@@ -234,9 +234,11 @@ class ArmNode(Node):
         self.settle_requests += 1
         out = []
         for tau in f['tau']:
+            if stop_requested():          # the process is stopping: no reply, the rows are not run
+                return
             self._apply(tau)
             r = self.sim.settle(self.sim.tau, vel_tol=self.cfg.settle_vel_tol, hold_time=self.cfg.settle_hold_time,
-                                max_time=self.cfg.settle_max_time)
+                                max_time=self.cfg.settle_max_time, abort=stop_requested)
             if r.status == 'joint_limit':
                 self.limit_hits += 1
             code = wire.STATUS_CODES[r.status]
@@ -266,10 +268,12 @@ class ArmNode(Node):
         c = self.cfg
         out = []
         for teleport, q_t, ff in zip(f['teleport'], f['q'], f['tau_ff']):
+            if stop_requested():
+                return
             if teleport > 0.5:
                 self.sim.reset(q_t)
             r = self.sim.hold(q_t, kp=c.hold_kp, kd=c.hold_kd or None, tau_ff=ff, vel_tol=c.settle_vel_tol,
-                              hold_time=c.settle_hold_time, max_time=c.settle_max_time)
+                              hold_time=c.settle_hold_time, max_time=c.settle_max_time, abort=stop_requested)
             if r.status == 'joint_limit':
                 self.limit_hits += 1
             out.append((wire.STATUS_CODES[r.status], r.clamped.any(), self.sim.time, r.q, r.qd,
@@ -300,6 +304,8 @@ class ArmNode(Node):
         out = []
         hit = False
         for duration, tau in zip(f['duration'], f['tau']):
+            if stop_requested():
+                return
             if not hit:
                 self._apply(tau)
                 for _ in range(int(round(duration * sim.physics_rate))):

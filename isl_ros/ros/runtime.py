@@ -31,6 +31,15 @@ class Interrupted(KeyboardInterrupt):
     """More stop signals arrived than the caller allows (raised between executor slices)."""
 
 
+_INSTALLED = []        # the StopSignals whose handlers are in place (see stop_requested)
+
+
+def stop_requested():
+    """True once SIGINT/SIGTERM reached this process's :class:`StopSignals`: long work inside one callback
+    (the arm's settle loops) checks it and returns early, so a node stops within its 2 s."""
+    return any(s.count for s in _INSTALLED)
+
+
 class StopSignals:
     """Count SIGINT/SIGTERM while active (main thread only); the previous handlers come back on exit."""
 
@@ -48,6 +57,7 @@ class StopSignals:
     def install(self):
         if threading.current_thread() is threading.main_thread() and not self._old:
             self._old = {s: signal.signal(s, self._on) for s in self.SIGNALS}
+            _INSTALLED.append(self)
         return self
 
     def ignore(self):
@@ -60,6 +70,8 @@ class StopSignals:
         for s, handler in self._old.items():
             signal.signal(s, handler)
         self._old = {}
+        if self in _INSTALLED:
+            _INSTALLED.remove(self)
 
     def __enter__(self):
         return self.install()
