@@ -186,11 +186,28 @@ class Runtime:
         return False
 
 
+def exit_now(code=0):
+    """End this process at once, after a clean :meth:`Runtime.close` (nodes' last work done, ROS torn down).
+
+    The interpreter's own finalisation (the native libraries' destructors: DDS, pybullet) takes 0.7 s
+    on an idle machine and several seconds on a loaded one, after every node is already gone; a node
+    process must stop within 2 s of SIGINT/SIGTERM, so it skips that.  Only for the end of a process
+    (``run_node``, ``launch_graph --in-process``), never inside a library call."""
+    import logging
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(int(code))
+
+
 def run_node(node_cls, args=None):
     """Standard ``main()``: init, construct, spin, shut down cleanly on Ctrl-C/SIGTERM.
 
     A :class:`ParameterError` at start stops the node with exit code 2 and a message that
-    names the parameter.  (``EventsExecutor.spin()`` does not return on SIGINT, so the
+    names the parameter.  The process ends right after the teardown (:func:`exit_now`).  (``EventsExecutor.spin()`` does not return on SIGINT, so the
     executor is spun in short slices and our own handler turns SIGINT/SIGTERM into a stop.)
     """
     rt = Runtime(args, own_context=False, name=node_cls.__name__)
@@ -204,4 +221,4 @@ def run_node(node_cls, args=None):
         pass
     finally:
         rt.close()
-    return rt.code
+    exit_now(rt.code)

@@ -23,7 +23,7 @@ import sys
 import time
 
 from isl_ros.ros.params import ParameterError
-from isl_ros.ros.runtime import Runtime, StopSignals
+from isl_ros.ros.runtime import Runtime, StopSignals, exit_now
 from isl_ros.tools.launch_file import LaunchError, load
 from isl_ros.tools.packages import CliError, find_launch_file
 from isl_ros.tools.processes import NodeProcess, log_line
@@ -190,7 +190,9 @@ def main(argv=None):
         if not desc.nodes:
             log_line('INFO', 'launch', 'the launch file has no nodes to start')
             return 0
-        return run_in_process(desc) if args.in_process else run_processes(desc, args.sigterm_timeout)
+        if args.in_process:
+            exit_now(run_in_process(desc))          # the process ends with its nodes (within 2 s of a signal)
+        return run_processes(desc, args.sigterm_timeout)
     except LaunchError as exc:
         print(f'launch_graph: error: {exc}', file=sys.stderr)
         return 1
