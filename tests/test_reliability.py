@@ -21,3 +21,34 @@ def test_every_node_stops_within_2_s_of_sigint_and_sigterm_alone_and_in_one_proc
     failed = {(case, n): code for case, nodes in times.items() for n, (t, code) in nodes.items() if code != 0}
     assert not failed, failed
     assert sum(len(v) for v in times.values()) == 2 * len(shutdown.NODES) + 2
+
+
+def test_model_files_survive_writers_killed_mid_save(tmp_path):
+    """A writer SIGKILLed at random moments while it saves a ~MB model in a loop: every load succeeds, and
+    some kills did land mid-save (their temporary files were left, and cleared).  The same loop with a writer
+    that writes straight into the file leaves truncated files: the check can fail."""
+    (tmp_path / 'safe').mkdir()
+    safe = shutdown.kill_during_saves(str(tmp_path / 'safe'), rounds=8)
+    print(safe)
+    assert safe['load_errors'] == [] and safe['loads_ok'] == safe['rounds']
+    assert safe['temporaries_left'] >= 1, 'no kill landed mid-save: the test proved nothing'
+    (tmp_path / 'naive').mkdir()
+    naive = shutdown.kill_during_saves(str(tmp_path / 'naive'), rounds=8, naive=True)
+    print(naive)
+    assert naive['load_errors'], 'the naive writer never left a broken file: the loop cannot catch one'
+
+
+def test_a_hang_fails_with_a_stack_trace(tmp_path):
+    """pytest.ini gives every test a time limit: a test that hangs fails after it, naming where it hung."""
+    (tmp_path / 'test_hang.py').write_text(textwrap.dedent('''
+        import time
+        def test_hangs():
+            while True:
+                time.sleep(0.01)
+    '''))
+    ini = open(os.path.join(os.path.dirname(__file__), '..', 'pytest.ini')).read()
+    (tmp_path / 'pytest.ini').write_text(ini.replace('timeout = 120', 'timeout = 2').replace('testpaths = tests', ''))
+    r = subprocess.run([sys.executable, '-m', 'pytest', '-q', '-p', 'no:cacheprovider', str(tmp_path / 'test_hang.py')],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1, r.stdout[-2000:]
+    assert 'Timeout (>2.0s) from pytest-timeout' in r.stdout and 'test_hang.py' in r.stdout and 'time.sleep' in r.stdout

@@ -144,3 +144,58 @@ exit_now(rt.code)
 
 
 SIGNALS = {'SIGINT': signal.SIGINT, 'SIGTERM': signal.SIGTERM}
+
+
+# ------------------------------------------------------------------------------------------ model files
+SAVER = """
+import sys, numpy as np
+from isl_ros.learners import make_learner
+from isl_ros.learners.model_file import save_npz
+path, naive = sys.argv[1], sys.argv[2] == 'naive'
+m = make_learner('llm', 3, radius=0.05, max_prototypes=20000)
+rng = np.random.default_rng(0)
+Q = rng.uniform(-3, 3, (4000, 3))
+m.partial_fit(Q, np.cos(Q))
+print('ready', flush=True)
+i = 0
+while True:
+    i += 1
+    meta = {'i': i}
+    if naive:                        # what an unsafe writer does: straight into the file
+        with open(path, 'wb') as fh:
+            np.savez(fh, header=np.array('{}'), **m._arrays())
+    else:
+        m.save(path, meta=meta)
+"""
+
+
+def kill_during_saves(tmp, rounds=10, naive=False, rng=None):
+    """Start a process that saves a ~MB model to one file in a loop, SIGKILL it at a random moment, load the
+    file; ``rounds`` times.  -> {'rounds', 'loads_ok', 'load_errors', 'temporaries_left'}."""
+    from isl_ros.learners import load_learner
+    from isl_ros.learners.model_file import remove_stale_temporaries
+    rng = rng or np.random.default_rng(0)
+    path = os.path.join(tmp, 'killed.npz')
+    out = {'rounds': rounds, 'loads_ok': 0, 'load_errors': [], 'temporaries_left': 0, 'writer': 'naive' if naive
+           else 'save_npz'}
+    for _ in range(rounds):
+        p = subprocess.Popen([sys.executable, '-c', SAVER, path, 'naive' if naive else 'atomic'],
+                             stdout=subprocess.PIPE, text=True)
+        try:
+            assert p.stdout.readline().strip() == 'ready'
+            time.sleep(float(rng.uniform(0.05, 0.4)))
+        finally:
+            p.kill()
+            p.wait()
+        out['temporaries_left'] += len(remove_stale_temporaries(path))
+        if not os.path.exists(path):
+            continue
+        try:
+            if naive:
+                np.load(path)['header']
+            else:
+                load_learner(path)
+            out['loads_ok'] += 1
+        except Exception as exc:           # noqa: BLE001 - any failure to load counts
+            out['load_errors'].append(f'{type(exc).__name__}: {str(exc)[:80]}')
+    return out
