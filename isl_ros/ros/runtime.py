@@ -31,6 +31,15 @@ class Interrupted(KeyboardInterrupt):
     """More stop signals arrived than the caller allows (raised between executor slices)."""
 
 
+_INSTALLED = []        # the StopSignals whose handlers are in place (see stop_requested)
+
+
+def stop_requested():
+    """True once SIGINT/SIGTERM reached this process's :class:`StopSignals`: long work inside one callback
+    (the arm's settle loops) checks it and returns early, so a node stops within its 2 s."""
+    return any(s.count for s in _INSTALLED)
+
+
 class StopSignals:
     """Count SIGINT/SIGTERM while active (main thread only); the previous handlers come back on exit."""
 
@@ -48,6 +57,7 @@ class StopSignals:
     def install(self):
         if threading.current_thread() is threading.main_thread() and not self._old:
             self._old = {s: signal.signal(s, self._on) for s in self.SIGNALS}
+            _INSTALLED.append(self)
         return self
 
     def ignore(self):
@@ -60,6 +70,8 @@ class StopSignals:
         for s, handler in self._old.items():
             signal.signal(s, handler)
         self._old = {}
+        if self in _INSTALLED:
+            _INSTALLED.remove(self)
 
     def __enter__(self):
         return self.install()
@@ -174,11 +186,28 @@ class Runtime:
         return False
 
 
+def exit_now(code=0):
+    """End this process at once, after a clean :meth:`Runtime.close` (nodes' last work done, ROS torn down).
+
+    The interpreter's own finalisation (the native libraries' destructors: DDS, pybullet) takes 0.7 s
+    on an idle machine and several seconds on a loaded one, after every node is already gone; a node
+    process must stop within 2 s of SIGINT/SIGTERM, so it skips that.  Only for the end of a process
+    (``run_node``, ``launch_graph --in-process``), never inside a library call."""
+    import logging
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(int(code))
+
+
 def run_node(node_cls, args=None):
     """Standard ``main()``: init, construct, spin, shut down cleanly on Ctrl-C/SIGTERM.
 
     A :class:`ParameterError` at start stops the node with exit code 2 and a message that
-    names the parameter.  (``EventsExecutor.spin()`` does not return on SIGINT, so the
+    names the parameter.  The process ends right after the teardown (:func:`exit_now`).  (``EventsExecutor.spin()`` does not return on SIGINT, so the
     executor is spun in short slices and our own handler turns SIGINT/SIGTERM into a stop.)
     """
     rt = Runtime(args, own_context=False, name=node_cls.__name__)
@@ -192,4 +221,4 @@ def run_node(node_cls, args=None):
         pass
     finally:
         rt.close()
-    return rt.code
+    exit_now(rt.code)
