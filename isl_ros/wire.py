@@ -20,6 +20,7 @@ The algorithm modules take row layouts from here too (``symmetry.relations`` pac
 relation rows with :data:`RELATIONS`) and must import no ROS, so rclpy and std_msgs
 are imported only where a QoS profile or a message is built.
 """
+import array
 import zlib
 from dataclasses import dataclass
 
@@ -116,6 +117,9 @@ def source_id(fully_qualified_name):
 
 
 # ---------------------------------------------------------------------------- row tables
+_WIDTHS = {}                       # (fields, n) -> the column widths of a row
+
+
 @dataclass(frozen=True)
 class Table:
     """A row-table schema: its name and the fields of a row, in order.
@@ -128,7 +132,11 @@ class Table:
     fields: tuple
 
     def _widths(self, n):
-        return [{'n': n, 'nn': n * n}.get(w, w) for _, w in self.fields]
+        key = (self.fields, n)
+        widths = _WIDTHS.get(key)
+        if widths is None:
+            widths = _WIDTHS[key] = tuple({'n': n, 'nn': n * n}.get(w, w) for _, w in self.fields)
+        return widths
 
     def columns(self, n):
         """Row width for n joints."""
@@ -144,14 +152,20 @@ class Table:
 
     def pack(self, n, **values):
         """Rows from per-field values: per-row arrays, or one value broadcast over the rows."""
-        blocks = []
+        blocks, rows, c = [], 1, 0
         for (k, _), w in zip(self.fields, self._widths(n)):
             if k not in values:
                 raise KeyError(f"'{self.name}': field '{k}' missing")
             v = np.asarray(values[k], dtype=float)
-            blocks.append(np.full((1, w), v.item()) if v.size == 1 and w > 1 else v.reshape(-1, w))
-        rows = max([len(b) for b in blocks] + [1])
-        return np.hstack([np.broadcast_to(b, (rows, b.shape[1])) for b in blocks])
+            if v.size != 1:
+                v = v.reshape(-1, w)
+                rows = max(rows, len(v))
+            blocks.append((c, w, v))
+            c += w
+        out = np.empty((rows, c))
+        for c, w, v in blocks:           # a single value fills its columns; ValueError if row counts differ
+            out[:, c:c + w] = v.reshape(()) if v.size == 1 else v
+        return out
 
     def unpack(self, rows, n):
         """Field name -> array: a column (rows,) for width 1, (rows, w) otherwise, (rows, n, n) for 'nn'."""
@@ -179,7 +193,7 @@ class Table:
             MultiArrayDimension(label=self.name, size=rows.shape[0], stride=rows.size),
             MultiArrayDimension(label='columns', size=rows.shape[1], stride=rows.shape[1]),
         ]
-        msg.data = rows.ravel().tolist()
+        msg.data = array.array('d', np.ascontiguousarray(rows, dtype=float).tobytes())
         return msg
 
     def decode(self, msg, n=None):

@@ -359,7 +359,7 @@ def test_two_namespaced_graphs_in_one_process_never_cross_talk(ros_graph):
     for ns, (arm, learner, babbler) in graphs.items():
         assert ros_graph.spin_until(lambda: learner.samples_applied == babbler.counts['samples'], 10)
         assert set(learner.sources) == {wire.source_id(f'{ns}/babbler')}, (ns, learner.sources)
-        assert babbler.arm.counters['resends'] == 0 and babbler.predict_resends == 0
+        assert babbler.arm.counters['resends'] == 0 and babbler.replica.others == 0
         assert arm.settle_requests == babbler.counts['settles'], (ns, arm.settle_requests, babbler.counts)
         assert arm.resolve_topic_name(wire.JOINT_STATES) == f'{ns}/joint_states'
         assert published_by(learner, wire.LEARNED_TORQUE, 'learner')

@@ -265,22 +265,20 @@ def test_learn_symmetries_feedback_discovery_in_process(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize('bcts', [True, False])
 def test_babbler_explores_only_the_bcts_when_asked(ros_graph, bcts):
-    """Direction Sampling with babbler.bcts: every target the babbler asks Ĝ for lies in the BCTS of
-    the relations it received (without: the walk leaves it)."""
+    """Direction Sampling with babbler.bcts: every target the babbler asks Ĝ for (of its replica of
+    the learner) lies in the BCTS of the relations it received (without: the walk leaves it)."""
     from isl_ros.nodes.arm import ArmNode
     from isl_ros.nodes.babbler import BabblerNode
     ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
     ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
-    spy = ros_graph.node('spy')
     targets = []
-    spy.create_subscription(Float64MultiArray, wire.PREDICT_REQUEST,
-                            lambda m: targets.append(wire.PREDICT_REQ.unpack(*wire.PREDICT_REQ.decode(m))['q'][0]),
-                            wire.RELIABLE)
     ref = [-1.4, -0.5]
     publish_relations(ros_graph, sym.relations_to_rows(analytic.primary_relations_2r(False), *LIM))
     babbler = ros_graph.add(BabblerNode, parameters={
         'mode': 'direction_sampling', 'n_joints': 2, 'max_samples': 200, 'sst_samples': 20,
         'sst_torque_box': [20.0, 8.0], 'seed': 2, 'epsilon': 0.2, 'bcts': bcts, 'bcts_reference': ref})
+    predict = babbler.replica.predict
+    babbler.replica.predict = lambda q: (targets.append(np.array(q)), predict(q))[1]
     assert ros_graph.spin_until(lambda: babbler.state == 'done', 120), babbler.counts
     region = sym.BCTS(analytic.primary_relations_2r(False), reference=ref)
     T = np.array(targets[-150:])                       # babbling-phase targets

@@ -7,6 +7,7 @@ JSON document ``{"format": "isl_ros.learner", "version": 1, "kind": ...,
 "hyper": {...}, "meta": {...}}``; every other entry is a state array of the
 learner.  Pickle is never used (``allow_pickle=False``).
 """
+import io
 import json
 import os
 import tempfile
@@ -90,7 +91,7 @@ def read_npz(path, kind=None):
     Raises ValueError for a file that is not a learner file, is corrupt, has
     another format version, or (if ``kind`` is given) holds another kind.
     """
-    path = os.fspath(path)
+    path = path if isinstance(path, ModelBytes) else os.fspath(path)
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
@@ -112,6 +113,19 @@ def read_npz(path, kind=None):
     if kind is not None and header.get('kind') != kind:
         raise ValueError(f"{path}: holds a learner of kind {header.get('kind')!r}, expected {kind!r}")
     return header, arrays
+
+
+class ModelBytes(io.BytesIO):
+    """A model file's bytes (e.g. received on ``wire.LEARNED_MODEL``), accepted wherever a path is
+    (:func:`read_npz`, ``load_learner``): the same validation as a file; ``name`` stands for the
+    path in error messages."""
+
+    def __init__(self, data, name='<model bytes>'):
+        super().__init__(bytes(data))
+        self.name = name
+
+    def __str__(self):
+        return self.name
 
 
 def require_arrays(path, arrays, shapes):

@@ -3,10 +3,17 @@
 An event-driven shell around :mod:`isl_ros.goal_babbling` /
 :mod:`isl_ros.direction_sampling`: every step is a chain of callbacks
 
-  next target q*  →  isl/predict_request  →  Ĝ(q*) from the learner
+  next target q*  →  Ĝ(q*) from the replica (:class:`isl_ros.replica.Replica`)
   →  τ+ = Ĝ(q*) + σ(q*, t), moved into the SST (Alg. 1 l. 13-17)
   →  settle τ+ on the arm (:class:`isl_ros.ros.arm_client.ArmClient`)  →  settled q+ (l. 18)
-  →  w_dir (Eq. 3)  →  isl/samples to the learner (l. 20)
+  →  w_dir (Eq. 3)  →  the replica learns it, the next target's settle request goes out,
+     then the sample goes to the learner on isl/samples (l. 20)
+
+The one round trip per sample is the arm's.  The replica is a copy of the learner
+(:class:`isl_ros.learning_core.LearningCore`, the same code): it starts from the learner's
+model on ``isl/model`` and learns every sample the learner learns (its own at once, other
+sources' from ``isl/samples``), so Ĝ is updated with each sample before the next target
+without asking the learner.
 
 Before babbling, the arm is sent home (τ_home, observing q_home) and the SST is
 explored by a random walk in torque space (:mod:`isl_ros.sst_exploration`)
@@ -26,8 +33,9 @@ from isl_ros.goal_babbling import ExploratoryNoise, GoalBabbling
 from isl_ros.ros.arm_client import INTERFACES, ArmClient
 from isl_ros.ros.diagnostics import ERROR, OK, WARN, RejectCounter, status_array
 from isl_ros.ros.graph import subscribed_by
+from isl_ros.replica import Replica
+from isl_ros.ros.model_stream import ModelFollower
 from isl_ros.ros.params import Param, ParameterError, declare_params, joint_values
-from isl_ros.ros.requests import PendingRequest
 from isl_ros.ros.runtime import run_node
 from isl_ros.sst import SST
 from isl_ros.sst_exploration import SSTExploration
@@ -70,12 +78,13 @@ PARAMS = (
     Param('sst_wait', 0.5, 'seconds to wait for a latched SST before exploring', range=(0, None)),
     Param('interface', 'sim', "how the arm is driven: 'sim' = the simulator's accelerator topics arm/*",
           choices=INTERFACES, read_only=True),
-    Param('reply_timeout', 2.0, 'seconds before an unanswered request (arm or learner) is sent again', positive=True),
-    Param('max_resends', 10, 'resends of one unanswered request before the babbler gives up (state error)',
+    Param('reply_timeout', 2.0, 'seconds before an unanswered arm request is sent again', positive=True),
+    Param('max_resends', 10, 'resends of one unanswered arm request before the babbler gives up (state error)',
           range=(0, None)),
     Param('seed', 0, 'random seed (noise, goal order, exploration)'),
     Param('learner_node', 'learner', 'name of the learner node: babbling starts only once it subscribes '
-          'isl/samples and isl/predict_request (so no sample is lost at start)'),
+          'isl/samples (so no sample is lost at start) and its model has arrived on isl/model (the replica '
+          'starts from it)'),
     Param('sample_subscribers', [''], "further nodes that must subscribe isl/samples before babbling starts (e.g. a "
           "recorder); [''] = none", kind='strs'),
     Param('bcts', False, 'restrict exploration to the BCTS (Sec. V-B-1) of the primary relations received on '
@@ -120,10 +129,9 @@ class BabblerNode(Node):
                              on_reject=self.rejects.reject, on_joints=self._on_joints)
         self._create_topics()
         self.state, self.reason = 'wait_graph', ''
-        self.next_id = wire.BABBLER_IDS      # prediction request ids (the arm client has its own)
-        self.predicting = None               # (PendingRequest, callback)
-        self.predict_resends = 0
+        self.replica = Replica(self.source, log=self._log)
         self.seq = 0                         # last sample sequence number sent
+        self._unsent = []                    # sample messages to publish once the next request is out
         self.counts = {'samples': 0, 'settles': 0, 'joint_limit': 0, 'timeouts': 0, 'moved_to_sst': 0,
                        'sst_valid': 0, 'sst_invalid': 0, 'homed': 0}
         self.sst = self.scheme = self.q_home = self.bcts = self._relations = None
@@ -135,11 +143,12 @@ class BabblerNode(Node):
         self.create_timer(0.5, self._publish_diagnostics)
 
     def _create_topics(self):
-        self.pub_predict = self.create_publisher(Float64MultiArray, wire.PREDICT_REQUEST, wire.RELIABLE)
         self.pub_samples = self.create_publisher(Float64MultiArray, wire.SAMPLES, wire.RELIABLE)
         self.pub_sst = self.create_publisher(Float64MultiArray, wire.SST, wire.LATCHED)
         self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
-        self.create_subscription(Float64MultiArray, wire.PREDICT_REPLY, self._on_reply, wire.RELIABLE)
+        self.model_follower = ModelFollower(self, lambda loaded: self.replica.on_model(loaded.model),
+                                            accept=self._accept_model)
+        self.create_subscription(Float64MultiArray, wire.SAMPLES, self._on_samples, wire.RELIABLE)
         self.create_subscription(Float64MultiArray, wire.SST, self._on_sst, wire.LATCHED)
         if self.p.bcts:
             self.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self._on_relations, wire.LATCHED)
@@ -150,40 +159,42 @@ class BabblerNode(Node):
 
     @property
     def busy(self):
-        return self.arm.busy or self.predicting is not None
+        return self.arm.busy
 
     def _fail(self, reason):
         """Stop for good: log, state error (a per-joint size that fits no joint count, an arm that gave up)."""
         self.state, self.reason = 'error', reason
-        self.predicting = None
         self.get_logger().error(f'{reason}: the babbler stays idle')
 
-    # ---------------------------------------------------------- the learner
-    def _predict(self, q, callback):
-        rows = wire.PREDICT_REQ.pack(self.n, id=self.next_id, source=self.source, after_seq=self.seq, q=q)
-        req = PendingRequest(self.next_id, wire.PREDICT_REQ.encode(rows, self.n), self.pub_predict,
-                             self.p.reply_timeout, self.p.max_resends, 'prediction request', self._on_predict_resend)
-        self.next_id += 1
-        self.predicting = (req, callback)
+    def _log(self, level, text):
+        log = self.get_logger()
+        if level == 'warning':
+            log.warning(f'replica: {text}', throttle_duration_sec=2.0)
+        else:
+            getattr(log, level)(f'replica: {text}')
 
-    def _on_predict_resend(self, req):
-        self.predict_resends += 1
-        self.get_logger().warning(f'no reply to prediction request {req.rid}; sending it again',
-                                  throttle_duration_sec=2.0)
+    # ---------------------------------------------------------- the replica
+    def _accept_model(self, model):
+        """A model on isl/model for another number of joints is refused (counted, logged)."""
+        n = int(getattr(model, 'n_joints', 0))
+        if self.n is not None and n != self.n:
+            raise ValueError(f'a model for {n} joints, the arm has {self.n}')
 
-    def _on_reply(self, msg):
+    def _on_samples(self, msg):
+        """isl/samples: other sources' samples (a fleet) are learned by the replica too; ours it has."""
+        cols = msg.layout.dim[1].size if len(msg.layout.dim) == 2 else 0
+        if cols and msg.data and all(msg.data[i] == self.source for i in range(0, len(msg.data), cols)):
+            return                  # our own, learned already (the fast path: most messages here are)
         try:
-            rows, n = wire.PREDICT_REP.decode(msg, self.n)
+            rows, _ = wire.SAMPLE.decode(msg, self.n)
+            if np.any(rows[:, 2] < 0):
+                raise BadMessage('negative sample weight')
         except BadMessage as exc:
-            self.rejects.reject(wire.PREDICT_REPLY, str(exc))
+            self.rejects.reject(wire.SAMPLES, str(exc))
             return
-        f = wire.PREDICT_REP.unpack(rows, n)
-        if self.predicting is None or int(f['id'][0]) != self.predicting[0].rid:
-            return                  # somebody else's reply, or a stale one
-        callback = self.predicting[1]
-        self.predicting = None
-        callback(f['tau'][0].copy())
-        self._continue()
+        others = rows[rows[:, 0] != self.source]
+        if len(others):
+            self.replica.learn(others)
 
     def _on_sst(self, msg):
         if self.sst is not None:
@@ -214,9 +225,11 @@ class BabblerNode(Node):
 
     # ----------------------------------------------------------- state machine
     def _continue(self):
-        """Start the next step at once when a chain of callbacks ends (the timer is only a fallback)."""
+        """Start the next step at once when a chain of callbacks ends (the timer is only a fallback);
+        then send the samples of this step (the arm settles the next torque meanwhile)."""
         if not self.busy:
-            self._tick()
+            self._step()
+        self._flush_samples()
 
     def _arm_then(self, callback):
         """A request callback that counts the reply and goes on with the next step."""
@@ -226,11 +239,11 @@ class BabblerNode(Node):
         return done
 
     def _tick(self):
+        self._step()
+        self._flush_samples()
+
+    def _step(self):
         if self.busy or self.state in ('error', 'done'):
-            if self.predicting is not None:
-                reason = self.predicting[0].check()
-                if reason is not None:
-                    self._fail(f'{reason} (is the learner running?)')
             return
         if self.state == 'wait_graph':
             self._wait_graph()
@@ -257,9 +270,8 @@ class BabblerNode(Node):
         readers = [self.p.learner_node] + list(self.p.sample_subscribers)
         # the graph shows a subscription before its reader is matched to our writer (across
         # processes, up to seconds): wait for both, or the first samples are lost to that reader
-        if self.arm.ready() and subscribed_by(self, wire.PREDICT_REQUEST, self.p.learner_node) \
+        if self.arm.ready() and self.replica.ready \
                 and all(subscribed_by(self, wire.SAMPLES, name) for name in readers) \
-                and self.pub_predict.get_subscription_count() >= 1 \
                 and self.pub_samples.get_subscription_count() >= len(readers):
             self.state = 'home'
             self.tau_home = self.joints.tau_home
@@ -368,7 +380,8 @@ class BabblerNode(Node):
             self.get_logger().info(f"done: {self.counts['samples']} samples")
             self._publish_diagnostics()
             return
-        self._predict(self.scheme.next_target(), self._on_estimate)
+        q_star = self.scheme.next_target()
+        self._on_estimate(self.replica.predict(q_star))      # Ĝ updated with every sample so far (l. 13)
 
     def _on_estimate(self, tau_hat):
         tau_plus, moved = self.scheme.command(tau_hat)
@@ -401,12 +414,24 @@ class BabblerNode(Node):
         self.pub_sst.publish(wire.SST_TABLE.encode(self.scheme.sst.points, self.n))
 
     def _emit(self, tau, q, w):
+        """A sample (Alg. 1 l. 20): the replica learns it now, the learner once it is sent (_flush_samples)."""
         self.seq += 1
         self.counts['samples'] += 1
         rows = wire.SAMPLE.pack(self.n, source=self.source, seq=self.seq, w=w, tau=tau, q=q)
-        self.pub_samples.publish(wire.SAMPLE.encode(rows, self.n))
+        self.replica.learn(rows)
+        self._unsent.append(wire.SAMPLE.encode(rows, self.n))
+
+    def _flush_samples(self):
+        while self._unsent:
+            self.pub_samples.publish(self._unsent.pop(0))
 
     # ------------------------------------------------------------ diagnostics
+    def _replica_status(self):
+        r = self.replica
+        return {'replica_samples': r.samples_applied, 'replica_models': r.models, 'replica_syncs': r.syncs,
+                'replica_checks': r.checks, 'replica_max_diff': r.max_diff, 'replica_others': r.others,
+                'replica_buffered': len(r.buffer), 'replica_models_rejected': self.model_follower.rejected}
+
     def _publish_diagnostics(self):
         if self.state == 'error':
             level, message = ERROR, f'error: {self.reason}'
@@ -421,12 +446,13 @@ class BabblerNode(Node):
         kv = dict(self.counts)
         kv.update({'state': self.state, 'reason': self.reason, 'mode': self.p.mode, 'max_samples': self.p.max_samples,
                    'samples_per_s': round(done / max(elapsed, 1e-9), 1),
-                   'resent': arm['resends'] + self.predict_resends, 'arm_requests': arm['requests'],
+                   'resent': arm['resends'], 'arm_requests': arm['requests'],
                    'robot_time_s': round(arm['robot_time_s'], 3),
                    'rejected': self.rejects.total, 'bcts_order': self.bcts.order if self.bcts is not None else 0,
                    **{k: getattr(self.scheme, 'counters', {}).get(k, 0)
                       for k in ('projected', 'beyond_sst', 'sst_grown')},
-                   'bcts_reference': (np.round(self.bcts.reference, 6).tolist() if self.bcts is not None else '')})
+                   'bcts_reference': (np.round(self.bcts.reference, 6).tolist() if self.bcts is not None else ''),
+                   **self._replica_status()})
         self.pub_diag.publish(status_array(self, 'isl_ros/babbler', level, message, kv, hardware_id='arm'))
 
 

@@ -1,9 +1,10 @@
 """learner node: owns the inverse statics estimate Ĝ (configuration → torque).
 
-Thin shell around :mod:`isl_ros.learners`: it consumes samples (τ+, q+, w)
-from the babbler (Alg. 1 l. 20), answers requests for Ĝ(q*) (Alg. 1 l. 13),
-publishes the live estimate for the arm's current configuration on
-``learned_torque`` and checkpoints the model atomically so that learning
+Thin shell around :class:`isl_ros.learning_core.LearningCore`: it consumes samples
+(τ+, q+, w) from the sample sources (babblers, Alg. 1 l. 20), publishes the model on
+``isl/model`` (the babblers' replicas start from it), publishes the live estimate for the
+arm's current configuration on ``learned_torque``, answers requests for Ĝ(q) from other
+clients (the learning curve) and checkpoints the model atomically so that learning
 resumes after a restart.  Topic contracts: ``msgs_doc/learning.md``.
 """
 import os
@@ -16,13 +17,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import wire
-from isl_ros.learners import load_learner, make_learner
+from isl_ros.learners import load_learner
 from isl_ros.learners.llm import LOCAL_FITS, ONLINE_DEFAULTS as LLM
-from isl_ros.learners.trig import relation_subspaces
+from isl_ros.learning_core import RELATION_MODES, CoreConfig, LearningCore
 from isl_ros.ros.diagnostics import ERROR, OK, WARN, RejectCounter, status_array
+from isl_ros.ros.model_stream import ModelPublisher
 from isl_ros.ros.params import Param, ParameterError, declare_params, per_joint
 from isl_ros.ros.runtime import run_node
-from isl_ros.symmetry import augment_batch, relations_from_rows
+from isl_ros.symmetry import relations_from_rows
 from isl_ros.wire import BadMessage
 
 LLM_HYPER = ('radius', 'learning_rate', 'max_prototypes', 'matrix_rate', 'rate_decay', 'local_fit', 'rls_prior',
@@ -64,14 +66,33 @@ PARAMS = (
     Param('relation_mode', 'augment', "'augment': each sample also teaches its related configurations (n_sym "
           "samples, Sec. IV-B; any learner); 'basis' (trig only): the relations constrain the coefficients, so "
           'fewer of them remain to learn (exact relations only; the samples already learned are kept)',
-          choices=('augment', 'basis')),
+          choices=RELATION_MODES),
     Param('relation_tolerance', 0.05, "relation_mode 'basis': reject a relation that raises the weighted RMS "
           'residual of the samples learned so far by more than this [Nm]', positive=True),
+    Param('model_period', 1.0, 'seconds (wall clock) between publications of the model on isl/model while it '
+          'changes and someone listens (and on every checkpoint); 0 = on checkpoints only. The babblers start '
+          'their replicas from it', range=(0, None)),
 )
 
 
+def core_config(cfg):
+    """The :class:`~isl_ros.learning_core.CoreConfig` of these parameters."""
+    if cfg.learner == 'llm':
+        hyper = {k: cfg[k] for k in LLM_HYPER}
+        hyper['sigma'] = cfg.sigma or cfg.radius / 2
+    else:
+        hyper = {'forgetting': cfg.forgetting}
+    return CoreConfig(kind=cfg.learner, hyper=hyper, use_relations=cfg.use_relations,
+                      relation_mode=cfg.relation_mode, relation_tolerance=cfg.relation_tolerance)
+
+
 class LearnerNode(Node):
-    """Online learner of Ĝ; see ``msgs_doc/learning.md`` for its topics."""
+    """Online learner of Ĝ; see ``msgs_doc/learning.md`` for its topics.
+
+    What a sample does to the model is :class:`isl_ros.learning_core.LearningCore`'s (the
+    babbler's replica runs the same); this node adds the topics, the checkpoints and the
+    published model.
+    """
 
     def __init__(self, **kwargs):
         kwargs.setdefault('node_name', 'learner')
@@ -83,22 +104,17 @@ class LearnerNode(Node):
         if cfg.n_joints:
             per_joint(cfg.tau_home, cfg.n_joints, 'tau_home')
         self.rejects = RejectCounter(self)
-        self.model = None
-        self.n = None
+        self.core = LearningCore(core_config(cfg), log=self._log)
         self.error = ''                # a per-joint size that fits no joint count: the node idles
         self.joint_names = list(cfg.joint_names)
-        self.samples_received = self.samples_applied = self.augmented_samples = 0
-        self.sources = {}              # sample source id -> {'last_seq', 'gaps', 'restarts'}
+        self.samples_received = 0
         self.pending = []              # prediction requests waiting for a sample
         self.late_replies = 0
         self.sst_rows = None
-        self.relations = []
-        self.relations_obj, self.lower, self.upper = [], None, None
-        self.basis_relations = []      # relation_mode 'basis': the relations the coefficients obey
-        self.relations_rejected = 0
         self.load_error = ''
         self._last_state_pub = 0.0
-        self._dirty = False
+        self._sst_version = 0
+        self._saved = None             # (core revision, SST version) of the last checkpoint
         self._try_resume()
         if self.model is None and cfg.n_joints > 0:
             self._create_model(cfg.n_joints)
@@ -113,6 +129,7 @@ class LearnerNode(Node):
         self.pub_learned = self.create_publisher(JointState, wire.LEARNED_TORQUE, wire.STATE)
         self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
         self.pub_sst = self.create_publisher(Float64MultiArray, wire.SST, wire.LATCHED)
+        self.model_pub = ModelPublisher(self, self.p.model_period, self.snapshot)
         self.create_subscription(Float64MultiArray, wire.SAMPLES, self._on_samples, wire.RELIABLE)
         self.create_subscription(Float64MultiArray, wire.PREDICT_REQUEST, self._on_request, wire.RELIABLE)
         self.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_states, wire.STATE)
@@ -123,6 +140,26 @@ class LearnerNode(Node):
         if self.p.checkpoint_period > 0 and self.p.model_path:
             self.create_timer(self.p.checkpoint_period, self.checkpoint)
 
+    def _log(self, level, text):
+        log = self.get_logger()
+        if level == 'warning':
+            log.warning(text, throttle_duration_sec=2.0)
+        else:
+            getattr(log, level)(text)
+
+    # the learning state (isl_ros.learning_core)
+    model = property(lambda self: self.core.model)
+    n = property(lambda self: self.core.n)
+    sources = property(lambda self: self.core.sources)
+    samples_applied = property(lambda self: self.core.samples_applied)
+    augmented_samples = property(lambda self: self.core.augmented_samples)
+    sequence_gaps = property(lambda self: self.core.sequence_gaps)
+    relations = property(lambda self: self.core.relations)
+    relations_obj = property(lambda self: self.core.relations_obj)
+    relations_rejected = property(lambda self: self.core.relations_rejected)
+    basis_relations = property(lambda self: relations_from_rows(np.asarray(self.core.basis_rows))[0]
+                               if self.core.basis_rows else [])
+
     # ---------------------------------------------------------------- model
     def _create_model(self, n):
         """A fresh model for n joints; a tau_home that fits neither 1 nor n puts the node in error."""
@@ -132,14 +169,7 @@ class LearnerNode(Node):
             self.error = str(exc)
             self.get_logger().error(f'{exc}: the learner stays idle')
             return False
-        if self.p.learner == 'llm':
-            hyper = {k: self.p[k] for k in LLM_HYPER}
-            self.model = make_learner('llm', n, sigma=self.p.sigma or self.p.radius / 2, tau_home=tau_home, **hyper)
-        else:
-            self.model = make_learner('trig', n, tau_home=tau_home, forgetting=self.p.forgetting)
-        self.n = n
-        if self.relations_obj:
-            self._apply_relations()
+        self.core.create(n, tau_home)
         return True
 
     def _try_resume(self):
@@ -161,41 +191,33 @@ class LearnerNode(Node):
             self.get_logger().error(f"cannot resume from model_path '{path}': {exc}; "
                                     f'moved it to {bad} (nothing deleted) and starting from scratch')
             return
-        self.model = model
-        self.n = int(meta.get('n_joints', len(names) or 0)) or self._infer_n(model)
         self.joint_names = list(names) or self.joint_names
-        self.samples_applied = int(meta.get('samples_applied', 0))
-        self.sources = {int(k): dict(v) for k, v in (meta.get('sources') or {}).items()}
         if meta.get('sst') is not None:
             self.sst_rows = np.asarray(meta['sst'], dtype=float)
-        if meta.get('relations'):
-            try:
-                rels, lo, hi = relations_from_rows(np.asarray(meta['relations'], dtype=float))
-                self.relations = list(meta['relations'])
-                self.relations_obj, self.lower, self.upper = rels, lo, hi
-            except ValueError as exc:
-                self.get_logger().error(f'relations stored in the model are unusable ({exc}); ignoring them')
-            else:
-                self._apply_relations()
+        self.core.resume(model, meta)
+        self._saved = self._version
 
-    @staticmethod
-    def _infer_n(model):
-        return int(getattr(model, 'n_joints', 0))
+    @property
+    def _version(self):
+        return self.core.revision, self._sst_version
 
     def _meta(self):
-        return {'robot': self.p.robot, 'task': self.p.task, 'joint_names': self.joint_names, 'n_joints': self.n,
-                'samples_applied': self.samples_applied,
-                'sources': {str(k): v for k, v in self.sources.items()},
-                'learner': self.p.learner,
-                'sst': None if self.sst_rows is None else self.sst_rows.tolist(),
-                'relations': [r for r in self.relations]}
+        meta = {'robot': self.p.robot, 'task': self.p.task, 'joint_names': self.joint_names, 'n_joints': self.n,
+                'sst': None if self.sst_rows is None else self.sst_rows.tolist()}
+        meta.update(self.core.meta())
+        return meta
+
+    def snapshot(self):
+        """(model, meta) as a checkpoint would store them; None before the model exists."""
+        return None if self.model is None else (self.model, self._meta())
 
     def checkpoint(self):
-        """Write the model atomically to ``model_path`` (if set and changed)."""
-        if self.model is None or not self.p.model_path or not self._dirty:
+        """Write the model atomically to ``model_path`` (if set and changed), and publish it."""
+        if self.model is None or not self.p.model_path or self._saved == self._version:
             return False
         self.model.save(self.p.model_path, meta=self._meta())
-        self._dirty = False
+        self._saved = self._version
+        self.model_pub.publish_file(self.p.model_path)
         return True
 
     # ------------------------------------------------------------ callbacks
@@ -218,39 +240,9 @@ class LearnerNode(Node):
         except BadMessage as exc:
             self.rejects.reject(wire.SAMPLES, str(exc))
             return
-        for source, seq in zip(f['source'], f['seq']):
-            self._track(int(source), int(seq))
         self.samples_received += len(rows)
-        self._learn(f['q'], f['tau'], f['w'])
+        self.core.learn_rows(f)
         self._check_pending()
-
-    def _track(self, source, seq):
-        """Per source: the last seq seen, gaps (a seq beyond last + 1), restarts (seq 1 again)."""
-        st = self.sources.setdefault(source, {'last_seq': 0, 'gaps': 0, 'restarts': 0})
-        if seq == 1 and st['last_seq'] >= 1:
-            st['restarts'] += 1
-            st['last_seq'] = 0
-            self.get_logger().info(f'sample source {source} restarted (seq 1 again)')
-        elif seq > st['last_seq'] + 1:
-            st['gaps'] += seq - st['last_seq'] - 1
-            self.get_logger().warning(f"sample sequence gap from source {source}: {st['last_seq']} -> {seq}",
-                                      throttle_duration_sec=2.0)
-        st['last_seq'] = max(st['last_seq'], seq)
-
-    @property
-    def sequence_gaps(self):
-        return sum(st['gaps'] for st in self.sources.values())
-
-    def _learn(self, q, tau, w):
-        """Eq. 4 update; with primary relations, each sample also teaches its partners."""
-        self.model.partial_fit(q, tau, sample_weight=w)
-        self.samples_applied += len(q)
-        self._dirty = True
-        if self.relations_obj and self.p.use_relations and self.p.relation_mode == 'augment':
-            Qa, Ta, Wa = augment_batch(q, tau, w, self.relations_obj, self.lower, self.upper)
-            if len(Qa):
-                self.model.partial_fit(Qa, Ta, sample_weight=Wa)
-                self.augmented_samples += len(Qa)
 
     def _on_request(self, msg):
         try:
@@ -264,8 +256,7 @@ class LearnerNode(Node):
 
     def _learned_up_to(self, f):
         """Every row's sample (after_seq of its source) is learned (after_seq < 0: now)."""
-        return all(after < 0 or self.sources.get(int(src), {}).get('last_seq', 0) >= after
-                   for src, after in zip(f['source'], f['after_seq']))
+        return all(self.core.learned_up_to(src, after) for src, after in zip(f['source'], f['after_seq']))
 
     def _check_pending(self):
         if not self.pending:
@@ -317,67 +308,21 @@ class LearnerNode(Node):
             return
         if self.sst_rows is None or not np.array_equal(rows, self.sst_rows):
             self.sst_rows = rows
-            self._dirty = True
+            self._sst_version += 1
 
     def _on_relations(self, msg):
         try:
             rows, _ = wire.RELATIONS.decode(msg, None if self.model is None else self.n)
-            rels, lower, upper = relations_from_rows(rows)
+            rels = self.core.set_relations(rows)
         except (BadMessage, ValueError) as exc:
             self.rejects.reject(wire.PRIMARY_RELATIONS, str(exc))
             return
-        self.relations = rows.tolist()
-        self.relations_obj, self.lower, self.upper = rels, lower, upper
-        self._dirty = True
         if not rels:
             self.get_logger().warning('an empty primary relation set was received: nothing to exploit')
         elif not self.p.use_relations:
             self.get_logger().info(f'{len(rels)} primary relations received; not used (use_relations false)')
         elif self.p.relation_mode == 'augment':
             self.get_logger().info(f'{len(rels)} primary relations received; samples are augmented from now on')
-        if self.model is not None:
-            self._apply_relations()
-
-    def _apply_relations(self):
-        """relation_mode 'basis': confine the trig coefficients to what the relations allow.
-
-        One relation after the other: a relation that is not exact, forces a
-        torque to vanish, or contradicts the samples learned so far (RMS
-        residual up by more than relation_tolerance) is rejected, counted and
-        logged; learning goes on with the others.
-        """
-        if not (self.p.use_relations and self.p.relation_mode == 'basis' and self.relations_obj):
-            return
-        if not hasattr(self.model, 'restrict'):       # e.g. a resumed model of another kind
-            self.get_logger().error(f"relation_mode 'basis': the model ({type(self.model).__name__}) has no basis "
-                                    'to confine; the relations are not used')
-            return
-        for rel in self.relations_obj:
-            if any(rel.same_map(b) for b in self.basis_relations):     # same Upsilon, A, d
-                continue
-            why = None
-            if not rel.exact:
-                why = 'not exact (A not integer or d not a multiple of pi)'
-            else:
-                try:
-                    subs = relation_subspaces(self.model.features, [rel], self.n)
-                    info = self.model.restrict(subs, dry_run=True)
-                    worst = max(i['rms_increase'] for i in info)
-                    if worst > self.p.relation_tolerance:
-                        why = (f'contradicts the samples learned so far (RMS residual +{worst:.3g} Nm '
-                               f"> relation_tolerance {self.p.relation_tolerance})")
-                except ValueError as exc:
-                    why = str(exc)
-            if why:
-                self.relations_rejected += 1
-                self.get_logger().error(f'primary relation Upsilon={rel.upsilon} A={rel.A.tolist()} '
-                                        f'd={np.round(rel.d, 4).tolist()} not used for the basis: {why}')
-                continue
-            self.model.restrict(subs)
-            self.basis_relations.append(rel)
-            self._dirty = True
-        self.get_logger().info(f'trig basis confined by {len(self.basis_relations)} relations: '
-                               f'{self.model.n_free} free coefficients per joint (of {self.model.n_features})')
 
     @property
     def state(self):
@@ -398,7 +343,7 @@ class LearnerNode(Node):
             'relations': len(self.relations), 'relation_mode': self.p.relation_mode,
             'relations_rejected': self.relations_rejected,
             'free_coefficients': (getattr(self.model, 'n_free', '') if self.model is not None else ''),
-            'load_error': self.load_error,
+            'load_error': self.load_error, 'models_published': self.model_pub.published,
         }
         self.pub_diag.publish(status_array(self, 'isl_ros/learner', level, message, kv,
                                            hardware_id=self.p.robot or 'arm'))
