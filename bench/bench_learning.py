@@ -20,7 +20,13 @@ error over all targets reaches the paper's Table 1 figure and stays there (a
 second live run, with a learning curve every samples/20).  Writes
 bench/results/learning.{json,md}.
 
+``--before REF`` runs the live ways also with the code of git revision REF (exported to a
+temporary directory), side by side with this tree, and ``--repeat K`` runs everything K
+times interleaved (median and range): how the one-way sample flow (issue 16) was measured
+(bench/results/learning_flow_*.{json,md}).
+
     python bench/bench_learning.py [--samples 5000] [--learners trig llm]
+    python bench/bench_learning.py --task 3r_17x11 --samples 3000 --before main --repeat 3 --no-curve
 """
 import argparse
 import csv
@@ -29,6 +35,7 @@ import os
 import platform
 import subprocess
 import sys
+import tempfile
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -61,17 +68,23 @@ def plain(task_name, learner, samples, seed):
             'train_m': res['task_rmse_m'], 'train_outcome': res['summary']}
 
 
-def _learn(task_name, learner, samples, seed, way, out, eval_every):
+WAYS = ('in-process', 'arm process', 'processes')
+
+
+def _learn(task_name, learner, samples, seed, way, out, eval_every, code=None):
+    """One ``learn`` run; ``code`` a directory holding another revision's tree to run instead of this one."""
     cmd = [sys.executable, '-m', 'isl_ros.tools.learn', '--task', task_name,
            '--robot', task_name.split('_')[0], '--learner', learner, '--max-samples', str(samples),
-           '--seed', str(seed), '--out', out, '--quiet', '--sst-samples', '200', '--eval-every', str(eval_every)]
+           '--seed', str(seed), '--out', os.path.abspath(out), '--quiet', '--sst-samples', '200',
+           '--eval-every', str(eval_every)]
     cmd += {'in-process': ['--in-process'], 'arm process': ['--arm-process'], 'processes': []}[way]
     if learner == 'llm':                 # the same LLM parameters as the plain loop (isl_ros.defaults)
         from isl_ros import defaults
         h = defaults.llm_hyper(task_name.split('_')[0])
         cmd += [a for k in ('radius', 'sigma', 'local_fit') for a in ('--param', f'learner.{k}:={h[k]}')]
+    env = None if code is None else dict(os.environ, PYTHONPATH=code)
     t0 = time.monotonic()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env, cwd=code)
     wall = time.monotonic() - t0
     with open(os.path.join(out, 'metrics.json')) as f:
         m = json.load(f)
@@ -87,16 +100,79 @@ def time_to_reach(rows, goal):
     return None if n is None else next(float(r['wall_s']) for r in rows if float(r['samples']) == n)
 
 
-def live(task_name, learner, samples, seed, way, out):
+def live(task_name, learner, samples, seed, way, out, curve=True, code=None):
     """Two runs: one for the rate (no learning-curve evaluation while babbling, as in the
-    plain loop), one with a learning curve for the time to the paper's error."""
-    m, _, wall = _learn(task_name, learner, samples, seed, way, out, samples)
+    plain loop), one with a learning curve for the time to the paper's error (``curve``)."""
+    m, _, wall = _learn(task_name, learner, samples, seed, way, out, samples, code)
     # babbling-phase rate: samples after the SST phase over the babbling wall time
     rate = float(m['run']['babbler'].get('samples_per_s', 'nan'))
-    mc, rows, _ = _learn(task_name, learner, samples, seed, way, out + '-curve', max(1, samples // 20))
-    reach = time_to_reach(rows, mc['paper']['train_m'])
+    reach = None
+    if curve:
+        mc, rows, _ = _learn(task_name, learner, samples, seed, way, out + '-curve', max(1, samples // 20), code)
+        reach = time_to_reach(rows, mc['paper']['train_m'])
     return {'samples_per_s': rate, 'wall_s': wall, 'train_m': m['task_rmse_m'], 'reach_paper_s': reach,
             'paper_m': m['paper']['train_m']}
+
+
+def export_revision(ref, where):
+    """The tree of git revision ``ref`` in ``where`` (to run 'before' side by side); its commit."""
+    root = os.path.dirname(HERE)
+    commit = subprocess.run(['git', '-C', root, 'rev-parse', ref], check=True, capture_output=True,
+                            text=True).stdout.strip()
+    archive = subprocess.Popen(['git', '-C', root, 'archive', commit], stdout=subprocess.PIPE)
+    subprocess.run(['tar', '-x', '-C', where], stdin=archive.stdout, check=True)
+    archive.wait()
+    return commit
+
+
+def _spread(values, fmt):
+    import numpy as np
+    v = np.asarray(values, dtype=float)
+    med = fmt.format(float(np.median(v)))
+    return med if len(v) == 1 else f'{med} ({fmt.format(v.min())}-{fmt.format(v.max())})'
+
+
+def measure(args, learner, versions):
+    """Every version and way ``args.repeat`` times, interleaved with the plain loop: rows of rates."""
+    out = {('plain', 'plain'): []}
+    for rep in range(args.repeat):
+        p = plain(args.task, learner, args.samples, 0)
+        out[('plain', 'plain')].append(dict(p, plain_rate=p['samples_per_s']))
+        print(f'[bench] {learner} plain #{rep + 1}: {p["samples_per_s"]:.0f}/s', flush=True)
+        for version, code in versions:
+            for way in args.ways:
+                run_dir = os.path.join('runs', 'bench', f"{args.task}-{learner}-{version}-{way.replace(' ', '_')}")
+                r = live(args.task, learner, args.samples, 0, way, run_dir, curve=not args.no_curve, code=code)
+                r['plain_rate'] = p['samples_per_s']
+                out.setdefault((version, way), []).append(r)
+                print(f'[bench] {learner} {version} {way} #{rep + 1}: {r["samples_per_s"]:.0f}/s '
+                      f'({p["samples_per_s"] / r["samples_per_s"]:.2f}x the plain loop)', flush=True)
+    return out
+
+
+def table(args, results, versions):
+    import numpy as np
+    v_col = len(versions) > 1
+    head = '| learner | way |' + (' code |' if v_col else '') + (
+        ' babbling samples/s | ROS overhead (plain ÷ live) | wall [s] | training error, all targets [m] |'
+        ' time to paper error, reached and kept [s] |')
+    lines = [head, '|' + '---|' * (head.count('|') - 1)]
+    rows = []
+    for learner, res in results.items():
+        for (version, way), runs in res.items():
+            rates = [r['samples_per_s'] for r in runs]
+            ratios = [r['plain_rate'] / r['samples_per_s'] for r in runs]
+            reach = [r['reach_paper_s'] for r in runs if r.get('reach_paper_s') is not None]
+            rows.append({'learner': learner, 'way': way, 'code': version, 'samples_per_s': rates,
+                         'overhead': ratios, 'wall_s': [r['wall_s'] for r in runs],
+                         'train_m': [r['train_m'] for r in runs], 'reach_paper_s': reach or None,
+                         'median_samples_per_s': float(np.median(rates)), 'median_overhead': float(np.median(ratios))})
+            cells = [learner, way] + ([version] if v_col else []) + [
+                _spread(rates, '{:.0f}'), '1' if way == 'plain' else _spread(ratios, '{:.2f}'),
+                _spread([r['wall_s'] for r in runs], '{:.1f}'), f"{runs[0]['train_m']:.2e}",
+                '-' if not reach else _spread(reach, '{:.1f}')]
+            lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines), rows
 
 
 def main(argv=None):
@@ -104,35 +180,41 @@ def main(argv=None):
     ap.add_argument('--samples', type=int, default=5000)
     ap.add_argument('--task', default='2r_6x3')
     ap.add_argument('--learners', nargs='*', default=['trig', 'llm'])
+    ap.add_argument('--ways', nargs='*', default=list(WAYS), choices=WAYS)
+    ap.add_argument('--repeat', type=int, default=1, help='run everything this many times, interleaved; '
+                    'the table shows the median and (the range)')
+    ap.add_argument('--before', metavar='REF', help='also run the live ways with the code of this git revision '
+                    '(e.g. main), side by side with this tree: rows "before" and "after"')
+    ap.add_argument('--no-curve', action='store_true', help='skip the learning-curve run (time to paper error)')
+    ap.add_argument('--name', default='', help='result file name (default learning[_TASK], learning_flow_TASK '
+                    'with --before)')
     ap.add_argument('--out', default=os.path.join(HERE, 'results'))
     args = ap.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
-    command = f'python bench/bench_learning.py --samples {args.samples} --task {args.task}'
-    lines = ['| learner | way | babbling samples/s | ROS overhead (plain ÷ live) | wall [s] | training error, all '
-             'targets [m] | time to paper error, reached and kept [s] |', '|---|---|---|---|---|---|---|']
-    rows = []
-    for learner in args.learners:
-        p = plain(args.task, learner, args.samples, 0)
-        print(f'[bench] {learner} plain: {p["samples_per_s"]:.0f}/s', flush=True)
-        res = {'plain': p}
-        for way in ('in-process', 'arm process', 'processes'):
-            out = os.path.join('runs', 'bench', f"{args.task}-{learner}-{way.replace(' ', '_')}")
-            res[way] = live(args.task, learner, args.samples, 0, way, out)
-            print(f'[bench] {learner} {way}: {res[way]["samples_per_s"]:.0f}/s', flush=True)
-        for way, r in res.items():
-            ratio = 1.0 if way == 'plain' else p['samples_per_s'] / r['samples_per_s']
-            reach = r.get('reach_paper_s')
-            rows.append({'learner': learner, 'way': way, 'samples_per_s': r['samples_per_s'], 'overhead': ratio,
-                         'wall_s': r['wall_s'], 'train_m': r['train_m'], 'reach_paper_s': reach})
-            lines.append(f'| {learner} | {way} | {r["samples_per_s"]:.0f} | {"1" if way == "plain" else f"{ratio:.2f}"} | '
-                         f'{r["wall_s"]:.1f} | {r["train_m"]:.2e} | {"-" if reach is None else f"{reach:.1f}"} |')
+    command = 'python bench/bench_learning.py ' + ' '.join(argv if argv is not None else sys.argv[1:])
+    with tempfile.TemporaryDirectory(prefix='isl_before_') as tree:
+        versions = [('after', None)] if args.before else [('this', None)]
+        commit = None
+        if args.before:
+            commit = export_revision(args.before, tree)
+            versions.insert(0, ('before', tree))
+        results = {learner: measure(args, learner, versions) for learner in args.learners}
+    text, rows = table(args, results, versions)
     from isl_ros.results import write_result
-    name = 'learning' if args.task == '2r_6x3' else f'learning_{args.task}'
-    table = '\n'.join(lines)
-    write_result(os.path.join(args.out, name), {'task': args.task, 'samples': args.samples}, rows,
-                 command=command, title=f'Learning throughput, {args.task}, {args.samples} samples', table=table,
-                 notes=f'Machine: {machine()}.')
-    print(table)
+    name = args.name or ('learning' if args.task == '2r_6x3' else f'learning_{args.task}')
+    if args.before and not args.name:
+        name = f'learning_flow_{args.task}'
+    notes = f'Machine: {machine()}.'
+    if args.before:
+        notes += (f'  "before" = the code of `{args.before}` ({commit[:10]}), run from an exported copy of that '
+                  'tree; "after" = this tree; the plain loop is the same in both.')
+    if args.repeat > 1:
+        notes += (f'  Each figure: the median of {args.repeat} runs (range in parentheses), interleaved in '
+                  'time; each overhead divides the plain loop of the same repetition.')
+    write_result(os.path.join(args.out, name), {'task': args.task, 'samples': args.samples, 'repeat': args.repeat,
+                                                'before': commit}, rows, command=command,
+                 title=f'Learning throughput, {args.task}, {args.samples} samples', table=text, notes=notes)
+    print(text)
 
 
 if __name__ == '__main__':

@@ -20,7 +20,7 @@ import numpy as np
 
 from isl_ros.learners import make_learner
 from isl_ros.learners.trig import relation_subspaces
-from isl_ros.symmetry import augment_batch, relations_from_rows
+from isl_ros.symmetry import augment, relations_from_rows
 
 RELATION_MODES = ('augment', 'basis')
 
@@ -149,15 +149,31 @@ class LearningCore:
         self.learn(f['q'], f['tau'], f['w'])
 
     def learn(self, q, tau, w):
-        """Eq. 4 update; with primary relations (augment), each sample also teaches its partners."""
-        self.model.partial_fit(q, tau, sample_weight=w)
-        self.samples_applied += len(q)
-        self.revision += 1
+        """Eq. 4 update, sample after sample; with primary relations (augment), each sample is
+        followed by its partners (n_sym samples from one, Sec. IV-B).
+
+        One ``partial_fit`` call for all of them: the learners fold rows in one after the other,
+        so a batch gives exactly the model that one call per row gives (the learner node learns
+        in batches, the babbler's replica sample by sample).
+        """
+        q, tau = np.atleast_2d(q), np.atleast_2d(tau)
+        w = np.broadcast_to(np.asarray(w, dtype=float), (len(q),))
+        n = len(q)
         if self.augmenting:
-            Qa, Ta, Wa = augment_batch(q, tau, w, self.relations_obj, self.lower, self.upper)
-            if len(Qa):
-                self.model.partial_fit(Qa, Ta, sample_weight=Wa)
-                self.augmented_samples += len(Qa)
+            parts = [augment(qi, ti, self.relations_obj, self.lower, self.upper, dedup_tol=1e-6)
+                     for qi, ti in zip(q, tau)]
+            w = np.concatenate([np.full(len(Qi), wi) for (Qi, _), wi in zip(parts, w)])
+            q, tau = np.vstack([Qi for Qi, _ in parts]), np.vstack([Ti for _, Ti in parts])
+            self.augmented_samples += len(q) - n
+        if getattr(self.model, 'restricted', False):
+            # a confined trig basis projects the features of a batch by one matrix product, whose
+            # rounding depends on the batch size: row by row, every copy computes the same
+            for i in range(len(q)):
+                self.model.partial_fit(q[i:i + 1], tau[i:i + 1], sample_weight=w[i:i + 1])
+        else:
+            self.model.partial_fit(q, tau, sample_weight=w)
+        self.samples_applied += n
+        self.revision += 1
 
     def learned_up_to(self, source, seq):
         """Sample ``seq`` of ``source`` was learned (seq < 0: always)."""

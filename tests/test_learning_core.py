@@ -65,23 +65,32 @@ def same_model(a, b):
     assert np.array_equal(a.predict(Q), b.predict(Q))
 
 
-@pytest.mark.parametrize('kind', list(KINDS))
-def test_core_learns_a_sample_and_its_partners_as_the_learner_did(kind):
-    """learn_rows = partial_fit of the sample, then of its related samples (augment), row by row."""
-    core = make_core(kind)
+@pytest.mark.parametrize('kind,mode', [(k, 'augment') for k in KINDS] + [('trig', 'basis')])
+def test_core_learns_a_sample_and_its_partners_as_the_learner_did(kind, mode):
+    """learn_rows = partial_fit of the sample, then of its related samples (augment), row by row;
+    a batch of rows gives the same model."""
+    core = make_core(kind, mode)
     core.set_relations(RELATIONS)
-    ref = make_core(kind).model
+    ref_core = make_core(kind, mode)
+    ref_core.set_relations(RELATIONS)            # basis: the same confinement
+    ref = ref_core.model
     rows = rows_for(A, range(1, 31), 1)
     learn(core, rows)
     f = wire.SAMPLE.unpack(rows, 2)
     rels = core.relations_obj
     for q, tau, w in zip(f['q'], f['tau'], f['w']):
         ref.partial_fit(q[None], tau[None], sample_weight=[w])
-        Qa, Ta, Wa = augment_batch(q[None], tau[None], [w], rels, *LIM)
-        ref.partial_fit(Qa, Ta, sample_weight=Wa)
+        if mode == 'augment':
+            Qa, Ta, Wa = augment_batch(q[None], tau[None], [w], rels, *LIM)
+            ref.partial_fit(Qa, Ta, sample_weight=Wa)
     same_model(core.model, ref)
-    assert core.samples_applied == 30 and core.augmented_samples == 30 * 7
+    assert core.samples_applied == 30 and core.augmented_samples == (30 * 7 if mode == 'augment' else 0)
     assert core.sources[A] == {'last_seq': 30, 'gaps': 0, 'restarts': 0}
+    batch = make_core(kind, mode)           # all rows in one message: the same model
+    batch.set_relations(RELATIONS)
+    batch.learn_rows(f)
+    same_model(batch.model, ref)
+    assert batch.sources == core.sources and batch.augmented_samples == core.augmented_samples
 
 
 @pytest.mark.parametrize('kind,mode', [('trig', 'augment'), ('llm', 'augment'), ('llm_rls', 'augment'),

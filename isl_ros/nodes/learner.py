@@ -86,6 +86,9 @@ def core_config(cfg):
                       relation_mode=cfg.relation_mode, relation_tolerance=cfg.relation_tolerance)
 
 
+QUEUE_ROWS = 64          # sample rows learned in one batch at most (see LearnerNode.learned)
+
+
 class LearnerNode(Node):
     """Online learner of Ĝ; see ``msgs_doc/learning.md`` for its topics.
 
@@ -108,6 +111,7 @@ class LearnerNode(Node):
         self.error = ''                # a per-joint size that fits no joint count: the node idles
         self.joint_names = list(cfg.joint_names)
         self.samples_received = 0
+        self._queue, self._queued = [], 0   # sample rows received, not learned yet (see learned())
         self.pending = []              # prediction requests waiting for a sample
         self.late_replies = 0
         self.sst_rows = None
@@ -135,7 +139,7 @@ class LearnerNode(Node):
         self.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_states, wire.STATE)
         self.create_subscription(Float64MultiArray, wire.SST, self._on_sst, wire.LATCHED)
         self.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self._on_relations, wire.LATCHED)
-        self.create_timer(0.05, self._check_pending)
+        self.create_timer(0.05, self._on_timer)
         self.create_timer(1.0, self._publish_diagnostics)
         if self.p.checkpoint_period > 0 and self.p.model_path:
             self.create_timer(self.p.checkpoint_period, self.checkpoint)
@@ -147,13 +151,13 @@ class LearnerNode(Node):
         else:
             getattr(log, level)(text)
 
-    # the learning state (isl_ros.learning_core)
-    model = property(lambda self: self.core.model)
+    # the learning state (isl_ros.learning_core), with every sample received learned
+    model = property(lambda self: self.learned().model)
     n = property(lambda self: self.core.n)
-    sources = property(lambda self: self.core.sources)
-    samples_applied = property(lambda self: self.core.samples_applied)
-    augmented_samples = property(lambda self: self.core.augmented_samples)
-    sequence_gaps = property(lambda self: self.core.sequence_gaps)
+    sources = property(lambda self: self.learned().sources)
+    samples_applied = property(lambda self: self.learned().samples_applied)
+    augmented_samples = property(lambda self: self.learned().augmented_samples)
+    sequence_gaps = property(lambda self: self.learned().sequence_gaps)
     relations = property(lambda self: self.core.relations)
     relations_obj = property(lambda self: self.core.relations_obj)
     relations_rejected = property(lambda self: self.core.relations_rejected)
@@ -223,7 +227,7 @@ class LearnerNode(Node):
     # ------------------------------------------------------------ callbacks
     def _ensure_model(self, n, topic):
         """The model for n joints, created on first use; BadMessage if n does not fit it (or the node idles)."""
-        if self.model is None and not self.error and self._create_model(n):
+        if self.core.model is None and not self.error and self._create_model(n):
             self.get_logger().info(f'model created for {n} joints (from {topic})')
         if self.error:
             raise BadMessage(f'the learner is idle: {self.error}')
@@ -232,7 +236,7 @@ class LearnerNode(Node):
 
     def _on_samples(self, msg):
         try:
-            rows, n = wire.SAMPLE.decode(msg, None if self.model is None else self.n)
+            rows, n = wire.SAMPLE.decode(msg, None if self.core.model is None else self.n)
             self._ensure_model(n, wire.SAMPLES)
             f = wire.SAMPLE.unpack(rows, n)
             if np.any(f['w'] < 0):
@@ -241,12 +245,26 @@ class LearnerNode(Node):
             self.rejects.reject(wire.SAMPLES, str(exc))
             return
         self.samples_received += len(rows)
-        self.core.learn_rows(f)
+        self._queue.append(rows)
+        self._queued += len(rows)
+        if self._queued >= QUEUE_ROWS:
+            self.learned()
         self._check_pending()
+
+    def learned(self):
+        """The core, with the samples received so far learned (in order, one batch: the same model
+        as one update per message).  Learning waits until the model is read (a prediction,
+        learned_torque, the published model, a checkpoint, relations), QUEUE_ROWS rows wait or
+        the 50 ms timer fires: one call for many samples costs less than one per sample."""
+        if self._queue:
+            rows = self._queue[0] if len(self._queue) == 1 else np.vstack(self._queue)
+            self._queue, self._queued = [], 0
+            self.core.learn_rows(wire.SAMPLE.unpack(rows, self.core.n))
+        return self.core
 
     def _on_request(self, msg):
         try:
-            rows, n = wire.PREDICT_REQ.decode(msg, None if self.model is None else self.n)
+            rows, n = wire.PREDICT_REQ.decode(msg, None if self.core.model is None else self.n)
             self._ensure_model(n, wire.PREDICT_REQUEST)
         except BadMessage as exc:
             self.rejects.reject(wire.PREDICT_REQUEST, str(exc))
@@ -256,7 +274,12 @@ class LearnerNode(Node):
 
     def _learned_up_to(self, f):
         """Every row's sample (after_seq of its source) is learned (after_seq < 0: now)."""
-        return all(self.core.learned_up_to(src, after) for src, after in zip(f['source'], f['after_seq']))
+        core = self.learned()
+        return all(core.learned_up_to(src, after) for src, after in zip(f['source'], f['after_seq']))
+
+    def _on_timer(self):
+        self.learned()
+        self._check_pending()
 
     def _check_pending(self):
         if not self.pending:
@@ -302,7 +325,7 @@ class LearnerNode(Node):
 
     def _on_sst(self, msg):
         try:
-            rows, _ = wire.SST_TABLE.decode(msg, None if self.model is None else self.n)
+            rows, _ = wire.SST_TABLE.decode(msg, None if self.core.model is None else self.n)
         except BadMessage as exc:
             self.rejects.reject(wire.SST, str(exc))
             return
@@ -312,8 +335,8 @@ class LearnerNode(Node):
 
     def _on_relations(self, msg):
         try:
-            rows, _ = wire.RELATIONS.decode(msg, None if self.model is None else self.n)
-            rels = self.core.set_relations(rows)
+            rows, _ = wire.RELATIONS.decode(msg, None if self.core.model is None else self.n)
+            rels = self.learned().set_relations(rows)     # after the samples that came before them
         except (BadMessage, ValueError) as exc:
             self.rejects.reject(wire.PRIMARY_RELATIONS, str(exc))
             return
@@ -326,7 +349,7 @@ class LearnerNode(Node):
 
     @property
     def state(self):
-        return 'error' if self.error else ('learning' if self.model is not None else 'waiting')
+        return 'error' if self.error else ('learning' if self.core.model is not None else 'waiting')
 
     def _publish_diagnostics(self):
         if self.error:
