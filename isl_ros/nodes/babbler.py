@@ -30,10 +30,10 @@ from std_msgs.msg import Float64MultiArray
 from isl_ros import wire
 from isl_ros.direction_sampling import DirectionSampling
 from isl_ros.goal_babbling import ExploratoryNoise, GoalBabbling
+from isl_ros.replica import Replica
 from isl_ros.ros.arm_client import INTERFACES, ArmClient
 from isl_ros.ros.diagnostics import ERROR, OK, WARN, RejectCounter, status_array
 from isl_ros.ros.graph import subscribed_by
-from isl_ros.replica import Replica
 from isl_ros.ros.model_stream import ModelFollower
 from isl_ros.ros.params import Param, ParameterError, declare_params, joint_values
 from isl_ros.ros.runtime import run_node
@@ -270,6 +270,9 @@ class BabblerNode(Node):
         readers = [self.p.learner_node] + list(self.p.sample_subscribers)
         # the graph shows a subscription before its reader is matched to our writer (across
         # processes, up to seconds): wait for both, or the first samples are lost to that reader
+        if self.replica.ready and self.replica.core.n != self.n:
+            self._fail(f'the learner has a model for {self.replica.core.n} joints, the arm has {self.n}')
+            return
         if self.arm.ready() and self.replica.ready \
                 and all(subscribed_by(self, wire.SAMPLES, name) for name in readers) \
                 and self.pub_samples.get_subscription_count() >= len(readers):
