@@ -57,6 +57,9 @@ PARAMS = (
           'no persistence'),
     Param('checkpoint_period', 5.0, 'seconds (wall clock) between atomic checkpoints; 0 = only on shutdown',
           range=(0, None)),
+    Param('model_period', 1.0, 'seconds (wall clock) between publications of the model on isl/model while it '
+          'changes and someone listens (and on every checkpoint); 0 = on checkpoints only. The babblers start '
+          'their replicas from it', range=(0, None)),
     Param('state_rate', 50.0, 'max rate (Hz, wall clock) of learned_torque, one per joint_states received',
           positive=True),
     Param('request_timeout', 0.5, 'seconds a prediction request waits for the sample it names before it is '
@@ -69,9 +72,6 @@ PARAMS = (
           choices=RELATION_MODES),
     Param('relation_tolerance', 0.05, "relation_mode 'basis': reject a relation that raises the weighted RMS "
           'residual of the samples learned so far by more than this [Nm]', positive=True),
-    Param('model_period', 1.0, 'seconds (wall clock) between publications of the model on isl/model while it '
-          'changes and someone listens (and on every checkpoint); 0 = on checkpoints only. The babblers start '
-          'their replicas from it', range=(0, None)),
 )
 
 
