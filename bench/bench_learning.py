@@ -184,7 +184,8 @@ def main(argv=None):
     ap.add_argument('--repeat', type=int, default=1, help='run everything this many times, interleaved; '
                     'the table shows the median and (the range)')
     ap.add_argument('--before', metavar='REF', help='also run the live ways with the code of this git revision '
-                    '(e.g. main), side by side with this tree: rows "before" and "after"')
+                    '(e.g. main; or a directory holding a tree), side by side with this tree: rows "before" and '
+                    '"after"')
     ap.add_argument('--no-curve', action='store_true', help='skip the learning-curve run (time to paper error)')
     ap.add_argument('--name', default='', help='result file name (default learning[_TASK], learning_flow_TASK '
                     'with --before)')
@@ -195,7 +196,10 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix='isl_before_') as tree:
         versions = [('after', None)] if args.before else [('this', None)]
         commit = None
-        if args.before:
+        if args.before and os.path.isdir(args.before):       # a tree (an experiment), not a revision
+            commit, tree = 'tree ' + os.path.abspath(args.before), os.path.abspath(args.before)
+            versions.insert(0, ('before', tree))
+        elif args.before:
             commit = export_revision(args.before, tree)
             versions.insert(0, ('before', tree))
         results = {learner: measure(args, learner, versions) for learner in args.learners}

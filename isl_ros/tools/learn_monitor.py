@@ -11,9 +11,22 @@ from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import wire
-from isl_ros.ros.arm_client import ArmClient
 from isl_ros.ros.graph import published_by, subscribed_by
 from isl_ros.wire import BadMessage
+
+
+class ArmSeen:
+    """The simulated arm is up: the node ``arm`` subscribes ``arm/settle_request`` and publishes
+    ``arm/settled``.  Judged on the graph: the monitor sends the arm nothing, and an ArmClient here
+    would also receive every reply to the babbler's settle requests: one reader more for the arm's
+    reply on every sample, and work for this process (BENCHMARKS.md, the one-way flow)."""
+
+    def __init__(self, node, arm_node='arm'):
+        self.node, self.arm_node = node, arm_node
+
+    def ready(self):
+        return (subscribed_by(self.node, wire.ARM_SETTLE_REQUEST, self.arm_node)
+                and published_by(self.node, wire.ARM_SETTLED, self.arm_node))
 
 
 class Monitor:
@@ -41,7 +54,7 @@ class Monitor:
         node.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self._on_relations, wire.LATCHED)
         self.relation_rows = None
         self.discovery = {}
-        self.arm = ArmClient(node, 'sim', ids=wire.CLIENT_IDS, n=n)   # sends nothing: sees the arm come up
+        self.arm = ArmSeen(node)     # sends nothing: sees the arm come up
         node.create_timer(0.5, self._progress)
 
     def learner_ready(self):
