@@ -53,7 +53,7 @@ class Replica:
         self.buffer = deque()          # (source, tag or None, row) learned since they were confirmed
         self.syncs = self.models = self.checks = self.dropped = 0
         self.max_diff = 0.0
-        self.others = 0                # rows of other sources learned
+        self.others = 0                # rows of other sources received (a fleet)
         self._probes = {}              # sources key -> (q*, Ĝ(q*)) of recent predictions
         self._probe_order = deque()
         self._last_applied = -1
