@@ -1,9 +1,10 @@
 """learner node: owns the inverse statics estimate Ĝ (configuration → torque).
 
-Thin shell around :mod:`isl_ros.learners`: it consumes samples (τ+, q+, w)
-from the babbler (Alg. 1 l. 20), answers requests for Ĝ(q*) (Alg. 1 l. 13),
-publishes the live estimate for the arm's current configuration on
-``learned_torque`` and checkpoints the model atomically so that learning
+Thin shell around :class:`isl_ros.learning_core.LearningCore`: it consumes samples
+(τ+, q+, w) from the sample sources (babblers, Alg. 1 l. 20), publishes the model on
+``isl/model`` (the babblers' replicas start from it), publishes the live estimate for the
+arm's current configuration on ``learned_torque``, answers requests for Ĝ(q) from other
+clients (the learning curve) and checkpoints the model atomically so that learning
 resumes after a restart.  Topic contracts: ``msgs_doc/learning.md``.
 """
 import os
@@ -16,15 +17,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import wire
-from isl_ros.learners import load_learner, make_learner
+from isl_ros.learners import load_learner
 from isl_ros.learners.model_file import remove_stale_temporaries
 from isl_ros.learners.llm import LOCAL_FITS, ONLINE_DEFAULTS as LLM
-from isl_ros.learners.trig import relation_subspaces
-from isl_ros.ros.model_stream import ModelPublisher
+from isl_ros.learning_core import RELATION_MODES, CoreConfig, LearningCore
 from isl_ros.ros.diagnostics import ERROR, OK, WARN, RejectCounter, status_array
+from isl_ros.ros.model_stream import ModelPublisher
 from isl_ros.ros.params import Param, ParameterError, declare_params, per_joint
 from isl_ros.ros.runtime import run_node
-from isl_ros.symmetry import augment_batch, relations_from_rows
+from isl_ros.symmetry import relations_from_rows
 from isl_ros.wire import BadMessage
 
 LLM_HYPER = ('radius', 'learning_rate', 'max_prototypes', 'matrix_rate', 'rate_decay', 'local_fit', 'rls_prior',
@@ -61,7 +62,8 @@ PARAMS = (
     Param('checkpoint_period', 5.0, 'seconds (wall clock) between atomic checkpoints; 0 = only on shutdown',
           range=(0, None)),
     Param('model_period', 1.0, 'seconds (wall clock) between publications of the model on isl/model while it '
-          'changes and someone listens (and on every checkpoint); 0 = on checkpoints only', range=(0, None)),
+          'changes and someone listens (and on every checkpoint); 0 = on checkpoints only. The babblers start '
+          'their replicas from it', range=(0, None)),
     Param('state_rate', 50.0, 'max rate (Hz, wall clock) of learned_torque, one per joint_states received',
           positive=True),
     Param('request_timeout', 0.5, 'seconds a prediction request waits for the sample it names before it is '
@@ -71,14 +73,33 @@ PARAMS = (
     Param('relation_mode', 'augment', "'augment': each sample also teaches its related configurations (n_sym "
           "samples, Sec. IV-B; any learner); 'basis' (trig only): the relations constrain the coefficients, so "
           'fewer of them remain to learn (exact relations only; the samples already learned are kept)',
-          choices=('augment', 'basis')),
+          choices=RELATION_MODES),
     Param('relation_tolerance', 0.05, "relation_mode 'basis': reject a relation that raises the weighted RMS "
           'residual of the samples learned so far by more than this [Nm]', positive=True),
 )
 
 
+def core_config(cfg):
+    """The :class:`~isl_ros.learning_core.CoreConfig` of these parameters."""
+    if cfg.learner == 'llm':
+        hyper = {k: cfg[k] for k in LLM_HYPER}
+        hyper['sigma'] = cfg.sigma or cfg.radius / 2
+    else:
+        hyper = {'forgetting': cfg.forgetting}
+    return CoreConfig(kind=cfg.learner, hyper=hyper, use_relations=cfg.use_relations,
+                      relation_mode=cfg.relation_mode, relation_tolerance=cfg.relation_tolerance)
+
+
+QUEUE_ROWS = 64          # sample rows learned in one batch at most (see LearnerNode.learned)
+
+
 class LearnerNode(Node):
-    """Online learner of Ĝ; see ``msgs_doc/learning.md`` for its topics."""
+    """Online learner of Ĝ; see ``msgs_doc/learning.md`` for its topics.
+
+    What a sample does to the model is :class:`isl_ros.learning_core.LearningCore`'s (the
+    babbler's replica runs the same); this node adds the topics, the checkpoints and the
+    published model.
+    """
 
     def __init__(self, **kwargs):
         kwargs.setdefault('node_name', 'learner')
@@ -90,23 +111,20 @@ class LearnerNode(Node):
         if cfg.n_joints:
             per_joint(cfg.tau_home, cfg.n_joints, 'tau_home')
         self.rejects = RejectCounter(self)
-        self.model = None
-        self.n = None
+        self.core = LearningCore(core_config(cfg), log=self._log)
         self.error = ''                # a per-joint size that fits no joint count: the node idles
         self.joint_names = list(cfg.joint_names)
-        self.samples_received = self.samples_applied = self.augmented_samples = 0
-        self.sources = {}              # sample source id -> {'last_seq', 'gaps', 'restarts'}
+        self.samples_received = 0
+        self._queue, self._queued = [], 0   # sample rows received, not learned yet (see learned())
         self.pending = []              # prediction requests waiting for a sample
         self.late_replies = 0
         self.sst_rows = None
-        self.relations = []
-        self.relations_obj, self.lower, self.upper = [], None, None
-        self.basis_relations = []      # relation_mode 'basis': the relations the coefficients obey
-        self.relations_rejected = 0
         self.load_error = ''
         self.resumed = None            # what was resumed from model_path (samples, per-source last seq)
         self._last_state_pub = 0.0
-        self._dirty = False
+        self._accepted_seq = {}        # per source: the last sample seq accepted (queued or learned)
+        self._sst_version = 0
+        self._saved = None             # (core revision, SST version) of the last checkpoint
         try:
             self._try_resume()
         except ParameterError:
@@ -125,17 +143,36 @@ class LearnerNode(Node):
         self.pub_learned = self.create_publisher(JointState, wire.LEARNED_TORQUE, wire.STATE)
         self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
         self.pub_sst = self.create_publisher(Float64MultiArray, wire.SST, wire.LATCHED)
-        self.model_pub = ModelPublisher(self, self.p.model_period,       # the model on isl/model (wire.LEARNED_MODEL)
-                                        lambda: None if self.model is None else (self.model, self._meta()))
+        self.model_pub = ModelPublisher(self, self.p.model_period, self.snapshot)
         self.create_subscription(Float64MultiArray, wire.SAMPLES, self._on_samples, wire.RELIABLE)
         self.create_subscription(Float64MultiArray, wire.PREDICT_REQUEST, self._on_request, wire.RELIABLE)
         self.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_states, wire.STATE)
         self.create_subscription(Float64MultiArray, wire.SST, self._on_sst, wire.LATCHED)
         self.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self._on_relations, wire.LATCHED)
-        self.create_timer(0.05, self._check_pending)
+        self.create_timer(0.05, self._on_timer)
         self.create_timer(1.0, self._publish_diagnostics)
         if self.p.checkpoint_period > 0 and self.p.model_path:
             self.create_timer(self.p.checkpoint_period, self.checkpoint)
+
+    def _log(self, level, text):
+        log = self.get_logger()
+        if level == 'warning':
+            log.warning(text, throttle_duration_sec=2.0)
+        else:
+            getattr(log, level)(text)
+
+    # the learning state (isl_ros.learning_core), with every sample received learned
+    model = property(lambda self: self.learned().model)
+    n = property(lambda self: self.core.n)
+    sources = property(lambda self: self.learned().sources)
+    samples_applied = property(lambda self: self.learned().samples_applied)
+    augmented_samples = property(lambda self: self.learned().augmented_samples)
+    sequence_gaps = property(lambda self: self.learned().sequence_gaps)
+    relations = property(lambda self: self.core.relations)
+    relations_obj = property(lambda self: self.core.relations_obj)
+    relations_rejected = property(lambda self: self.core.relations_rejected)
+    basis_relations = property(lambda self: relations_from_rows(np.asarray(self.core.basis_rows))[0]
+                               if self.core.basis_rows else [])
 
     # ---------------------------------------------------------------- model
     def _create_model(self, n):
@@ -146,14 +183,7 @@ class LearnerNode(Node):
             self.error = str(exc)
             self.get_logger().error(f'{exc}: the learner stays idle')
             return False
-        if self.p.learner == 'llm':
-            hyper = {k: self.p[k] for k in LLM_HYPER}
-            self.model = make_learner('llm', n, sigma=self.p.sigma or self.p.radius / 2, tau_home=tau_home, **hyper)
-        else:
-            self.model = make_learner('trig', n, tau_home=tau_home, forgetting=self.p.forgetting)
-        self.n = n
-        if self.relations_obj:
-            self._apply_relations()
+        self.core.create(n, tau_home)
         return True
 
     def _try_resume(self):
@@ -184,19 +214,12 @@ class LearnerNode(Node):
         except (ValueError, OSError, KeyError, TypeError) as exc:
             self._refuse_model(path, exc)
             return
-        self.model, self.n, self.samples_applied, self.sources, self.sst_rows = model, n, samples, sources, sst
+        self.joint_names = names or self.joint_names
+        self.sst_rows = sst
+        self.core.resume(model, meta)
         self.resumed = {'path': path, 'samples_applied': samples,
                         'last_seq': {str(k): v['last_seq'] for k, v in sources.items()}}
-        self.joint_names = names or self.joint_names
-        if meta.get('relations'):
-            try:
-                rels, lo, hi = relations_from_rows(np.asarray(meta['relations'], dtype=float))
-                self.relations = list(meta['relations'])
-                self.relations_obj, self.lower, self.upper = rels, lo, hi
-            except ValueError as exc:
-                self.get_logger().error(f'relations stored in the model are unusable ({exc}); ignoring them')
-            else:
-                self._apply_relations()
+        self._saved = self._version
 
     def _refuse_model(self, path, exc):
         """A model file that cannot be resumed: stop naming it, or (start_fresh) move it aside."""
@@ -214,27 +237,33 @@ class LearnerNode(Node):
     def _infer_n(model):
         return int(getattr(model, 'n_joints', 0))
 
+    @property
+    def _version(self):
+        return self.core.revision, self._sst_version
+
     def _meta(self):
-        return {'robot': self.p.robot, 'task': self.p.task, 'joint_names': self.joint_names, 'n_joints': self.n,
-                'samples_applied': self.samples_applied,
-                'sources': {str(k): v for k, v in self.sources.items()},
-                'learner': self.p.learner,
-                'sst': None if self.sst_rows is None else self.sst_rows.tolist(),
-                'relations': [r for r in self.relations]}
+        meta = {'robot': self.p.robot, 'task': self.p.task, 'joint_names': self.joint_names, 'n_joints': self.n,
+                'sst': None if self.sst_rows is None else self.sst_rows.tolist()}
+        meta.update(self.core.meta())
+        return meta
+
+    def snapshot(self):
+        """(model, meta) as a checkpoint would store them; None before the model exists."""
+        return None if self.model is None else (self.model, self._meta())
 
     def checkpoint(self):
-        """Write the model atomically to ``model_path`` (if set and changed)."""
-        if self.model is None or not self.p.model_path or not self._dirty:
+        """Write the model atomically to ``model_path`` (if set and changed), and publish it."""
+        if self.model is None or not self.p.model_path or self._saved == self._version:
             return False
         self.model.save(self.p.model_path, meta=self._meta())
-        self.model_pub.publish_file(self.p.model_path)        # the model on isl/model (wire.LEARNED_MODEL)
-        self._dirty = False
+        self._saved = self._version
+        self.model_pub.publish_file(self.p.model_path)
         return True
 
     # ------------------------------------------------------------ callbacks
     def _ensure_model(self, n, topic):
         """The model for n joints, created on first use; BadMessage if n does not fit it (or the node idles)."""
-        if self.model is None and not self.error and self._create_model(n):
+        if self.core.model is None and not self.error and self._create_model(n):
             self.get_logger().info(f'model created for {n} joints (from {topic})')
         if self.error:
             raise BadMessage(f'the learner is idle: {self.error}')
@@ -243,7 +272,7 @@ class LearnerNode(Node):
 
     def _on_samples(self, msg):
         try:
-            rows, n = wire.SAMPLE.decode(msg, None if self.model is None else self.n)
+            rows, n = wire.SAMPLE.decode(msg, None if self.core.model is None else self.n)
             self._ensure_model(n, wire.SAMPLES)
             f = wire.SAMPLE.unpack(rows, n)
             if np.any(f['w'] < 0):
@@ -252,54 +281,41 @@ class LearnerNode(Node):
         except BadMessage as exc:
             self.rejects.reject(wire.SAMPLES, str(exc))
             return
-        for source, seq in zip(f['source'], f['seq']):
-            self._track(int(source), int(seq))
         self.samples_received += len(rows)
-        self._learn(f['q'], f['tau'], f['w'])
+        self._queue.append(rows)
+        self._queued += len(rows)
+        if self._queued >= QUEUE_ROWS:
+            self.learned()
         self._check_pending()
 
     def _check_order(self, sources, seqs):
         """BadMessage for a row whose seq is not new for its source: a duplicate or an out-of-order row
-        (seq <= the last one, other than 1, which is a restarted source) would be learned twice."""
+        (seq <= the last one accepted, other than 1, which is a restarted source) would be learned twice.
+        The last seq accepted counts rows still queued for the core."""
         last = {}
         for source, seq in zip(sources.astype(int), seqs.astype(int)):
-            prev = last.get(source, self.sources.get(source, {}).get('last_seq', 0))
+            prev = last.get(source, self._accepted_seq.get(
+                source, self.core.sources.get(source, {}).get('last_seq', 0)))
             if seq <= prev and seq != 1:
                 raise BadMessage(f'sample seq {seq} of source {source} is not after {prev} '
                                  '(a duplicate or out of order)')
             last[source] = seq
+        self._accepted_seq.update(last)
 
-    def _track(self, source, seq):
-        """Per source: the last seq seen, gaps (a seq beyond last + 1), restarts (seq 1 again)."""
-        st = self.sources.setdefault(source, {'last_seq': 0, 'gaps': 0, 'restarts': 0})
-        if seq == 1 and st['last_seq'] >= 1:
-            st['restarts'] += 1
-            st['last_seq'] = 0
-            self.get_logger().info(f'sample source {source} restarted (seq 1 again)')
-        elif seq > st['last_seq'] + 1:
-            st['gaps'] += seq - st['last_seq'] - 1
-            self.get_logger().warning(f"sample sequence gap from source {source}: {st['last_seq']} -> {seq}",
-                                      throttle_duration_sec=2.0)
-        st['last_seq'] = max(st['last_seq'], seq)
-
-    @property
-    def sequence_gaps(self):
-        return sum(st['gaps'] for st in self.sources.values())
-
-    def _learn(self, q, tau, w):
-        """Eq. 4 update; with primary relations, each sample also teaches its partners."""
-        self.model.partial_fit(q, tau, sample_weight=w)
-        self.samples_applied += len(q)
-        self._dirty = True
-        if self.relations_obj and self.p.use_relations and self.p.relation_mode == 'augment':
-            Qa, Ta, Wa = augment_batch(q, tau, w, self.relations_obj, self.lower, self.upper)
-            if len(Qa):
-                self.model.partial_fit(Qa, Ta, sample_weight=Wa)
-                self.augmented_samples += len(Qa)
+    def learned(self):
+        """The core, with the samples received so far learned (in order, one batch: the same model
+        as one update per message).  Learning waits until the model is read (a prediction,
+        learned_torque, the published model, a checkpoint, relations), QUEUE_ROWS rows wait or
+        the 50 ms timer fires: one call for many samples costs less than one per sample."""
+        if self._queue:
+            rows = self._queue[0] if len(self._queue) == 1 else np.vstack(self._queue)
+            self._queue, self._queued = [], 0
+            self.core.learn_rows(wire.SAMPLE.unpack(rows, self.core.n))
+        return self.core
 
     def _on_request(self, msg):
         try:
-            rows, n = wire.PREDICT_REQ.decode(msg, None if self.model is None else self.n)
+            rows, n = wire.PREDICT_REQ.decode(msg, None if self.core.model is None else self.n)
             self._ensure_model(n, wire.PREDICT_REQUEST)
         except BadMessage as exc:
             self.rejects.reject(wire.PREDICT_REQUEST, str(exc))
@@ -309,8 +325,12 @@ class LearnerNode(Node):
 
     def _learned_up_to(self, f):
         """Every row's sample (after_seq of its source) is learned (after_seq < 0: now)."""
-        return all(after < 0 or self.sources.get(int(src), {}).get('last_seq', 0) >= after
-                   for src, after in zip(f['source'], f['after_seq']))
+        core = self.learned()
+        return all(core.learned_up_to(src, after) for src, after in zip(f['source'], f['after_seq']))
+
+    def _on_timer(self):
+        self.learned()
+        self._check_pending()
 
     def _check_pending(self):
         if not self.pending:
@@ -352,77 +372,31 @@ class LearnerNode(Node):
 
     def _on_sst(self, msg):
         try:
-            rows, _ = wire.SST_TABLE.decode(msg, None if self.model is None else self.n)
+            rows, _ = wire.SST_TABLE.decode(msg, None if self.core.model is None else self.n)
         except BadMessage as exc:
             self.rejects.reject(wire.SST, str(exc))
             return
         if self.sst_rows is None or not np.array_equal(rows, self.sst_rows):
             self.sst_rows = rows
-            self._dirty = True
+            self._sst_version += 1
 
     def _on_relations(self, msg):
         try:
-            rows, _ = wire.RELATIONS.decode(msg, None if self.model is None else self.n)
-            rels, lower, upper = relations_from_rows(rows)
+            rows, _ = wire.RELATIONS.decode(msg, None if self.core.model is None else self.n)
+            rels = self.learned().set_relations(rows)     # after the samples that came before them
         except (BadMessage, ValueError) as exc:
             self.rejects.reject(wire.PRIMARY_RELATIONS, str(exc))
             return
-        self.relations = rows.tolist()
-        self.relations_obj, self.lower, self.upper = rels, lower, upper
-        self._dirty = True
         if not rels:
             self.get_logger().warning('an empty primary relation set was received: nothing to exploit')
         elif not self.p.use_relations:
             self.get_logger().info(f'{len(rels)} primary relations received; not used (use_relations false)')
         elif self.p.relation_mode == 'augment':
             self.get_logger().info(f'{len(rels)} primary relations received; samples are augmented from now on')
-        if self.model is not None:
-            self._apply_relations()
-
-    def _apply_relations(self):
-        """relation_mode 'basis': confine the trig coefficients to what the relations allow.
-
-        One relation after the other: a relation that is not exact, forces a
-        torque to vanish, or contradicts the samples learned so far (RMS
-        residual up by more than relation_tolerance) is rejected, counted and
-        logged; learning goes on with the others.
-        """
-        if not (self.p.use_relations and self.p.relation_mode == 'basis' and self.relations_obj):
-            return
-        if not hasattr(self.model, 'restrict'):       # e.g. a resumed model of another kind
-            self.get_logger().error(f"relation_mode 'basis': the model ({type(self.model).__name__}) has no basis "
-                                    'to confine; the relations are not used')
-            return
-        for rel in self.relations_obj:
-            if any(rel.same_map(b) for b in self.basis_relations):     # same Upsilon, A, d
-                continue
-            why = None
-            if not rel.exact:
-                why = 'not exact (A not integer or d not a multiple of pi)'
-            else:
-                try:
-                    subs = relation_subspaces(self.model.features, [rel], self.n)
-                    info = self.model.restrict(subs, dry_run=True)
-                    worst = max(i['rms_increase'] for i in info)
-                    if worst > self.p.relation_tolerance:
-                        why = (f'contradicts the samples learned so far (RMS residual +{worst:.3g} Nm '
-                               f"> relation_tolerance {self.p.relation_tolerance})")
-                except ValueError as exc:
-                    why = str(exc)
-            if why:
-                self.relations_rejected += 1
-                self.get_logger().error(f'primary relation Upsilon={rel.upsilon} A={rel.A.tolist()} '
-                                        f'd={np.round(rel.d, 4).tolist()} not used for the basis: {why}')
-                continue
-            self.model.restrict(subs)
-            self.basis_relations.append(rel)
-            self._dirty = True
-        self.get_logger().info(f'trig basis confined by {len(self.basis_relations)} relations: '
-                               f'{self.model.n_free} free coefficients per joint (of {self.model.n_features})')
 
     @property
     def state(self):
-        return 'error' if self.error else ('learning' if self.model is not None else 'waiting')
+        return 'error' if self.error else ('learning' if self.core.model is not None else 'waiting')
 
     def _publish_diagnostics(self):
         if self.error:
@@ -439,7 +413,7 @@ class LearnerNode(Node):
             'relations': len(self.relations), 'relation_mode': self.p.relation_mode,
             'relations_rejected': self.relations_rejected,
             'free_coefficients': (getattr(self.model, 'n_free', '') if self.model is not None else ''),
-            'load_error': self.load_error,
+            'load_error': self.load_error, 'models_published': self.model_pub.published,
         }
         self.pub_diag.publish(status_array(self, 'isl_ros/learner', level, message, kv,
                                            hardware_id=self.p.robot or 'arm'))

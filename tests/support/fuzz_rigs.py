@@ -639,7 +639,7 @@ class BabblerRig(_ArmClientRig):
     name = 'babbler'
     topics = {wire.JOINT_STATES: JS_MUTATIONS,
               wire.ARM_SETTLED: ('foreign_id',) + tuple(k for k in TABLE_MUTATIONS_NONEMPTY),
-              wire.PREDICT_REPLY: ('foreign_id',) + tuple(k for k in TABLE_MUTATIONS_NONEMPTY),
+              wire.SAMPLES: TABLE_MUTATIONS_NONEMPTY,       # other sources' samples feed its replica
               wire.SST: ('good',) + tuple(k for k in TABLE_MUTATIONS_NONEMPTY),
               wire.PRIMARY_RELATIONS: ('good',) + tuple(k for k in TABLE_MUTATIONS_NONEMPTY)}
     handle_timeout = 5.0
@@ -656,8 +656,8 @@ class BabblerRig(_ArmClientRig):
         c = self.client
         self.samples = []
         c.create_subscription(Float64MultiArray, wire.SAMPLES, self.samples.append, wire.RELIABLE)
-        for t in (wire.PREDICT_REPLY, wire.SST, wire.PRIMARY_RELATIONS):
-            self.pubs[t] = c.create_publisher(Float64MultiArray, t, wire.RELIABLE if t == wire.PREDICT_REPLY
+        for t in (wire.SAMPLES, wire.SST, wire.PRIMARY_RELATIONS):
+            self.pubs[t] = c.create_publisher(Float64MultiArray, t, wire.RELIABLE if t == wire.SAMPLES
                                               else wire.LATCHED)
         assert self.spin_until(lambda: self.node.state == 'babble', 60.0), self.node.state
         self.sst = self.node.sst
@@ -666,12 +666,12 @@ class BabblerRig(_ArmClientRig):
         self.samples_at_start = self.node.counts['samples']
 
     def case(self, data, topic, kind):
-        if topic == wire.PREDICT_REPLY:
+        if topic == wire.SAMPLES:        # another source's samples (a fleet's babbler), malformed
             k = data.draw(st.integers(1, 3), label='rows')
-            rid = wire.EVAL_IDS + data.draw(st.integers(0, 10 ** 6), label='id')
-            rows = np.column_stack([np.full(k, rid), draw_rows(data, k, 2, tau=(floats(-5, 5), 2))])
-            return table_msg(wire.PREDICT_REP, rows, 2) if kind == 'foreign_id' \
-                else mutate_table(data, wire.PREDICT_REP, 2, rows, kind)
+            rows = np.column_stack([np.full(k, 77), 1 + np.arange(k),
+                                    draw_rows(data, k, 2, w=(floats(0, 1), 1), tau=(floats(-5, 5), 2),
+                                              q=(floats(-3, 3), 2))])
+            return mutate_table(data, wire.SAMPLE, 2, rows, kind)
         if topic == wire.SST:
             rows = draw_rows(data, data.draw(st.integers(3, 6), label='rows'), 2, tau=(floats(-5, 5), 2))
             return table_msg(wire.SST_TABLE, rows, 2) if kind == 'good' \
@@ -689,7 +689,11 @@ class BabblerRig(_ArmClientRig):
         assert node.state == 'babble' and node.sst is self.sst, 'the SST it explored was replaced'
         if self.relations is not None:
             assert len(node._relations) == self.relations
-        for m in self.samples:            # every sample it sent: within the contract, q inside the joint limits
+        own = [m for m in self.samples      # the topic also carries the rig's malformed ones (source 77)
+               if len(m.data) and m.layout.dim and m.layout.dim[0].label == wire.SAMPLE.name
+               and m.data[0] == node.source]
+        assert own, 'the babbler sent no samples'
+        for m in own:                     # every sample it sent: within the contract, q inside the joint limits
             rows, _ = wire.SAMPLE.decode(m, 2)
             f = wire.SAMPLE.unpack(rows, 2)
             assert np.all(f['q'] >= self.arm.sim.lower - 1e-6) and np.all(f['q'] <= self.arm.sim.upper + 1e-6)
