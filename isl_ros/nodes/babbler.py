@@ -11,6 +11,12 @@ An event-driven shell around :mod:`isl_ros.goal_babbling` /
 Before babbling, the arm is sent home (τ_home, observing q_home) and the SST is
 explored by a random walk in torque space (:mod:`isl_ros.sst_exploration`)
 unless an SST arrives on the latched ``isl/sst`` (e.g. from a resumed model).
+Without ``goals``, Goal Babbling picks its own among the configurations the arm
+settled at during that exploration (:func:`isl_ros.goal_sets.choose_goals`: no
+model, no ground truth); the goals in use go out latched on ``isl/goals``.
+The arm is driven through :class:`isl_ros.ros.arm_client.ArmClient`: the
+simulator's accelerator topics (``interface:=sim``) or the two standard topics
+alone (``interface:=standard``: homing is then physical, a PD hold plus τ_home).
 Topic contracts: ``msgs_doc/learning.md``.
 """
 import time
@@ -23,7 +29,9 @@ from std_msgs.msg import Float64MultiArray
 from isl_ros import wire
 from isl_ros.direction_sampling import DirectionSampling
 from isl_ros.goal_babbling import ExploratoryNoise, GoalBabbling
+from isl_ros.goal_sets import DEFAULT_GOALS, choose_goals
 from isl_ros.ros.arm_client import INTERFACES, ArmClient
+from isl_ros.ros.standard_backend import STANDARD_PARAMS, StandardOptions
 from isl_ros.ros.diagnostics import ERROR, OK, WARN, RejectCounter, status_array
 from isl_ros.ros.graph import subscribed_by
 from isl_ros.ros.params import Param, ParameterError, declare_params, joint_values
@@ -35,10 +43,12 @@ from isl_ros.symmetry import bcts_for, relations_from_rows, restrict_to_bcts
 from isl_ros.wire import BadMessage
 
 PARAMS = (
-    Param('mode', 'goal_babbling', "'goal_babbling' (Alg. 1, needs goals) or 'direction_sampling' (Alg. 2, no goals)",
-          choices=('goal_babbling', 'direction_sampling')),
-    Param('goals', [], 'goal configurations Q* [rad], flattened row by row (n_goals x n_joints values); required '
-          'for goal_babbling', kind='floats'),
+    Param('mode', 'goal_babbling', "'goal_babbling' (Alg. 1, towards goals) or 'direction_sampling' (Alg. 2, no "
+          'goals)', choices=('goal_babbling', 'direction_sampling')),
+    Param('goals', [], 'goal configurations Q* [rad], flattened row by row (n_goals x n_joints values); [] = '
+          'goal_babbling picks n_goals of the configurations the arm settled at while exploring the SST',
+          kind='floats'),
+    Param('n_goals', DEFAULT_GOALS, 'goals to pick when none are given', positive=True),
     Param('n_joints', 0, "number of joints; 0 = from the arm's joint_states", range=(0, 64)),
     Param('tau_home', [0.0], 'torque that holds the home posture (Alg. 1 input); 0 = the arm hangs at rest',
           per_joint=True),
@@ -68,7 +78,8 @@ PARAMS = (
     Param('use_latched_sst', True, 'skip SST exploration if an SST arrives on isl/sst within sst_wait seconds '
           '(resuming)'),
     Param('sst_wait', 0.5, 'seconds to wait for a latched SST before exploring', range=(0, None)),
-    Param('interface', 'sim', "how the arm is driven: 'sim' = the simulator's accelerator topics arm/*",
+    Param('interface', 'sim', "how the arm is driven: 'sim' = the simulator's accelerator topics arm/*; "
+          "'standard' = joint_states and effort_controller/commands alone (any ros2_control arm)",
           choices=INTERFACES, read_only=True),
     Param('reply_timeout', 2.0, 'seconds before an unanswered request (arm or learner) is sent again', positive=True),
     Param('max_resends', 10, 'resends of one unanswered request before the babbler gives up (state error)',
@@ -83,17 +94,18 @@ PARAMS = (
           'by its representative inside it'),
     Param('bcts_reference', [], "BCTS = the configurations nearer (in the relations' invariant metric) to this "
           'point than any related one [rad]; [] = q_home, moved off any fixed point of the relations', kind='floats'),
-    Param('arm_node', 'arm', 'name of the arm node: babbling starts only once it subscribes its requests'),
-)
+    Param('arm_node', 'arm', "name of the arm node: babbling starts only once it subscribes its requests ('' = "
+          'any node)'),
+) + STANDARD_PARAMS
 
 
 def joint_config(cfg, n):
     """The per-joint parameters for n joints (ParameterError naming a parameter that does not fit)."""
     out = joint_values(cfg, PARAMS, n)
-    if cfg.mode == 'goal_babbling':
-        if cfg.goals.size == 0 or cfg.goals.size % n:
-            raise ParameterError(f"parameter 'goals': goal_babbling needs goal configurations, "
-                                 f'{n} values per goal (got {cfg.goals.size} values)')
+    out.goals = None                   # none given: picked after the SST exploration
+    if cfg.mode == 'goal_babbling' and cfg.goals.size:
+        if cfg.goals.size % n:
+            raise ParameterError(f"parameter 'goals': {n} values per goal (got {cfg.goals.size} values)")
         out.goals = cfg.goals.reshape(-1, n)
     out.lower = out.lower if out.lower.size else np.full(n, -np.pi)
     out.upper = out.upper if out.upper.size else np.full(n, np.pi)
@@ -109,15 +121,14 @@ class BabblerNode(Node):
         kwargs.setdefault('node_name', 'babbler')
         super().__init__(**kwargs)
         p = self.p = declare_params(self, PARAMS)
-        if p.mode == 'goal_babbling' and p.goals.size == 0:
-            raise ParameterError("parameter 'goals': goal_babbling needs goal configurations")
         self.joints = joint_config(p, p.n_joints) if p.n_joints else None
         self.rng = np.random.default_rng(p.seed)
         self.rejects = RejectCounter(self)
         self.source = wire.source_id(self.get_fully_qualified_name())
         self.arm = ArmClient(self, p.interface, ids=wire.BABBLER_IDS, n=p.n_joints or None, arm_node=p.arm_node,
                              reply_timeout=p.reply_timeout, max_resends=p.max_resends, on_give_up=self._fail,
-                             on_reject=self.rejects.reject, on_joints=self._on_joints)
+                             on_reject=self.rejects.reject, on_joints=self._on_joints,
+                             standard=StandardOptions.from_config(p) if p.interface == 'standard' else None)
         self._create_topics()
         self.state, self.reason = 'wait_graph', ''
         self.next_id = wire.BABBLER_IDS      # prediction request ids (the arm client has its own)
@@ -125,7 +136,7 @@ class BabblerNode(Node):
         self.predict_resends = 0
         self.seq = 0                         # last sample sequence number sent
         self.counts = {'samples': 0, 'settles': 0, 'joint_limit': 0, 'timeouts': 0, 'moved_to_sst': 0,
-                       'sst_valid': 0, 'sst_invalid': 0, 'homed': 0}
+                       'sst_valid': 0, 'sst_invalid': 0, 'homed': 0, 'goals_chosen': 0}
         self.sst = self.scheme = self.q_home = self.bcts = self._relations = None
         self.sst_target = p.sst_samples
         self.t_start, self.t_babble, self._t_done = time.monotonic(), None, None
@@ -138,6 +149,7 @@ class BabblerNode(Node):
         self.pub_predict = self.create_publisher(Float64MultiArray, wire.PREDICT_REQUEST, wire.RELIABLE)
         self.pub_samples = self.create_publisher(Float64MultiArray, wire.SAMPLES, wire.RELIABLE)
         self.pub_sst = self.create_publisher(Float64MultiArray, wire.SST, wire.LATCHED)
+        self.pub_goals = self.create_publisher(Float64MultiArray, wire.GOALS, wire.LATCHED)
         self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
         self.create_subscription(Float64MultiArray, wire.PREDICT_REPLY, self._on_reply, wire.RELIABLE)
         self.create_subscription(Float64MultiArray, wire.SST, self._on_sst, wire.LATCHED)
@@ -279,11 +291,13 @@ class BabblerNode(Node):
 
         Physically, τ_home cannot always bring the arm home from a limit (a 2R
         resting against q1 = ±π would have to swing up through the top), so the
-        babbler asks the arm to move it home (ArmClient.reset) -- on the simulator a
-        teleport, the counterpart of a position-controlled homing routine.
+        babbler asks the arm client to move it home (ArmClient.reset): on the
+        simulator's accelerator a teleport, the counterpart of a position-controlled
+        homing routine; through the standard topics a PD hold of q_home plus τ_home
+        that moves it there, then τ_home alone.
         """
         self.counts['homed'] += 1
-        self.arm.reset(self.q_home, self._arm_then(then))
+        self.arm.reset(self.q_home, self._arm_then(then), tau_ff=self.tau_home)
 
     def _after_first_home(self, out):
         if out.status == 'joint_limit':
@@ -301,7 +315,9 @@ class BabblerNode(Node):
             return
         self.q_home = out.q
         self.get_logger().info(f'home posture q_home = {np.round(out.q, 4).tolist()}')
-        if self.p.use_latched_sst:
+        if self.p.mode == 'goal_babbling' and self.joints.goals is None:
+            self._start_sst()        # its own goals come from the exploration's settled configurations
+        elif self.p.use_latched_sst:
             self.state = 'wait_sst'
             self._sst_wait_until = time.monotonic() + self.p.sst_wait
         else:
@@ -336,10 +352,35 @@ class BabblerNode(Node):
             self.get_logger().error(f'SST estimate failed ({exc}); exploring more')
             self.sst_target += 50
             return
+        if self.p.mode == 'goal_babbling' and self.joints.goals is None and not self._choose_goals():
+            self.sst_target += 50
+            return
         self.pub_sst.publish(wire.SST_TABLE.encode(self.explorer.points, self.n))
         self.get_logger().info(f"SST estimated from {len(self.explorer.points)} torques "
                                f"({self.counts['sst_invalid']} outside)")
         self._start_babbling()
+
+    def _choose_goals(self):
+        """Goals among the configurations the arm settled at while exploring (issue 11: no ground truth)."""
+        lower, upper = self._joint_limits()
+        try:
+            goals = choose_goals(np.array(self.explorer.valid_q).reshape(-1, self.n), self.p.n_goals,
+                                 lower=lower, upper=upper)
+        except ValueError as exc:
+            self.get_logger().warning(f'choosing goals: {exc}; exploring 50 more torques')
+            return False
+        self.joints.goals = goals
+        self.counts['goals_chosen'] = len(goals)
+        self.get_logger().info(f'{len(goals)} goals chosen among the {len(self.explorer.valid_q)} configurations '
+                               'the arm settled at')
+        return True
+
+    def _joint_limits(self):
+        """The arm's joint limits as far as the babbler knows them (standard options, else lower/upper)."""
+        std = getattr(self.arm.backend, 'opt', None)
+        if std is not None and std.lower is not None:
+            return std.lower, std.upper
+        return self.joints.lower, self.joints.upper
 
     # babbling ----------------------------------------------------------------
     def _start_babbling(self):
@@ -351,6 +392,7 @@ class BabblerNode(Node):
                       rng=self.rng, sst_margin=p.sst_margin)
         if p.mode == 'goal_babbling':
             self.scheme = GoalBabbling(self.joints.goals, L=p.L, **common)
+            self.pub_goals.publish(wire.GOALS_TABLE.encode(self.joints.goals, self.n))
         else:
             self.scheme = DirectionSampling(epsilon=p.epsilon, lower=self.joints.lower, upper=self.joints.upper,
                                             **common)
@@ -422,7 +464,8 @@ class BabblerNode(Node):
         kv.update({'state': self.state, 'reason': self.reason, 'mode': self.p.mode, 'max_samples': self.p.max_samples,
                    'samples_per_s': round(done / max(elapsed, 1e-9), 1),
                    'resent': arm['resends'] + self.predict_resends, 'arm_requests': arm['requests'],
-                   'robot_time_s': round(arm['robot_time_s'], 3),
+                   'robot_time_s': round(arm['robot_time_s'], 3), 'arm_settle_rows': arm['settle_rows'],
+                   'arm_reset_rows': arm['reset_rows'], 'interface': self.p.interface,
                    'rejected': self.rejects.total, 'bcts_order': self.bcts.order if self.bcts is not None else 0,
                    **{k: getattr(self.scheme, 'counters', {}).get(k, 0)
                       for k in ('projected', 'beyond_sst', 'sst_grown')},

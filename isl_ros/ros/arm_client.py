@@ -23,43 +23,34 @@ How the requests reach the arm is a backend, chosen by the ``interface`` paramet
 
 * ``'sim'`` (:class:`SimBackend`): the simulator's accelerator topics ``arm/settle_request``,
   ``arm/hold_request``, ``arm/step_request`` -> ``arm/settled``, and ``arm/reset`` (teleport);
-* a backend for the standard topics alone (``joint_states`` in, ``effort_controller/commands``
-  out) fits behind the same methods: settled = every |qd| below a tolerance for a dwell time,
-  judged on the joint-state stamps, with a timeout; a joint limit recognised from the positions;
-  holds, step profiles and homing by publishing effort commands (PD + feed-forward) on a timer.
-  See :class:`ArmBackend` for the contract.  It is not written yet.
+* ``'standard'`` (:class:`isl_ros.ros.standard_backend.StandardBackend`): ros2_control's
+  standard topics alone, ``joint_states`` in and ``effort_controller/commands`` out: settled =
+  every |qd| below a tolerance for a dwell time, judged on the joint-state stamps, with a
+  timeout; a joint limit recognised from the positions; holds, step profiles and going home
+  (physically: PD + feed-forward, never a teleport) by one effort command per joint state
+  (:mod:`isl_ros.effort_control`).  Works with any arm that has these two topics.
+
+See :class:`ArmBackend` for the contract.
 """
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import wire
+from isl_ros.effort_control import Outcome
 from isl_ros.ros.graph import subscribed_by
 from isl_ros.ros.params import ParameterError
 from isl_ros.ros.requests import PendingRequest
+from isl_ros.ros.standard_backend import StandardBackend, StandardOptions
 from isl_ros.wire import BadMessage
 
 RESET_TOL = 1e-9          # rad, rad/s: a reset is done when joint_states shows q at rest this exactly
 RESET_HOME_WAIT = 0.5     # s (wall): reset to the arm's own (unknown) home is assumed done after this
 
 
-@dataclass(frozen=True)
-class Outcome:
-    """What one request row did to the arm."""
-
-    status: str               # 'settled', 'joint_limit', 'timeout' or 'moving' (wire.STATUS_NAMES)
-    q: np.ndarray             # configuration at the end [rad]
-    qd: np.ndarray            # velocity at the end [rad/s]
-    tau_applied: np.ndarray   # torque applied at the end, after clamping [Nm]
-    clamped: bool             # a torque was clamped to the limits
-    sim_time: float           # the arm's clock at the end [s]
-
-    @property
-    def settled(self):
-        return self.status == 'settled'
+__all__ = ['ArmClient', 'ArmGaveUp', 'Outcome', 'INTERFACES', 'StandardOptions']
 
 
 class ArmGaveUp(RuntimeError):
@@ -75,7 +66,9 @@ class ArmBackend:
     the arm at q first (a backend that cannot teleport moves it there physically).
     ``step_profile``: apply each row for ``duration`` s, status 'moving', or 'joint_limit' from
     the row where a joint stops at a limit on (the remaining rows repeat that state).
-    ``reset``: the arm at q at rest (q None: its home); one outcome.
+    ``reset``: the arm at q at rest (q None: its home); one outcome; ``tau_ff`` (or None) is
+    the torque that holds q (a backend that moves the arm physically holds it with that and
+    leaves it applied).
     """
 
     def __init__(self, client, node):
@@ -93,7 +86,7 @@ class ArmBackend:
     def step_profile(self, taus, duration):
         raise NotImplementedError
 
-    def reset(self, q):
+    def reset(self, q, tau_ff=None):
         raise NotImplementedError
 
     def tick(self, now):
@@ -143,7 +136,7 @@ class SimBackend(ArmBackend):
     def step_profile(self, taus, duration):
         self._send('step', wire.STEP_REQ, len(taus), duration=duration, tau=taus)
 
-    def reset(self, q):
+    def reset(self, q, tau_ff=None):
         c = self.client
         msg = Float64MultiArray(data=[] if q is None else [float(v) for v in q])
         if q is None:                # the arm's own home: nothing in joint_states tells us it is there
@@ -192,7 +185,7 @@ class SimBackend(ArmBackend):
                 self.client._give_up(reason)
 
 
-BACKENDS = {'sim': SimBackend}
+BACKENDS = {'sim': SimBackend, 'standard': StandardBackend}
 INTERFACES = tuple(BACKENDS)
 
 
@@ -203,24 +196,33 @@ class ArmClient:
     (None: from the first joint_states); ``arm_node``: name of the arm node that must subscribe
     the requests before :meth:`ready` (None: any); ``reply_timeout`` (+ ``row_timeout`` per row
     of a request) before a resend; ``max_resends`` before giving up.  ``on_joints(n)`` is called
-    once the first joint state tells n (when it was not given).
+    once the first joint state tells n (when it was not given).  ``standard``: the
+    :class:`StandardOptions` of ``interface='standard'`` (joint names, limits, gains, tolerances).
     """
 
     def __init__(self, node, interface='sim', *, ids=wire.CLIENT_IDS, n=None, arm_node='arm', reply_timeout=2.0,
-                 row_timeout=0.0, max_resends=3, on_give_up=None, on_reject=None, on_joints=None):
+                 row_timeout=0.0, max_resends=3, on_give_up=None, on_reject=None, on_joints=None, standard=None):
         if interface not in BACKENDS:
             raise ParameterError(f"parameter 'interface': must be one of {', '.join(INTERFACES)} (got {interface!r})")
         self.node, self.interface, self.n, self.arm_node = node, interface, n, arm_node
         self.next_id = int(ids)
         self.reply_timeout, self.row_timeout, self.max_resends = reply_timeout, row_timeout, max_resends
         self.on_give_up, self.on_reject, self.on_joints = on_give_up, on_reject, on_joints
-        self.counters = {'requests': 0, 'rows': 0, 'resends': 0, 'robot_time_s': 0.0, 'rejected': 0}
+        # rows per kind: what the arm was asked (settles, holds, profile steps, resets)
+        self.counters = {'requests': 0, 'rows': 0, 'resends': 0, 'robot_time_s': 0.0, 'rejected': 0,
+                         'settle_rows': 0, 'hold_rows': 0, 'step_rows': 0, 'reset_rows': 0}
         self.gave_up = ''
         self.last_state = None       # the latest JointState
         self.sim_time = None         # the latest arm time seen (joint_states stamps, replies) [s]
         self._done = None            # (callback, one outcome or a list)
         self._t_request = None       # sim time when the outstanding request was sent
-        self.backend = BACKENDS[interface](self, node)
+        if interface == 'standard':
+            standard = standard or StandardOptions()
+            if standard.joint_names and n is None:
+                n = self.n = len(standard.joint_names)
+            self.backend = StandardBackend(self, node, standard)
+        else:
+            self.backend = BACKENDS[interface](self, node)
         node.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_state, wire.STATE)
         node.create_timer(0.05, lambda: self.backend.tick(time.monotonic()))
 
@@ -234,11 +236,14 @@ class ArmClient:
         """The arm is discovered: n is known and every request would reach it."""
         return self.n is not None and self.backend.ready()
 
+    def _set_n(self, n):
+        self.n = n
+        if self.on_joints is not None:
+            self.on_joints(n)
+
     def _on_joint_state(self, js):
         if self.n is None and len(js.position):
-            self.n = len(js.position)
-            if self.on_joints is not None:
-                self.on_joints(self.n)
+            self._set_n(len(js.position))
         self.last_state = js
         self._see_time(js.header.stamp.sec + js.header.stamp.nanosec * 1e-9)
         if hasattr(self.backend, 'on_joint_state'):
@@ -257,7 +262,7 @@ class ArmClient:
         return Outcome('settled', q, np.zeros(len(q)), tau, False, t)
 
     # ------------------------------------------------------------ requests
-    def _start(self, done, single, rows):
+    def _start(self, done, single, rows, kind):
         if self._done is not None:
             raise RuntimeError('ArmClient: one request at a time (the previous one has not been answered)')
         if self.n is None:
@@ -267,6 +272,7 @@ class ArmClient:
         self._t_request = self.sim_time
         self.counters['requests'] += 1
         self.counters['rows'] += rows
+        self.counters[f'{kind}_rows'] += rows
 
     def settle(self, tau, done):
         """Apply tau until the arm is still; ``done(Outcome)``."""
@@ -275,7 +281,7 @@ class ArmClient:
     def settle_batch(self, taus, done, _single=False):
         """Each torque row in turn; ``done([Outcome])``."""
         taus = np.atleast_2d(np.asarray(taus, dtype=float))
-        self._start(done, _single, len(taus))
+        self._start(done, _single, len(taus), 'settle')
         self.backend.settle(taus)
 
     def hold(self, q, tau_ff, done, teleport=False):
@@ -287,19 +293,21 @@ class ArmClient:
         """Each row of Q held in turn; ``done([Outcome])``."""
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
         F = np.zeros_like(Q) if tau_ff is None else np.atleast_2d(np.asarray(tau_ff, dtype=float))
-        self._start(done, _single, len(Q))
+        self._start(done, _single, len(Q), 'hold')
         self.backend.hold(Q, F, teleport)
 
     def step_profile(self, taus, duration, done):
         """A torque profile, each row for ``duration`` s; ``done([Outcome])`` (status moving/joint_limit)."""
         taus = np.atleast_2d(np.asarray(taus, dtype=float))
-        self._start(done, False, len(taus))
+        self._start(done, False, len(taus), 'step')
         self.backend.step_profile(taus, float(duration))
 
-    def reset(self, q, done):
-        """The arm at q at rest (q None: the arm's own home); ``done(Outcome)``."""
-        self._start(done, True, 1)
-        self.backend.reset(None if q is None else np.asarray(q, dtype=float))
+    def reset(self, q, done, tau_ff=None):
+        """The arm at q at rest (q None: the arm's own home); ``done(Outcome)``.  ``tau_ff``: the
+        torque that holds q (``tau_home``), which a physical homing holds it with and leaves applied."""
+        self._start(done, True, 1, 'reset')
+        self.backend.reset(None if q is None else np.asarray(q, dtype=float),
+                           None if tau_ff is None else np.asarray(tau_ff, dtype=float))
 
     def sst_step(self, explorer, done, home):
         """One step of the SST random walk: settle its next torque, tell it the outcome, call

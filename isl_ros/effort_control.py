@@ -1,0 +1,389 @@
+"""Driving an arm through ros2_control's standard topics alone: one torque per joint state.
+
+What the learning side asks of an arm (settle, hold, step profile, go home; see
+:class:`isl_ros.ros.arm_client.ArmBackend`) done with nothing but ``joint_states`` in and
+``effort_controller/commands`` out.  Plain numpy, no ROS: a *task* gets every joint state
+(:class:`State`, on the arm's own clock) and answers with the next torque command or with
+nothing; when it is done it holds one :class:`Outcome` per request row.
+:class:`isl_ros.ros.standard_backend.StandardBackend` is the ROS shell around it.
+
+* **Settle** (Alg. 1 l. 18): the torque row is commanded; the arm counts as *settled* when
+  every |q̇_j| < ``vel_tol`` for ``dwell`` seconds judged on the joint-state stamps
+  (:class:`isl_ros.static_pairs.StillnessDetector`), *joint_limit* when a joint rests within
+  ``limit_margin`` of a limit of the URDF and does not move away for two states in a row
+  (:func:`isl_ros.static_pairs.at_limit`: a limit is recognised from the positions), *timeout*
+  after ``max_time`` sim seconds.  The outcome is the static pair at the state that ended the
+  dwell: its q and the effort it reports (the torque the arm applied; without efforts, the
+  command), as the simulator's own settle reports its last state.
+* **Command latency.** A row judges only joint states produced after its command took effect.
+  A state counts once its ``effort`` equals a command of this row (a ros2_control effort
+  interface reports the applied effort, and the simulators here echo the command exactly), or
+  else once its stamp is ``command_latency`` sim seconds after the newest stamp seen when the
+  row's first command went out (for arms whose effort is a measured torque, or none).
+* **Hold** (PD + feed-forward): τ = τ_ff + Kp (q_ref − q) − Kd q̇, one command per state,
+  with q_ref moving from where the arm was to q* at ``move_speed`` rad/s (the arm is moved
+  there physically, never teleported); then still for ``dwell`` = a measured static pair
+  (at rest τ_applied = G(q)).
+* **Step profile** (Alg. 3 l. 7-9): row k is commanded from t₀ + k·d to t₀ + (k+1)·d on the
+  stamps (t₀: its first row took effect); outcome ``moving`` at each row's end, or
+  ``joint_limit`` from the row at which a joint rests at a limit on.
+* **Go home** (:class:`ResetTask`): a hold of q with the given feed-forward; while the arm
+  is still farther than ``reset_tol`` from q, the torque it measured at rest becomes the new
+  feed-forward (so the offset shrinks by about (∂G/∂q)/Kp each time, without a model); then
+  the final torque (τ_home) is commanded alone and the arm settles under it.
+
+Every command passes :func:`safe_command` (the right length, finite, within the torque
+limits that are known) before it is published.
+"""
+from collections import deque
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from isl_ros.static_pairs import StillnessDetector, at_limit
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one request row did to the arm."""
+
+    status: str               # 'settled', 'joint_limit', 'timeout' or 'moving' (wire.STATUS_NAMES)
+    q: np.ndarray             # configuration at the end [rad]
+    qd: np.ndarray            # velocity at the end [rad/s]
+    tau_applied: np.ndarray   # torque applied at the end, after clamping [Nm]
+    clamped: bool             # a torque was clamped to the limits
+    sim_time: float           # the arm's clock at the end [s]
+
+    @property
+    def settled(self):
+        return self.status == 'settled'
+
+
+@dataclass(frozen=True)
+class State:
+    """One joint state in the client's joint order: stamp [s], q [rad], q̇ [rad/s], effort [Nm] or None."""
+
+    t: float
+    q: np.ndarray
+    qd: np.ndarray
+    effort: Optional[np.ndarray] = None
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """How the standard-topic client judges and drives the arm (the ``interface:=standard`` parameters)."""
+
+    vel_tol: float = 5e-5          # rad/s: every |qd| below this is still
+    dwell: float = 0.2             # sim s still = settled
+    max_time: float = 30.0         # sim s before a settle or hold ends with timeout
+    kp: float = 30.0               # Nm/rad: PD stiffness of holds
+    kd: float = 1.0                # Nm s/rad: PD damping of holds
+    move_speed: float = 1.0        # rad/s: the hold's reference moves at most this fast
+    command_latency: float = 0.05  # sim s: a state this long after the command counts (no effort echo)
+    limit_margin: float = 1e-3     # rad: this close to a limit and not moving away = at the limit
+    reset_tol: float = 1e-3        # rad: going home ends this close to the home posture
+    reset_refine: int = 6          # feed-forward refinements of going home
+    effort_tol: float = 1e-9       # Nm: an effort this close to a command echoes it
+
+    def __post_init__(self):
+        for k in ('vel_tol', 'max_time', 'kp', 'move_speed', 'limit_margin', 'reset_tol', 'effort_tol'):
+            v = getattr(self, k)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f'{k} must be > 0 (got {v!r})')
+        for k in ('dwell', 'kd', 'command_latency'):
+            v = getattr(self, k)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f'{k} must be >= 0 (got {v!r})')
+
+
+class UnsafeCommand(ValueError):
+    """A torque that must not be sent (wrong length, NaN or inf)."""
+
+
+@dataclass(frozen=True)
+class Command:
+    """A torque that passed :func:`safe_command`: ``data`` (n floats) and which joints were clamped."""
+
+    data: list
+    clamped: np.ndarray
+
+
+def safe_command(tau, n, limits=None):
+    """The one gate of every torque command: exactly ``n`` finite values, clamped to ±``limits``.
+
+    Raises :class:`UnsafeCommand` for a wrong length or a NaN/inf (never clamped into something
+    that looks valid).  ``limits`` None or infinite entries: no clamp on those joints.
+    """
+    try:
+        t = np.asarray(tau, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise UnsafeCommand(f'torque is not numeric: {exc}') from None
+    if n < 1 or t.shape != (n,):
+        raise UnsafeCommand(f'torque has {t.size} values, the arm has {n} joints')
+    if not np.all(np.isfinite(t)):
+        raise UnsafeCommand(f'torque holds NaN or infinite values: {t.tolist()}')
+    clamped = np.zeros(n, dtype=bool)
+    if limits is not None:
+        lim = np.asarray(limits, dtype=float).reshape(-1)
+        if lim.shape != (n,) or not np.all(lim > 0):
+            raise UnsafeCommand(f'torque limits {lim.tolist()} are not {n} positive values')
+        clamped = np.abs(t) > lim
+        t = np.clip(t, -lim, lim)
+    return Command([float(v) for v in t], clamped)
+
+
+class Effect:
+    """Has a command of this row taken effect in a joint state?  (the module docstring: latency)"""
+
+    def __init__(self, t_sent, latency, tol):
+        self.t_sent, self.latency, self.tol = t_sent, latency, tol
+        self.sent = deque(maxlen=256)
+        self.seen = False
+
+    def add(self, data):
+        self.sent.append(np.asarray(data, dtype=float))
+
+    def check(self, st):
+        if not self.seen:
+            if st.effort is not None and any(np.all(np.abs(st.effort - c) <= self.tol) for c in self.sent):
+                self.seen = True
+            elif self.t_sent is None or st.t >= self.t_sent + self.latency - 1e-12:
+                self.seen = True
+        return self.seen
+
+
+class Judge:
+    """One row's verdict on the states after its command took effect: joint limit, settled, timeout."""
+
+    def __init__(self, tuning, lower, upper, t_sent):
+        self.tu, self.lower, self.upper = tuning, lower, upper
+        self.effect = Effect(t_sent, tuning.command_latency, tuning.effort_tol)
+        self.still = StillnessDetector(tuning.vel_tol, tuning.dwell)
+        self.t_effect = None
+        self.at_limit = 0
+        self.pair = None
+
+    def verdict(self, st, settle=True, max_time=None, limits=True):
+        """'joint_limit', 'settled', 'timeout' or None (go on); ``settle`` False: no stillness yet;
+        ``limits`` False: a joint resting at a limit does not end the row (yet)."""
+        if not self.effect.check(st):
+            return None
+        if self.t_effect is None:
+            self.t_effect = st.t
+        if limits and self.lower is not None and at_limit(st.q, st.qd, self.lower, self.upper, self.tu.limit_margin,
+                                               self.tu.vel_tol).any():
+            self.at_limit += 1
+            if self.at_limit >= 2:
+                return 'joint_limit'
+        else:
+            self.at_limit = 0
+        if settle:
+            self.pair = self.still.update(st.t, st.q, st.qd, st.effort)
+            if self.pair is not None:
+                return 'settled'
+        else:
+            self.still.reset()
+        if st.t - self.t_effect >= (self.tu.max_time if max_time is None else max_time):
+            return 'timeout'
+        return None
+
+
+class Task:
+    """A request to the arm: ``next(state)`` -> the torque to command now or None; ``sent(command)``
+    tells it what went out; ``done`` and ``outcomes`` (one per row) when finished."""
+
+    def __init__(self, tuning, lower=None, upper=None):
+        self.tu = tuning
+        self.lower = None if lower is None else np.asarray(lower, dtype=float)
+        self.upper = None if upper is None else np.asarray(upper, dtype=float)
+        self.outcomes = []
+        self.done = False
+        self.clamped = False
+        self.last_sent = None
+
+    def sent(self, command):
+        self.last_sent = np.asarray(command.data, dtype=float)
+        self.clamped |= bool(np.any(command.clamped))
+
+    def _outcome(self, status, st, pair=None):
+        """The row's outcome at state ``st``: its q and the effort it reports (else the last command)."""
+        tau = st.effort if st.effort is not None else self.last_sent
+        self.outcomes.append(Outcome(status, np.array(st.q), np.array(st.qd), np.array(tau, dtype=float),
+                                     self.clamped, float(st.t)))
+        self.clamped = False
+
+
+class SettleTask(Task):
+    """Each torque row in turn until still, a joint limit or a timeout (one command per state)."""
+
+    def __init__(self, taus, tuning, lower=None, upper=None):
+        super().__init__(tuning, lower, upper)
+        self.taus = np.atleast_2d(np.asarray(taus, dtype=float))
+        self.k = 0
+        self.judge = None
+
+    def next(self, st):
+        if self.done:
+            return None
+        if self.judge is None:
+            self.judge = Judge(self.tu, self.lower, self.upper, st.t)
+            return self.taus[self.k]
+        verdict = self.judge.verdict(st)
+        if verdict is None:
+            return self.taus[self.k]
+        self._outcome(verdict, st)
+        self.k += 1
+        if self.k == len(self.taus):
+            self.done = True
+            return None
+        self.judge = Judge(self.tu, self.lower, self.upper, st.t)
+        return self.taus[self.k]
+
+    def sent(self, command):
+        super().sent(command)
+        self.judge.effect.add(command.data)
+
+
+class Ramp:
+    """A reference from q0 (at t0) to q1, straight in joint space, no joint faster than ``speed``."""
+
+    def __init__(self, q0, q1, t0, speed):
+        self.q0, self.q1, self.t0 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float), float(t0)
+        self.duration = float(np.max(np.abs(self.q1 - self.q0))) / speed if len(self.q0) else 0.0
+
+    def __call__(self, t):
+        if self.duration <= 0 or t >= self.t0 + self.duration:
+            return self.q1
+        s = max(0.0, (t - self.t0) / self.duration)
+        return self.q0 + s * (self.q1 - self.q0)
+
+    def finished(self, t):
+        return t >= self.t0 + self.duration
+
+
+def pd_torque(ff, kp, kd, q_ref, q, qd):
+    """The hold law: τ = τ_ff + Kp (q_ref − q) − Kd q̇."""
+    return np.asarray(ff) + kp * (np.asarray(q_ref) - q) - kd * np.asarray(qd)
+
+
+class HoldTask(Task):
+    """Each row of Q held with PD + feed-forward (the reference ramped there) until still."""
+
+    def __init__(self, Q, F, tuning, lower=None, upper=None):
+        super().__init__(tuning, lower, upper)
+        self.Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        self.F = np.atleast_2d(np.asarray(F, dtype=float))
+        self.k = 0
+        self.judge = self.ramp = None
+
+    def _begin(self, st):
+        self.judge = Judge(self.tu, self.lower, self.upper, st.t)
+        self.ramp = Ramp(st.q, self.Q[self.k], st.t, self.tu.move_speed)
+
+    def _law(self, st):
+        return pd_torque(self.F[self.k], self.tu.kp, self.tu.kd, self.ramp(st.t), st.q, st.qd)
+
+    def next(self, st):
+        if self.done:
+            return None
+        if self.judge is None:
+            self._begin(st)
+            return self._law(st)
+        # while the reference moves, an arm that starts at a limit is being pulled off it
+        moved = self.ramp.finished(st.t)
+        verdict = self.judge.verdict(st, settle=moved, max_time=self.tu.max_time + self.ramp.duration, limits=moved)
+        if verdict is None:
+            return self._law(st)
+        self._outcome(verdict, st)
+        self.k += 1
+        if self.k == len(self.Q):
+            self.done = True
+            return None
+        self._begin(st)
+        return self._law(st)
+
+    def sent(self, command):
+        super().sent(command)
+        self.judge.effect.add(command.data)
+
+
+class StepTask(Task):
+    """A torque profile: each row for ``duration`` s on the stamps; 'moving' per row, or 'joint_limit' on."""
+
+    def __init__(self, taus, duration, tuning, lower=None, upper=None):
+        super().__init__(tuning, lower, upper)
+        self.taus = np.atleast_2d(np.asarray(taus, dtype=float))
+        self.duration = float(duration)
+        self.k = 0
+        self.judge = None
+
+    def next(self, st):
+        if self.done:
+            return None
+        if self.judge is None:
+            self.judge = Judge(self.tu, self.lower, self.upper, st.t)
+            return self.taus[0]
+        verdict = self.judge.verdict(st, settle=False, max_time=np.inf)
+        if verdict == 'joint_limit':
+            while len(self.outcomes) < len(self.taus):
+                self._outcome('joint_limit', st)
+            self.done = True
+            return None
+        if self.judge.t_effect is not None:
+            while self.k < len(self.taus) and st.t >= self.judge.t_effect + (self.k + 1) * self.duration - 1e-9:
+                self._outcome('moving', st)
+                self.k += 1
+            if self.k == len(self.taus):
+                self.done = True
+                return None
+        return self.taus[self.k]
+
+    def sent(self, command):
+        super().sent(command)
+        if self.k == 0:
+            self.judge.effect.add(command.data)
+
+
+class ResetTask(Task):
+    """Go to q physically: a hold with ``tau_ff``, refined by the torque measured at rest, then
+    the arm settles under ``tau_release`` (default: the last holding torque).  One outcome."""
+
+    def __init__(self, q, tau_ff, tuning, lower=None, upper=None, tau_release=None):
+        super().__init__(tuning, lower, upper)
+        self.q = np.asarray(q, dtype=float)
+        self.ff = np.asarray(tau_ff, dtype=float)
+        self.release = None if tau_release is None else np.asarray(tau_release, dtype=float)
+        self.refined = 0
+        self.sub = HoldTask(self.q, self.ff, tuning, lower, upper)
+        self.holding = True
+
+    def next(self, st):
+        if self.done:
+            return None
+        tau = self.sub.next(st)
+        if not self.sub.done:
+            return tau
+        out = self.sub.outcomes[-1]
+        if self.holding:
+            off = float(np.max(np.abs(out.q - self.q)))
+            if out.status == 'settled' and off > self.tu.reset_tol and self.refined < self.tu.reset_refine:
+                self.refined += 1
+                self.ff = out.tau_applied          # G at the offset configuration, measured
+                self.sub = HoldTask(self.q, self.ff, self.tu, self.lower, self.upper)
+                return self.sub.next(st)
+            if out.status != 'settled':
+                self.outcomes = [out]
+                self.done = True
+                return None
+            self.holding = False
+            release = self.release if self.release is not None else out.tau_applied
+            self.sub = SettleTask(release, self.tu, self.lower, self.upper)
+            return self.sub.next(st)
+        self.outcomes = [out]
+        self.done = True
+        return None
+
+    def sent(self, command):
+        super().sent(command)
+        self.sub.sent(command)
