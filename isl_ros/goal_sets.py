@@ -78,6 +78,25 @@ def choose_goals(settled_q, k=DEFAULT_GOALS, *, lower=None, upper=None, limit_ma
     return np.array(out)
 
 
+def spread_targets(Q, k, *, away_from=None, min_distance=0.05, lower=None, upper=None, limit_margin=0.05):
+    """``k`` spread-out rows of Q (farthest-point subset) at least ``min_distance`` rad from every
+    row of ``away_from`` and ``limit_margin`` inside the limits: e.g. test targets among the
+    configurations an arm settled at, apart from its goals.  May return fewer (or none)."""
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    keep = np.all(np.isfinite(Q), axis=1)
+    if lower is not None:
+        keep &= np.all(Q >= np.asarray(lower, dtype=float) + limit_margin, axis=1)
+    if upper is not None:
+        keep &= np.all(Q <= np.asarray(upper, dtype=float) - limit_margin, axis=1)
+    if away_from is not None and len(away_from):
+        A = np.atleast_2d(np.asarray(away_from, dtype=float))
+        keep &= np.linalg.norm(Q[:, None, :] - A[None], axis=2).min(axis=1) >= min_distance
+    Q = Q[keep]
+    if not len(Q):
+        return Q
+    return Q[farthest_point_subset(Q, k)]
+
+
 def box_goals(kinematics, centre, size_m, counts, axes='xyz', *, q_start=None, settled_q=None,
               max_residual=1e-4):
     """Goal configurations for a user-given task-space box (a regular grid), by IK on the URDF's kinematics.

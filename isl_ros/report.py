@@ -75,8 +75,10 @@ def write_summary(out, metrics, res_train, res_test, task, title):
     return table
 
 
-def write_report(out, spec, task, targets, ev, model_path, samples, curve, sst_points, run_info=None):
-    """Evaluate the model saved at ``model_path`` and write everything into ``out``."""
+def write_report(out, spec, task, targets, ev, model_path, samples, curve, sst_points, run_info=None, extra=None):
+    """Evaluate the model saved at ``model_path`` and write everything into ``out``.
+
+    ``extra``: further top-level entries of metrics.json (robot time, counts, ...)."""
     from isl_ros import plots
     os.makedirs(out, exist_ok=True)
     if not os.path.exists(model_path):
@@ -85,6 +87,7 @@ def write_report(out, spec, task, targets, ev, model_path, samples, curve, sst_p
     model = load_learner(model_path)
     metrics, res_train, res_test = evaluate_model(out, spec, task, targets, ev, model, samples)
     metrics['model'] = os.path.basename(model_path)
+    metrics.update(extra or {})
     metrics['run'] = run_info or {}
     n = spec.n
     if samples is not None and len(samples):
@@ -108,6 +111,14 @@ def write_report(out, spec, task, targets, ev, model_path, samples, curve, sst_p
             on_vertex = (np.abs(applied[:, None, :] - verts[None]).max(axis=2) < 1e-12).any(axis=1)
             moved = applied[on_vertex]
         plots.plot_sst(os.path.join(out, 'sst.png'), sst_points, applied, moved, title=f'{spec.name}: SST')
+    return metrics
+
+
+def update_metrics(out, metrics, **entries):
+    """Add top-level entries to a run's metrics.json (written by :func:`write_report`); the metrics."""
+    metrics.update(entries)
+    with open(os.path.join(out, 'metrics.json'), 'w') as f:
+        json.dump(metrics, f, indent=2, default=float)
     return metrics
 
 

@@ -29,6 +29,7 @@ from isl_ros.sim.robots import ROBOTS, load_spec
 from isl_ros.wire import BadMessage
 
 FREE_RUN_BATCH_WALL = 0.002   # s of wall time per physics timer tick when rtf = 0
+MAX_LATE_TICKS = 4            # sim_services false: a tick advances at most this many periods' worth
 
 PARAMS = (
     Param('robot', '2r', 'robot model (ignored if urdf is set)', choices=tuple(sorted(ROBOTS))),
@@ -110,6 +111,10 @@ class ArmNode(Node):
         else:
             period = 0.001
             self._batch = 64
+        # sim seconds one physics tick may advance before the arm falls behind real time: a late
+        # tick (machine load) must not run it open loop for long when clients close their loops
+        # through the topics (sim_services false); the accelerator path keeps its half second
+        self._max_tick_sim = 0.5 if cfg.sim_services else MAX_LATE_TICKS * period * self.rtf
         self.create_timer(period, self._on_physics)
         self.create_timer(1.0, self._on_diagnostics)
         self.get_logger().info(
@@ -153,7 +158,7 @@ class ArmNode(Node):
         if self.rtf > 0:
             target = self._sim0 + self.rtf * (time.monotonic() - self._wall0)
             k = int((target - sim.time) * sim.physics_rate + 1e-9)
-            max_k = int(sim.physics_rate * 0.5) + 1
+            max_k = int(sim.physics_rate * self._max_tick_sim) + 1
             if k > max_k:            # cannot keep up: drop the backlog instead of spiralling
                 k = max_k
                 self._rebase()

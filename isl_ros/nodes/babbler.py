@@ -464,8 +464,10 @@ class BabblerNode(Node):
         kv.update({'state': self.state, 'reason': self.reason, 'mode': self.p.mode, 'max_samples': self.p.max_samples,
                    'samples_per_s': round(done / max(elapsed, 1e-9), 1),
                    'resent': arm['resends'] + self.predict_resends, 'arm_requests': arm['requests'],
-                   'robot_time_s': round(arm['robot_time_s'], 3), 'arm_settle_rows': arm['settle_rows'],
-                   'arm_reset_rows': arm['reset_rows'], 'interface': self.p.interface,
+                   'robot_time_s': round(arm['robot_time_s'], 3), 'arm_clock': self.arm.clock,
+                   'arm_settle_rows': arm['settle_rows'],
+                   'arm_reset_rows': arm['reset_rows'], 'robot_time_settles_s': round(arm['settle_s'], 3),
+                   'robot_time_homing_s': round(arm['reset_s'], 3), 'interface': self.p.interface,
                    'rejected': self.rejects.total, 'bcts_order': self.bcts.order if self.bcts is not None else 0,
                    **{k: getattr(self.scheme, 'counters', {}).get(k, 0)
                       for k in ('projected', 'beyond_sst', 'sst_grown')},

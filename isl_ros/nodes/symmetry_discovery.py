@@ -309,6 +309,7 @@ class SymmetryDiscoveryNode(Node):
         kv = dict(self.counts)
         kv.update({'state': self.state, 'rejected': self.rejects.total, 'resent': arm['resends'],
                    'arm_requests': arm['requests'], 'robot_time_s': round(arm['robot_time_s'], 3),
+                   'arm_clock': self.arm.clock,
                    # every probe of the arm, by kind (rows; homings are holds): what discovery cost
                    'probe_settles': arm['settle_rows'], 'probe_holds': arm['hold_rows'] + arm['reset_rows'],
                    'probe_steps': arm['step_rows'],

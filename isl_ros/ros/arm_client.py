@@ -210,10 +210,13 @@ class ArmClient:
         self.on_give_up, self.on_reject, self.on_joints = on_give_up, on_reject, on_joints
         # rows per kind: what the arm was asked (settles, holds, profile steps, resets)
         self.counters = {'requests': 0, 'rows': 0, 'resends': 0, 'robot_time_s': 0.0, 'rejected': 0,
-                         'settle_rows': 0, 'hold_rows': 0, 'step_rows': 0, 'reset_rows': 0}
+                         'settle_rows': 0, 'hold_rows': 0, 'step_rows': 0, 'reset_rows': 0,
+                         'settle_s': 0.0, 'hold_s': 0.0, 'step_s': 0.0, 'reset_s': 0.0}
+        self._kind = None
         self.gave_up = ''
         self.last_state = None       # the latest JointState
         self.sim_time = None         # the latest arm time seen (joint_states stamps, replies) [s]
+        self.first_time = None       # the first one [s]
         self._done = None            # (callback, one outcome or a list)
         self._t_request = None       # sim time when the outstanding request was sent
         if interface == 'standard':
@@ -251,6 +254,14 @@ class ArmClient:
 
     def _see_time(self, t):
         self.sim_time = t if self.sim_time is None else max(self.sim_time, t)
+        if self.first_time is None:
+            self.first_time = t
+
+    @property
+    def clock(self):
+        """[first, latest] arm time seen [s] (for diagnostics: the arm's clock span), or ''."""
+        return '' if self.first_time is None else f'[{self.first_time:.6f}, {self.sim_time:.6f}]'
+
 
     def state_outcome(self, js):
         """An outcome from a joint state (the latest one if None): status 'settled', at rest."""
@@ -273,6 +284,7 @@ class ArmClient:
         self.counters['requests'] += 1
         self.counters['rows'] += rows
         self.counters[f'{kind}_rows'] += rows
+        self._kind = kind
 
     def settle(self, tau, done):
         """Apply tau until the arm is still; ``done(Outcome)``."""
@@ -341,7 +353,9 @@ class ArmClient:
         if outcomes:
             self._see_time(outcomes[-1].sim_time)
             if self._t_request is not None:
-                self.counters['robot_time_s'] += max(0.0, outcomes[-1].sim_time - self._t_request)
+                spent = max(0.0, outcomes[-1].sim_time - self._t_request)
+                self.counters['robot_time_s'] += spent
+                self.counters[f'{self._kind}_s'] += spent
         done(outcomes[0] if single else outcomes)
 
     def _give_up(self, reason):

@@ -13,6 +13,15 @@ The graph runs on the environment's ``ROS_DOMAIN_ID`` (``--private-domain`` for 
 one), so other ROS tools see it while it learns.  The monitor in this process is the
 evaluation side: it may use ground truth (to score the learner's answers for the learning
 curve), the nodes never do.
+
+``--interface sim`` (default) drives the simulated arm through its accelerator topics
+``arm/*`` (settles as fast as pybullet steps); ``--interface standard`` through
+``joint_states`` and ``effort_controller/commands`` alone (the arm started with
+``sim_services:=false``), as any ros2_control arm; ``--external`` (with ``--urdf``) learns
+from an arm that is already running on this domain and starts none: its evaluation goes
+through the same two topics (:mod:`isl_ros.tools.topic_evaluation`), without ground truth.
+With ``--urdf`` (and ``--external``) no goals are sent: the babbler picks its own, and they
+are the training targets (``isl/goals``).
 """
 import argparse
 import os
@@ -26,9 +35,10 @@ from std_msgs.msg import Float64MultiArray
 
 from isl_ros import defaults, wire
 from isl_ros.evaluation import Evaluator, random_stable_targets
+from isl_ros.kinematics import Kinematics
 from isl_ros.ros.runtime import Runtime
 from isl_ros.sim.robots import load_spec
-from isl_ros.report import format_table, write_report
+from isl_ros.report import format_table, update_metrics, write_report
 from isl_ros.symmetry import relations_to_rows
 from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME, task_targets
 from isl_ros.tools.data_hooks import RunData, add_arguments
@@ -36,6 +46,7 @@ from isl_ros.tools import launch_file
 from isl_ros.tools.learn_monitor import Monitor
 from isl_ros.tools.packages import find_launch_file
 from isl_ros.tools.session import Session
+from isl_ros.tools.topic_evaluation import evaluate_external, own_goals_task
 
 LEARNING = ('arm', 'learner', 'babbler')
 
@@ -57,6 +68,16 @@ def parse_args(argv=None):
     ap.add_argument('--arm-process', action='store_true',
                     help='the arm node in its own process (as a robot driver would be), the learning nodes '
                          'composed on one executor in this process')
+    ap.add_argument('--interface', default='sim', choices=['sim', 'standard'],
+                    help="how the learning nodes drive the arm: 'sim' = the simulator's accelerator topics arm/* "
+                         "(default), 'standard' = joint_states and effort_controller/commands alone (the arm "
+                         'node runs with sim_services:=false)')
+    ap.add_argument('--external', action='store_true',
+                    help='learn from the arm already running on this domain (with --interface standard and '
+                         '--urdf: its joints, limits, tip); no arm node is started, nothing reads ground truth')
+    ap.add_argument('--real-time-factor', type=float, default=1.0,
+                    help="the simulated arm's speed in sim seconds per wall second (default 1.0; robot time is "
+                         'reported in sim seconds either way)')
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--eval-every', type=int, default=0,
                     help='samples between learning-curve points (default: budget/20)')
@@ -81,6 +102,14 @@ def parse_args(argv=None):
     args = ap.parse_args(argv)
     if args.in_process and args.arm_process:
         ap.error('--in-process and --arm-process exclude each other')
+    if args.external and (args.interface != 'standard' or not args.urdf):
+        ap.error('--external needs --interface standard and --urdf FILE (the arm\'s kinematics)')
+    if args.external and args.arm_process:
+        ap.error('--external starts no arm node (--arm-process does not apply)')
+    if args.external and args.symmetries and args.relations == 'analytic':
+        ap.error('--external: no analytic relations of an unknown arm (--relations discovered)')
+    if not args.real_time_factor > 0:
+        ap.error('--real-time-factor must be > 0')
     return args
 
 
@@ -88,18 +117,34 @@ def parse_args(argv=None):
 # profiles end at a joint limit and nothing is discovered (EXPERIMENTS.md section 2.1).
 DISCOVERY_VIA_SCALE = {'3r': 0.3}
 
+# The simulated arm behind the standard topics: PD holds close their loop through the topics,
+# one command per joint state, so the physics must step finer than the robot default (25 Hz)
+# and states come often (measured: bench/standard_interface.py, BENCHMARKS.md).
+STANDARD_ARM = {'sim_services': False, 'physics_rate': 500.0, 'publish_rate': 100.0}
+
+
+def standard_params(spec, external=False):
+    """What the learning nodes know of the arm under --interface standard: its URDF's joints only."""
+    out = {'interface': 'standard', 'joint_names': list(spec.joint_names), 'limit_lower': spec.lower.tolist(),
+           'limit_upper': spec.upper.tolist(), 'home': np.asarray(spec.home, dtype=float).tolist(),
+           'arm_node': '' if external else 'arm'}
+    if np.all(np.isfinite(spec.torque_limits)):      # else none known: commands are not clamped
+        out['torque_limits'] = [float(v) for v in spec.torque_limits]
+    return out
+
 
 def build_params(args, spec, targets):
-    """Parameters of the three nodes for this run."""
+    """Parameters of the three nodes for this run (``targets.train_q`` None: the babbler picks its goals)."""
     tau_home = TAU_HOME.get(spec.name, [0.0] * spec.n)
     box = np.minimum(spec.torque_limits, 50.0).tolist()
+    goals = [] if targets.train_q is None else targets.train_q.ravel().tolist()
     params = {
-        'arm': {'robot': args.robot, 'urdf': args.urdf, 'real_time_factor': 1.0},
+        'arm': {'robot': args.robot, 'urdf': args.urdf, 'real_time_factor': float(args.real_time_factor)},
         'learner': {'learner': args.learner, 'robot': spec.name, 'task': args.task_name, 'n_joints': spec.n,
                     'joint_names': list(spec.joint_names), 'tau_home': list(map(float, tau_home)),
                     'model_path': os.path.join(os.path.abspath(args.out), 'model.npz'),
                     'checkpoint_period': 5.0},
-        'babbler': {'mode': args.mode, 'goals': targets.train_q.ravel().tolist(), 'n_joints': spec.n,
+        'babbler': {'mode': args.mode, 'goals': goals, 'n_joints': spec.n,
                     'tau_home': list(map(float, tau_home)), 'max_samples': args.max_samples,
                     'sst_samples': args.sst_samples, 'sst_torque_box': box, 'seed': args.seed,
                     'lower': spec.lower.tolist(), 'upper': spec.upper.tolist(),
@@ -111,6 +156,13 @@ def build_params(args, spec, targets):
         if getattr(args, 'discovery', 'profiles') == 'feedback':
             params['symmetry_discovery'].update({'method': 'feedback', 'n_targets': 8, 'joint_lower': spec.lower.tolist(),
                                                  'joint_upper': spec.upper.tolist()})
+    if args.interface == 'standard':
+        params['arm'].update(STANDARD_ARM)
+        for node in ('babbler', 'symmetry_discovery'):
+            if node in params:
+                params[node].update(standard_params(spec, args.external))
+    if not goals:
+        del params['babbler']['goals']           # none: the babbler picks its own (an empty list has no type)
     params['learner'].update(defaults.learner_params(spec.name, args.learner))   # the published runs' defaults
     for item in args.param:
         key, _, value = item.partition(':=')
@@ -149,16 +201,31 @@ class Plan:
 
 
 def plan_run(args):
-    """Robot, task, targets, the evaluator and the nodes' parameters of this run."""
+    """Robot, task, targets, the evaluator and the nodes' parameters of this run.
+
+    Table 1 rows: the fixed goal grids (``isl_ros.targets``) are goals and training targets.
+    ``--urdf``: the babbler picks its goals (``isl/goals``, they become the training targets
+    when they arrive); test targets are random open-loop-stable configurations chosen with
+    ground truth (evaluation side only).  ``--external``: no evaluator (no ground truth), test
+    targets from the configurations the arm settled at (``topic_evaluation``).
+    """
     os.makedirs(args.out, exist_ok=True)
     spec = load_spec(robot=None if args.urdf else args.robot, urdf=args.urdf or None)
-    args.task_name = args.task or DEFAULT_TASK.get(spec.name) or 'random_stable'
-    ev = Evaluator(spec)
-    if args.task_name == 'random_stable':     # any URDF: random open-loop-stable goals and test targets
+    if args.external:
+        args.task_name = args.task or 'own_goals'
+    else:
+        args.task_name = args.task or DEFAULT_TASK.get(spec.name) or 'random_stable'
+    ev = None if args.external else Evaluator(spec)
+    if args.external:
+        if args.task_name != 'own_goals':
+            raise SystemExit('--external: the targets are the goals the babbler picks (no --task)')
+        task, targets = own_goals_task(spec)
+    elif args.task_name == 'random_stable':     # any URDF: the babbler's own goals, random stable test targets
         try:
             task, targets = random_stable_targets(spec, ev.gt, seed=args.seed)
         except ValueError as exc:
             raise SystemExit(f'--urdf: {exc}')
+        targets.train_q = targets.train_x = None          # the babbler's goals, when they arrive
     else:
         if args.task_name not in TABLE1:
             raise SystemExit(f"--task: unknown task '{args.task_name}'; known: {', '.join(TABLE1)}, random_stable")
@@ -206,11 +273,22 @@ class LearnRun:
         self.session = Session(self.rt, args.out)
         eval_every = args.eval_every or max(1, args.max_samples // 20)
         self.monitor = Monitor(self.rt.create_node('learn_monitor'), plan.evaluator, plan.targets, plan.spec.n,
-                               eval_every, args.max_samples, args.quiet)
+                               eval_every, args.max_samples, args.quiet, interface=args.interface,
+                               arm_node='' if args.external else 'arm')
         self.monitor.data = self.data
+        self.monitor.on_goals = self._goals_arrived
         self.data.start(self.rt.context, self.rt.executor, self.monitor.node)   # recorder and view first
         self.data_info = {}
         self.t_start = time.monotonic()
+
+    def _goals_arrived(self, goals):
+        """The babbler picked its goals (no goals were sent): they are the training targets."""
+        t = self.plan.targets
+        if t.train_q is None:
+            kin = Kinematics.from_spec(self.plan.spec)
+            t.train_q, t.train_x = np.array(goals), kin.ee_position(np.array(goals))
+            if not self.args.quiet:
+                print(f'[learn] {len(goals)} goals from the babbler (isl/goals) are the training targets', flush=True)
 
     def start(self, *names):
         """Start these nodes: here with --in-process (and all but the arm with --arm-process), else as processes."""
@@ -254,7 +332,7 @@ class LearnRun:
         across processes.)  Returns whether a Ctrl-C stopped it early.
         """
         m = self.monitor
-        self.spin_until(lambda: m.learner_ready() and m.arm.ready(), 30.0, 'the learner and the arm appearing')
+        self.spin_until(lambda: m.learner_ready() and m.arm_ready(), 30.0, 'the learner and the arm appearing')
         self.start('babbler')
 
         def finished():
@@ -292,28 +370,58 @@ class LearnRun:
             self.session.close()
 
 
+def robot_time(m):
+    """Sim seconds the arm spent (what a real arm would need) and every probe of it, counted."""
+    b, d = m.babbler, m.discovery
+    f = lambda kv, k: float(kv.get(k, 0) or 0)                       # noqa: E731  (diagnostics are strings)
+    learning = {'samples': len(m.samples), 'settles': int(f(b, 'arm_settle_rows')),
+                'homings': int(f(b, 'arm_reset_rows')), 'robot_time_s': f(b, 'robot_time_s')}
+    discovery = {'settles': int(f(d, 'probe_settles')), 'holds': int(f(d, 'probe_holds')),
+                 'steps': int(f(d, 'probe_steps')), 'robot_time_s': f(d, 'robot_time_s')}
+    discovery['probes'] = discovery['settles'] + discovery['holds'] + discovery['steps']
+    totals = {'learning_samples': learning['samples'], 'discovery_probes': discovery['probes'],
+              'samples_and_probes': learning['samples'] + discovery['probes'],
+              'learning': learning, 'discovery': discovery}
+    rt = learning['robot_time_s'] + discovery['robot_time_s']
+    return {'robot_time_s': rt, 'arm_clock_s': m.clock_span, 'totals': totals}
+
+
 def run(args):
     plan = plan_run(args)
     live = LearnRun(args, plan)
-    relation_info, interrupted = None, False
+    relation_info, interrupted, metrics = None, False, None
     try:
-        live.start('arm', 'learner')
+        live.start(*(('learner',) if args.external else ('arm', 'learner')))
         if args.symmetries:
             relation_info = live.relations()
         interrupted = live.babble()
         wall = live.finish(interrupted)
+        if args.external:          # through the arm, while the graph is up (no ground truth)
+            metrics = report(args, plan, live, wall, relation_info, interrupted)
     finally:
         live.close()
+    if metrics is None:
+        metrics = report(args, plan, live, wall, relation_info, interrupted)
+        plan.evaluator.close()
+    return metrics
+
+
+def report(args, plan, live, wall, relation_info, interrupted):
+    """Evaluate the saved model and write the run's results (metrics.json, CSVs, plots)."""
     m = live.monitor
-    metrics = write_report(args.out, plan.spec, plan.task, plan.targets, plan.evaluator, plan.model_path,
-                           np.asarray(m.samples), m.curve, m.sst_points,
-                           run_info={'wall_s': wall, 'in_process': bool(args.in_process),
-                                     'arm_process': bool(args.arm_process),
-                                     'learner': args.learner, 'mode': args.mode, 'seed': args.seed,
-                                     'babbler': m.babbler, 'learner_status': m.learner,
-                                     'symmetries': relation_info, 'interrupted': interrupted,
-                                     'data': live.data_info})
-    plan.evaluator.close()
+    run_info = {'wall_s': wall, 'in_process': bool(args.in_process), 'arm_process': bool(args.arm_process),
+                'interface': args.interface, 'external': bool(args.external),
+                'real_time_factor': args.real_time_factor, 'learner': args.learner, 'mode': args.mode,
+                'seed': args.seed, 'babbler': m.babbler, 'learner_status': m.learner,
+                'symmetries': relation_info, 'interrupted': interrupted, 'data': live.data_info}
+    extra, ev, targets = robot_time(m), plan.evaluator, plan.targets
+    if args.external:
+        ev, targets, ext = evaluate_external(live, plan, np.asarray(m.samples), m.goals)
+        extra.update(ext)
+    metrics = write_report(args.out, plan.spec, plan.task, targets, ev, plan.model_path, np.asarray(m.samples),
+                           m.curve, m.sst_points, run_info=run_info, extra=extra)
+    if args.external:                 # what the evaluation through the arm cost, measured while it ran
+        metrics = update_metrics(args.out, metrics, evaluation_robot_time_s=ev.robot_time_s)
     return metrics
 
 

@@ -2,7 +2,11 @@
 
 It may use ground truth (the :class:`isl_ros.evaluation.Evaluator` scores the learner's
 answers for the learning curve); the nodes never do.  It listens to what any ROS tool could
-(samples, the SST, relations, diagnostics) and asks the learner for Ĝ at the targets.
+(samples, the SST, relations, goals, diagnostics, joint-state stamps) and asks the learner for
+Ĝ at the targets.  It never commands the arm.  With ``interface='standard'`` it touches no
+``arm/*`` topic; without an evaluator (an external arm: no ground truth) each learning-curve
+point is the torque residual of Ĝ on the latest samples (``RESIDUAL_SAMPLES``), the task errors
+are measured through the arm at the end.
 """
 import time
 
@@ -11,16 +15,20 @@ from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import wire
+from isl_ros.metrics import rmse
 from isl_ros.ros.arm_client import ArmClient
 from isl_ros.ros.graph import published_by, subscribed_by
 from isl_ros.wire import BadMessage
+
+RESIDUAL_SAMPLES = 50       # an external arm's curve point: Ĝ against the torques of the latest samples
 
 
 class Monitor:
     """Evaluation-side observer: progress, the learning curve, the sample log."""
 
-    def __init__(self, node, evaluator, targets, n, eval_every, budget, quiet):
+    def __init__(self, node, evaluator, targets, n, eval_every, budget, quiet, interface='sim', arm_node='arm'):
         self.node, self.ev, self.targets, self.n = node, evaluator, targets, n
+        self.interface, self.arm_node = interface, arm_node
         self.eval_every, self.budget, self.quiet = eval_every, budget, quiet
         self.data = None                 # learn --record/--view (isl_ros.tools.data_hooks.RunData)
         self.samples = []            # rows (seq, w, tau, q) of the babbler's samples, in arrival order
@@ -39,9 +47,13 @@ class Monitor:
         node.create_subscription(Float64MultiArray, wire.SST, self._on_sst, wire.LATCHED)
         node.create_subscription(DiagnosticArray, wire.DIAGNOSTICS, self._on_diag, 50)
         node.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self._on_relations, wire.LATCHED)
+        node.create_subscription(Float64MultiArray, wire.GOALS, self._on_goals, wire.LATCHED)
         self.relation_rows = None
+        self.goals = None            # the babbler's goals (isl/goals)
+        self.on_goals = None         # callback(goals) when they arrive
         self.discovery = {}
-        self.arm = ArmClient(node, 'sim', ids=wire.CLIENT_IDS, n=n)   # sends nothing: sees the arm come up
+        # the simulator's accelerator: sends nothing, sees the arm come up
+        self.arm = ArmClient(node, 'sim', ids=wire.CLIENT_IDS, n=n) if interface == 'sim' else None
         node.create_timer(0.5, self._progress)
 
     def learner_ready(self):
@@ -49,6 +61,34 @@ class Monitor:
         return (subscribed_by(self.node, wire.PREDICT_REQUEST, 'learner')
                 and published_by(self.node, wire.PREDICT_REPLY, 'learner')
                 and self.pub_req.get_subscription_count() > 0)
+
+    def arm_ready(self):
+        """The arm is up: (sim) it answers the accelerator topics; (standard, judged on the graph: the
+        monitor reads no joint state) something publishes joint_states and, for a named arm node, it
+        subscribes the effort commands."""
+        if self.arm is not None:
+            return self.arm.ready()
+        node = self.node
+        if node.count_publishers(node.resolve_topic_name(wire.JOINT_STATES)) == 0:
+            return False
+        return not self.arm_node or subscribed_by(node, wire.EFFORT_COMMANDS, self.arm_node)
+
+    @property
+    def clock_span(self):
+        """Sim seconds the arm's clock advanced from the first joint state a learning node saw to the last
+        (their diagnostics' ``arm_clock``), or None."""
+        spans = [kv.get('arm_clock', '') for kv in (self.discovery, self.babbler)]
+        stamps = [[float(x) for x in s.strip('[]').split(',')] for s in spans if s and s.count(',') == 1]
+        return None if not stamps else max(b for _, b in stamps) - min(a for a, _ in stamps)
+
+    def _on_goals(self, msg):
+        try:
+            goals = wire.GOALS_TABLE.decode(msg, self.n)[0]
+        except BadMessage:
+            return
+        if self.goals is None and self.on_goals is not None:
+            self.on_goals(goals)
+        self.goals = goals
 
     @property
     def done(self):
@@ -87,10 +127,31 @@ class Monitor:
             elif st.name == 'isl_ros/learner':
                 self.learner = kv
 
+    def _eval_points(self):
+        """Where a curve point asks Ĝ: the targets, or (no evaluator) the latest samples; None = not yet."""
+        if self.ev is None:
+            if not self.samples:
+                return None
+            recent = np.asarray(self.samples[-RESIDUAL_SAMPLES:])
+            self._eval_tau = recent[:, 2:2 + self.n]
+            return recent[:, 2 + self.n:]
+        if self.targets.train_q is None or not len(self.targets.train_q):
+            return None                  # training targets = the babbler's goals, not yet received
+        return np.vstack([self.targets.train_q, self.targets.test_q])
+
+    def _curve_values(self, Q, tau):
+        """(train task RMSE, test task RMSE, torque RMSE) of one curve point."""
+        if self.ev is None:
+            return float('nan'), float('nan'), rmse(tau, self._eval_tau)
+        return self.ev.curve_point(Q, tau, len(self.targets.train_q))
+
     def _request_eval(self):
         if not subscribed_by(self.node, wire.PREDICT_REQUEST, 'learner'):
             return                       # not discovered yet: _progress asks again
-        Q = np.vstack([self.targets.train_q, self.targets.test_q])
+        Q = self._eval_points()
+        if Q is None:
+            return
+        self._eval_q = Q
         rid = wire.EVAL_IDS + len(self.curve)
         source, seq = self.last
         rows = wire.PREDICT_REQ.pack(self.n, id=rid, source=source, after_seq=seq, q=Q)
@@ -110,9 +171,7 @@ class Monitor:
         rid, count = self.pending_eval
         if int(f['id'][0]) != rid:
             return
-        k = len(self.targets.train_q)
-        Q = np.vstack([self.targets.train_q, self.targets.test_q])
-        train, test, torque = self.ev.curve_point(Q, f['tau'], k)
+        train, test, torque = self._curve_values(self._eval_q, f['tau'])
         self.curve.append([count, train, test, torque,
                            time.monotonic() - self.t0])
         if self.data is not None:        # learn --view: the live view's curve and targets

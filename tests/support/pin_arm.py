@@ -46,6 +46,10 @@ PARAMS = (
 )
 
 
+TICK = 0.002          # s (wall) between physics ticks
+MAX_LATE = 4          # a tick advances at most this many ticks' worth of sim time
+
+
 def _stamp(t):
     sec = math.floor(t)
     return sec, min(int(round((t - sec) * 1e9)), 999_999_999)
@@ -111,7 +115,7 @@ class PinArmNode(Node):
         self.pub_clock = self.create_publisher(Clock, wire.CLOCK, wire.STATE)
         self.create_subscription(Float64MultiArray, wire.EFFORT_COMMANDS, self._on_command, wire.STATE)
         self._wall0, self._sim0 = time.monotonic(), 0.0
-        self.create_timer(0.002, self._on_timer)
+        self.create_timer(TICK, self._on_timer)
         self._publish()
 
     def _on_command(self, msg):
@@ -125,8 +129,11 @@ class PinArmNode(Node):
     def _on_timer(self):
         target = self._sim0 + self.cfg.real_time_factor * (time.monotonic() - self._wall0)
         steps = int((target - self.t) / self.dt)
-        if steps > 0.5 / self.dt:          # cannot keep up: drop the backlog
-            steps = int(0.5 / self.dt)
+        # a late tick (machine load) must not run the arm open loop for long: past MAX_LATE ticks'
+        # worth of sim time the arm falls behind real time instead (as a loaded simulator slows down)
+        cap = max(1, int(MAX_LATE * TICK * self.cfg.real_time_factor / self.dt))
+        if steps > cap:
+            steps = cap
             self._wall0, self._sim0 = time.monotonic(), self.t + steps * self.dt
         for _ in range(max(0, steps)):
             self.q, self.v = self.dyn.step(self.q, self.v, self.tau, self.dt)
