@@ -220,10 +220,7 @@ class ArmClient:
         self._done = None            # (callback, one outcome or a list)
         self._t_request = None       # sim time when the outstanding request was sent
         if interface == 'standard':
-            standard = standard or StandardOptions()
-            if standard.joint_names and n is None:
-                n = self.n = len(standard.joint_names)
-            self.backend = StandardBackend(self, node, standard)
+            self.backend = StandardBackend(self, node, standard or StandardOptions())
         else:
             self.backend = BACKENDS[interface](self, node)
         node.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_state, wire.STATE)
@@ -246,7 +243,8 @@ class ArmClient:
 
     def _on_joint_state(self, js):
         if self.n is None and len(js.position):
-            self._set_n(len(js.position))
+            names = getattr(self.backend, 'opt', None) and self.backend.opt.joint_names
+            self._set_n(len(names) if names else len(js.position))
         self.last_state = js
         self._see_time(js.header.stamp.sec + js.header.stamp.nanosec * 1e-9)
         if hasattr(self.backend, 'on_joint_state'):

@@ -60,6 +60,22 @@ STANDARD_PARAMS = (
 )
 
 
+# The simulated arm node behind the standard topics (learn, batch, tests): PD holds close their
+# loop through the topics, one command per joint state, so the physics steps finer than the
+# robot default (25 Hz) and states come often (measured: bench/standard_interface.py).
+STANDARD_ARM = {'sim_services': False, 'physics_rate': 500.0, 'publish_rate': 100.0}
+
+
+def spec_params(spec, arm_node='arm'):
+    """The ``STANDARD_PARAMS`` values for an arm described by a RobotSpec (its URDF's joints only)."""
+    out = {'interface': 'standard', 'joint_names': list(spec.joint_names), 'limit_lower': spec.lower.tolist(),
+           'limit_upper': spec.upper.tolist(), 'home': np.asarray(spec.home, dtype=float).tolist(),
+           'arm_node': arm_node}
+    if np.all(np.isfinite(spec.torque_limits)):      # else none known: commands are not clamped
+        out['torque_limits'] = [float(v) for v in spec.torque_limits]
+    return out
+
+
 @dataclass
 class StandardOptions:
     """What the standard backend knows about the arm and how it drives it."""
@@ -71,6 +87,14 @@ class StandardOptions:
     torque_limits: Optional[np.ndarray] = None
     home: Optional[np.ndarray] = None
     state_timeout: float = 5.0
+
+    @classmethod
+    def from_spec(cls, spec, tuning=None):
+        """From a RobotSpec: its URDF's joint names, limits, torque limits and home posture."""
+        lim = np.asarray(spec.torque_limits, dtype=float)
+        return cls(tuning or ec.Tuning(), tuple(spec.joint_names), np.asarray(spec.lower, dtype=float),
+                   np.asarray(spec.upper, dtype=float), lim if np.all(np.isfinite(lim)) else None,
+                   np.asarray(spec.home, dtype=float))
 
     @classmethod
     def from_config(cls, cfg):

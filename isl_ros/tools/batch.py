@@ -42,6 +42,7 @@ from isl_ros.learners.trig import relation_subspaces
 from isl_ros.metrics import rmse
 from isl_ros.ros.arm_client import ArmClient
 from isl_ros.ros.runtime import Runtime
+from isl_ros.ros.standard_backend import STANDARD_ARM, StandardOptions
 from isl_ros.sim.ground_truth import GroundTruth
 from isl_ros.sim.robots import load_spec
 from isl_ros.symmetry import analytic, close_group, wrap_angle
@@ -72,6 +73,11 @@ def parse_args(argv=None):
     ap.add_argument('--batch-rows', type=int, default=64, help='hold rows per /arm/hold_request message')
     ap.add_argument('--grid', type=int, default=4, help='test grid points per joint (default 4: 4^n targets)')
     ap.add_argument('--separate-process', action='store_true', help='run the arm node as a subprocess')
+    ap.add_argument('--interface', default='sim', choices=['sim', 'standard'],
+                    help="how the holds reach the arm: 'sim' = arm/hold_request (default), 'standard' = PD + "
+                         'feed-forward on joint_states / effort_controller/commands (arm sim_services:=false)')
+    ap.add_argument('--real-time-factor', type=float, default=1.0,
+                    help='the arm node\'s speed in sim seconds per wall second (default 1.0)')
     ap.add_argument('--no-check', action='store_true', help='skip the numerical check of the relations')
     ap.add_argument('--hyper', action='append', default=[], metavar='KIND.NAME=VALUE',
                     help='learner hyper-parameter, e.g. mlp.n_init=3 (YAML value)')
@@ -157,14 +163,20 @@ def augment_rows(Q, T, group, lower, upper):
 
 # ----------------------------------------------------------------------------- the arm
 class ArmSession:
-    """The arm node, in this process (one EventsExecutor) or as a subprocess, and an ArmClient for it."""
+    """The arm node, in this process (one EventsExecutor) or as a subprocess, and an ArmClient for it.
 
-    def __init__(self, robot, separate_process=False, rows=64, arm_params=None):
+    ``interface='standard'``: the arm runs with ``sim_services:=false`` and each hold is a PD +
+    feed-forward through ``joint_states`` / ``effort_controller/commands`` (the arm is moved to
+    each configuration physically; :mod:`isl_ros.effort_control`)."""
+
+    def __init__(self, robot, separate_process=False, rows=64, arm_params=None, interface='sim',
+                 real_time_factor=1.0):
         self.rows = int(rows)
         self.rt = Runtime(name='batch')              # the environment's ROS_DOMAIN_ID, as every ROS tool
         self.node = self.rt.create_node('batch_client')
         self.arm, self.proc = None, None
-        params = {'robot': robot, 'real_time_factor': 1.0, **(arm_params or {})}
+        params = {'robot': robot, 'real_time_factor': float(real_time_factor),
+                  **(STANDARD_ARM if interface == 'standard' else {}), **(arm_params or {})}
         if separate_process:
             fd, log = tempfile.mkstemp(prefix='batch_arm_', suffix='.log')   # not a pipe: a chatty arm
             os.close(fd)                                                      # must never block on it
@@ -176,8 +188,9 @@ class ArmSession:
                 Parameter(k, value=v) for k, v in params.items()]))
         # resent after 5 s + 0.5 s per row without a reply (a message lost during discovery: the
         # request is idempotent with teleport, duplicate replies are harmless)
-        self.client = ArmClient(self.node, 'sim', ids=wire.BATCH_IDS, reply_timeout=5.0, row_timeout=0.5,
-                                max_resends=10)
+        standard = StandardOptions.from_spec(load_spec(robot)) if interface == 'standard' else None
+        self.client = ArmClient(self.node, interface, ids=wire.BATCH_IDS, reply_timeout=5.0, row_timeout=0.5,
+                                max_resends=10, standard=standard)
         if not self.rt.spin_until(self.client.ready, 30.0):
             err = self.proc.output_tail() if self.proc is not None and not self.proc.running() else ''
             self.close()
@@ -303,7 +316,8 @@ def run(args):
         frac = 1.0
     say(f'{len(Q_lat)} lattice configurations ({"BCTS in the joint range, " + str(round(100 * frac, 1)) + "% of it" if group else "whole joint range"})')
 
-    session = ArmSession(args.robot, args.separate_process, args.batch_rows)
+    session = ArmSession(args.robot, args.separate_process, args.batch_rows, interface=args.interface,
+                         real_time_factor=args.real_time_factor)
     try:
         t_hold = time.perf_counter()
         q, tau, status, clamped = session.hold(
@@ -378,6 +392,7 @@ def run(args):
         'hold_wall_s': hold_s, 'hold_messages': hold_stats[0], 'resent_messages': hold_stats[1],
         'ignored_replies': hold_stats[2], 'wall_s': time.perf_counter() - t0,
         'arm': 'separate process' if args.separate_process else 'in-process (EventsExecutor)',
+        'interface': args.interface, 'robot_time_s': session.client.counters['robot_time_s'],
         'paper': {'3r_bcts_700': {'train_nm': 0.04, 'test_nm': 0.0034},
                   '3r_whole_11250': {'train_nm': 0.041, 'test_nm': 0.005}},
     }

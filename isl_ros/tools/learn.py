@@ -37,6 +37,7 @@ from isl_ros import defaults, wire
 from isl_ros.evaluation import Evaluator, random_stable_targets
 from isl_ros.kinematics import Kinematics
 from isl_ros.ros.runtime import Runtime
+from isl_ros.ros.standard_backend import STANDARD_ARM, spec_params
 from isl_ros.sim.robots import load_spec
 from isl_ros.report import format_table, update_metrics, write_report
 from isl_ros.symmetry import relations_to_rows
@@ -117,22 +118,6 @@ def parse_args(argv=None):
 # profiles end at a joint limit and nothing is discovered (EXPERIMENTS.md section 2.1).
 DISCOVERY_VIA_SCALE = {'3r': 0.3}
 
-# The simulated arm behind the standard topics: PD holds close their loop through the topics,
-# one command per joint state, so the physics must step finer than the robot default (25 Hz)
-# and states come often (measured: bench/standard_interface.py, BENCHMARKS.md).
-STANDARD_ARM = {'sim_services': False, 'physics_rate': 500.0, 'publish_rate': 100.0}
-
-
-def standard_params(spec, external=False):
-    """What the learning nodes know of the arm under --interface standard: its URDF's joints only."""
-    out = {'interface': 'standard', 'joint_names': list(spec.joint_names), 'limit_lower': spec.lower.tolist(),
-           'limit_upper': spec.upper.tolist(), 'home': np.asarray(spec.home, dtype=float).tolist(),
-           'arm_node': '' if external else 'arm'}
-    if np.all(np.isfinite(spec.torque_limits)):      # else none known: commands are not clamped
-        out['torque_limits'] = [float(v) for v in spec.torque_limits]
-    return out
-
-
 def build_params(args, spec, targets):
     """Parameters of the three nodes for this run (``targets.train_q`` None: the babbler picks its goals)."""
     tau_home = TAU_HOME.get(spec.name, [0.0] * spec.n)
@@ -160,7 +145,7 @@ def build_params(args, spec, targets):
         params['arm'].update(STANDARD_ARM)
         for node in ('babbler', 'symmetry_discovery'):
             if node in params:
-                params[node].update(standard_params(spec, args.external))
+                params[node].update(spec_params(spec, '' if args.external else 'arm'))
     if not goals:
         del params['babbler']['goals']           # none: the babbler picks its own (an empty list has no type)
     params['learner'].update(defaults.learner_params(spec.name, args.learner))   # the published runs' defaults

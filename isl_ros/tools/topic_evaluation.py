@@ -41,14 +41,6 @@ def own_goals_task(spec):
     return task, TargetSet(task, None, None, None, None, 0.0)
 
 
-def standard_options(spec, tuning):
-    """What the evaluation knows of the arm: the URDF's joints (names, limits, torque limits, home)."""
-    lim = np.asarray(spec.torque_limits, dtype=float)
-    return StandardOptions(tuning, tuple(spec.joint_names), np.asarray(spec.lower, dtype=float),
-                           np.asarray(spec.upper, dtype=float), lim if np.all(np.isfinite(lim)) else None,
-                           np.asarray(spec.home, dtype=float))
-
-
 class TopicEvaluator:
     """The ``Evaluator`` interface of :mod:`isl_ros.report`, measured on the live arm through its topics."""
 
@@ -57,7 +49,7 @@ class TopicEvaluator:
         tuning = Tuning(vel_tol=vel_tol, max_time=max_time)
         self.settle_kw = {'vel_tol': vel_tol, 'hold_time': tuning.dwell, 'max_time': max_time}
         self.client = ArmClient(node, 'standard', ids=wire.CLIENT_IDS, arm_node='', reply_timeout=max_time,
-                                standard=standard_options(spec, tuning))
+                                standard=StandardOptions.from_spec(spec, tuning))
         end = time.monotonic() + 30.0
         while not self.client.ready():
             if time.monotonic() > end:
