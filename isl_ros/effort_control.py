@@ -77,8 +77,8 @@ class Tuning:
     vel_tol: float = 5e-5          # rad/s: every |qd| below this is still
     dwell: float = 0.2             # sim s still = settled
     max_time: float = 30.0         # sim s before a settle or hold ends with timeout
-    kp: float = 30.0               # Nm/rad: PD stiffness of holds
-    kd: float = 1.0                # Nm s/rad: PD damping of holds
+    kp: object = 30.0              # Nm/rad: PD stiffness of holds (one value, or one per joint)
+    kd: object = 1.0               # Nm s/rad: PD damping of holds (one value, or one per joint)
     move_speed: float = 1.0        # rad/s: the hold's reference moves at most this fast
     command_latency: float = 0.05  # sim s: a state this long after the command counts (no effort echo)
     limit_margin: float = 1e-3     # rad: this close to a limit and not moving away = at the limit
@@ -87,14 +87,16 @@ class Tuning:
     effort_tol: float = 1e-9       # Nm: an effort this close to a command echoes it
 
     def __post_init__(self):
+        for k in ('kp', 'kd'):
+            object.__setattr__(self, k, np.atleast_1d(np.asarray(getattr(self, k), dtype=float)).copy())
         for k in ('vel_tol', 'max_time', 'kp', 'move_speed', 'limit_margin', 'reset_tol', 'effort_tol'):
-            v = getattr(self, k)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f'{k} must be > 0 (got {v!r})')
+            v = np.asarray(getattr(self, k))
+            if not (v.size and np.all(np.isfinite(v)) and np.all(v > 0)):
+                raise ValueError(f'{k} must be > 0 (got {getattr(self, k)!r})')
         for k in ('dwell', 'kd', 'command_latency'):
-            v = getattr(self, k)
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f'{k} must be >= 0 (got {v!r})')
+            v = np.asarray(getattr(self, k))
+            if not (v.size and np.all(np.isfinite(v)) and np.all(v >= 0)):
+                raise ValueError(f'{k} must be >= 0 (got {getattr(self, k)!r})')
 
 
 class UnsafeCommand(ValueError):

@@ -40,9 +40,10 @@ STANDARD_PARAMS = (
           'limits); [] = those of robot_description, or none', kind='floats', positive=True),
     Param('home', [], 'interface standard: the home posture [rad] an arm is moved to physically when it must '
           "go to its own home; [] = robot_description's zero posture clipped into the limits", kind='floats'),
-    Param('hold_kp', ec.Tuning.kp, 'interface standard: PD stiffness of holds and homing [Nm/rad]', positive=True),
-    Param('hold_kd', ec.Tuning.kd, 'interface standard: PD damping of holds and homing [Nm s/rad]',
-          range=(0, None)),
+    Param('hold_kp', [ec.Tuning.kp], 'interface standard: PD stiffness of holds and homing [Nm/rad]',
+          per_joint=True, positive=True),
+    Param('hold_kd', [ec.Tuning.kd], 'interface standard: PD damping of holds and homing [Nm s/rad]',
+          per_joint=True, range=(0, None)),
     Param('move_speed', ec.Tuning.move_speed, 'interface standard: a hold moves its reference at most this fast '
           '[rad/s]', positive=True),
     Param('settle_vel_tol', ec.Tuning.vel_tol, 'interface standard: every |qd| below this [rad/s] is still',
