@@ -166,15 +166,18 @@ class Judge:
         self.at_limit = 0
         self.pair = None
 
-    def verdict(self, st, settle=True, max_time=None, limits=True):
+    def verdict(self, st, settle=True, max_time=None, pulled=None):
         """'joint_limit', 'settled', 'timeout' or None (go on); ``settle`` False: no stillness yet;
-        ``limits`` False: a joint resting at a limit does not end the row (yet)."""
+        ``pulled``: per joint, a hold's reference pulls it off a limit it rests at (no hit)."""
         if not self.effect.check(st):
             return None
         if self.t_effect is None:
             self.t_effect = st.t
-        if limits and self.lower is not None and at_limit(st.q, st.qd, self.lower, self.upper, self.tu.limit_margin,
-                                               self.tu.vel_tol).any():
+        resting = None if self.lower is None else at_limit(st.q, st.qd, self.lower, self.upper,
+                                                           self.tu.limit_margin, self.tu.vel_tol)
+        if resting is not None and pulled is not None:
+            resting &= ~pulled
+        if resting is not None and resting.any():
             self.at_limit += 1
             if self.at_limit >= 2:
                 return 'joint_limit'
@@ -248,17 +251,19 @@ class SettleTask(Task):
 
 
 class Ramp:
-    """A reference from q0 (at t0) to q1, straight in joint space, no joint faster than ``speed``."""
+    """A reference from q0 (at t0) to q1, straight in joint space, starting and ending at rest
+    (smoothstep s = 3u² − 2u³), no joint faster than ``speed``."""
 
     def __init__(self, q0, q1, t0, speed):
         self.q0, self.q1, self.t0 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float), float(t0)
-        self.duration = float(np.max(np.abs(self.q1 - self.q0))) / speed if len(self.q0) else 0.0
+        dist = float(np.max(np.abs(self.q1 - self.q0))) if len(self.q0) else 0.0
+        self.duration = 1.5 * dist / speed            # the peak speed of a smoothstep is 1.5x its mean
 
     def __call__(self, t):
         if self.duration <= 0 or t >= self.t0 + self.duration:
             return self.q1
-        s = max(0.0, (t - self.t0) / self.duration)
-        return self.q0 + s * (self.q1 - self.q0)
+        u = max(0.0, (t - self.t0) / self.duration)
+        return self.q0 + (3 * u * u - 2 * u ** 3) * (self.q1 - self.q0)
 
     def finished(self, t):
         return t >= self.t0 + self.duration
@@ -292,9 +297,12 @@ class HoldTask(Task):
         if self.judge is None:
             self._begin(st)
             return self._law(st)
-        # while the reference moves, an arm that starts at a limit is being pulled off it
-        moved = self.ramp.finished(st.t)
-        verdict = self.judge.verdict(st, settle=moved, max_time=self.tu.max_time + self.ramp.duration, limits=moved)
+        # a joint resting at a limit while the reference lies inside pulls it off: no hit
+        ref, m = self.ramp(st.t), self.tu.limit_margin
+        pulled = None if self.lower is None else (((st.q <= self.lower + m) & (ref > st.q + m))
+                                                  | ((st.q >= self.upper - m) & (ref < st.q - m)))
+        verdict = self.judge.verdict(st, settle=self.ramp.finished(st.t),
+                                     max_time=self.tu.max_time + self.ramp.duration, pulled=pulled)
         if verdict is None:
             return self._law(st)
         self._outcome(verdict, st)
