@@ -19,6 +19,7 @@ from isl_ros import wire
 from isl_ros.learners import load_learner, make_learner
 from isl_ros.learners.llm import LOCAL_FITS, ONLINE_DEFAULTS as LLM
 from isl_ros.learners.trig import relation_subspaces
+from isl_ros.ros.model_stream import ModelPublisher
 from isl_ros.ros.diagnostics import ERROR, OK, WARN, RejectCounter, status_array
 from isl_ros.ros.params import Param, ParameterError, declare_params, per_joint
 from isl_ros.ros.runtime import run_node
@@ -55,6 +56,8 @@ PARAMS = (
           'no persistence'),
     Param('checkpoint_period', 5.0, 'seconds (wall clock) between atomic checkpoints; 0 = only on shutdown',
           range=(0, None)),
+    Param('model_period', 1.0, 'seconds (wall clock) between publications of the model on isl/model while it '
+          'changes and someone listens (and on every checkpoint); 0 = on checkpoints only', range=(0, None)),
     Param('state_rate', 50.0, 'max rate (Hz, wall clock) of learned_torque, one per joint_states received',
           positive=True),
     Param('request_timeout', 0.5, 'seconds a prediction request waits for the sample it names before it is '
@@ -113,6 +116,8 @@ class LearnerNode(Node):
         self.pub_learned = self.create_publisher(JointState, wire.LEARNED_TORQUE, wire.STATE)
         self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
         self.pub_sst = self.create_publisher(Float64MultiArray, wire.SST, wire.LATCHED)
+        self.model_pub = ModelPublisher(self, self.p.model_period,       # the model on isl/model (wire.LEARNED_MODEL)
+                                        lambda: None if self.model is None else (self.model, self._meta()))
         self.create_subscription(Float64MultiArray, wire.SAMPLES, self._on_samples, wire.RELIABLE)
         self.create_subscription(Float64MultiArray, wire.PREDICT_REQUEST, self._on_request, wire.RELIABLE)
         self.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_states, wire.STATE)
@@ -195,6 +200,7 @@ class LearnerNode(Node):
         if self.model is None or not self.p.model_path or not self._dirty:
             return False
         self.model.save(self.p.model_path, meta=self._meta())
+        self.model_pub.publish_file(self.p.model_path)        # the model on isl/model (wire.LEARNED_MODEL)
         self._dirty = False
         return True
 
