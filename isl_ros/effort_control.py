@@ -32,8 +32,9 @@ nothing; when it is done it holds one :class:`Outcome` per request row.
   feed-forward (so the offset shrinks by about (∂G/∂q)/Kp each time, without a model); then
   the final torque (τ_home) is commanded alone and the arm settles under it.
 
-Every command passes :func:`safe_command` (the right length, finite, within the torque
-limits that are known) before it is published.
+Every command passes :func:`isl_ros.compensation.safe_command`, the gate the compensator uses
+too (the right length, finite, clamped to the torque limits that are known), before it is
+published.
 """
 from collections import deque
 from dataclasses import dataclass
@@ -41,6 +42,7 @@ from typing import Optional
 
 import numpy as np
 
+from isl_ros.compensation import Command, UnsafeCommand, safe_command  # noqa: F401  the one gate (compensator's)
 from isl_ros.static_pairs import StillnessDetector, at_limit
 
 
@@ -97,42 +99,6 @@ class Tuning:
             v = np.asarray(getattr(self, k))
             if not (v.size and np.all(np.isfinite(v)) and np.all(v >= 0)):
                 raise ValueError(f'{k} must be >= 0 (got {getattr(self, k)!r})')
-
-
-class UnsafeCommand(ValueError):
-    """A torque that must not be sent (wrong length, NaN or inf)."""
-
-
-@dataclass(frozen=True)
-class Command:
-    """A torque that passed :func:`safe_command`: ``data`` (n floats) and which joints were clamped."""
-
-    data: list
-    clamped: np.ndarray
-
-
-def safe_command(tau, n, limits=None):
-    """The one gate of every torque command: exactly ``n`` finite values, clamped to ±``limits``.
-
-    Raises :class:`UnsafeCommand` for a wrong length or a NaN/inf (never clamped into something
-    that looks valid).  ``limits`` None or infinite entries: no clamp on those joints.
-    """
-    try:
-        t = np.asarray(tau, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise UnsafeCommand(f'torque is not numeric: {exc}') from None
-    if n < 1 or t.shape != (n,):
-        raise UnsafeCommand(f'torque has {t.size} values, the arm has {n} joints')
-    if not np.all(np.isfinite(t)):
-        raise UnsafeCommand(f'torque holds NaN or infinite values: {t.tolist()}')
-    clamped = np.zeros(n, dtype=bool)
-    if limits is not None:
-        lim = np.asarray(limits, dtype=float).reshape(-1)
-        if lim.shape != (n,) or not np.all(lim > 0):
-            raise UnsafeCommand(f'torque limits {lim.tolist()} are not {n} positive values')
-        clamped = np.abs(t) > lim
-        t = np.clip(t, -lim, lim)
-    return Command([float(v) for v in t], clamped)
 
 
 class Effect:

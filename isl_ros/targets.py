@@ -135,17 +135,6 @@ class TargetSet:
     ik_residual_m: float
 
 
-def random_stable_task(spec, gt, n_train=25, n_test=16, seed=0, max_tries=20000):
-    """EVALUATION ONLY (reads ground truth ``gt``): test targets for a robot without a Table 1 row.
-
-    Kept here for the tools' imports; the helper is
-    :func:`isl_ros.evaluation.random_stable_targets`.  Its configurations must
-    not become the babbler's goals (those come from :mod:`isl_ros.goal_sets`).
-    """
-    from isl_ros.evaluation import random_stable_targets
-    return random_stable_targets(spec, gt, n_train=n_train, n_test=n_test, seed=seed, max_tries=max_tries)
-
-
 def solve_grid(kinematics, P, q_start, lower, upper, *, q_rest=None):
     """IK of every task-space point of ``P`` (rows), each started from the nearest solved neighbour.
 

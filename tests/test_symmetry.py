@@ -428,10 +428,11 @@ def test_coverage_counts_only_the_partners_inside_the_joint_range():
 LEARNING_SIDE = ('isl_ros.nodes.learner', 'isl_ros.nodes.babbler', 'isl_ros.nodes.symmetry_discovery',
                  'isl_ros.learners', 'isl_ros.goal_babbling', 'isl_ros.direction_sampling', 'isl_ros.sst',
                  'isl_ros.sst_exploration', 'isl_ros.level_set_search', 'isl_ros.lattice', 'isl_ros.symmetry',
-                 'isl_ros.ros.arm_client')
+                 'isl_ros.ros.arm_client', 'isl_ros.ros.standard_backend', 'isl_ros.effort_control',
+                 'isl_ros.goal_sets')
 ALGORITHMS = ('isl_ros.symmetry', 'isl_ros.learners', 'isl_ros.goal_babbling', 'isl_ros.direction_sampling',
               'isl_ros.sst', 'isl_ros.sst_exploration', 'isl_ros.level_set_search', 'isl_ros.lattice',
-              'isl_ros.reference_loop')
+              'isl_ros.reference_loop', 'isl_ros.effort_control', 'isl_ros.goal_sets')
 
 
 def _imports(module):
