@@ -263,8 +263,8 @@ class HoldTask(Task):
         if self.judge is None:
             self._begin(st)
             return self._law(st)
-        # a joint resting at a limit while the reference lies inside pulls it off: no hit
-        ref, m = self.ramp(st.t), self.tu.limit_margin
+        # a joint resting at a limit while the hold's target lies inside is being pulled off it: no hit
+        ref, m = self.Q[self.k], self.tu.limit_margin
         pulled = None if self.lower is None else (((st.q <= self.lower + m) & (ref > st.q + m))
                                                   | ((st.q >= self.upper - m) & (ref < st.q - m)))
         verdict = self.judge.verdict(st, settle=self.ramp.finished(st.t),
@@ -322,8 +322,9 @@ class StepTask(Task):
 
 
 class ResetTask(Task):
-    """Go to q physically: a hold with ``tau_ff``, refined by the torque measured at rest, then
-    the arm settles under ``tau_release`` (default: the last holding torque).  One outcome."""
+    """Go to q physically: a hold with ``tau_ff``, refined by the torque measured at rest (and
+    started again from where it ended if it hit a limit or timed out; ``reset_refine`` tries in
+    all), then the arm settles under ``tau_release`` (default: the last holding torque).  One outcome."""
 
     def __init__(self, q, tau_ff, tuning, lower=None, upper=None, tau_release=None):
         super().__init__(tuning, lower, upper)
@@ -343,9 +344,11 @@ class ResetTask(Task):
         out = self.sub.outcomes[-1]
         if self.holding:
             off = float(np.max(np.abs(out.q - self.q)))
-            if out.status == 'settled' and off > self.tu.reset_tol and self.refined < self.tu.reset_refine:
+            if self.refined < self.tu.reset_refine and (out.status != 'settled' or off > self.tu.reset_tol):
                 self.refined += 1
-                self.ff = out.tau_applied          # G at the offset configuration, measured
+                if out.status == 'settled':
+                    self.ff = out.tau_applied      # G at the offset configuration, measured
+                # else: the hold ran into a limit (a transient) or did not settle: start it again from here
                 self.sub = HoldTask(self.q, self.ff, self.tu, self.lower, self.upper)
                 return self.sub.next(st)
             if out.status != 'settled':

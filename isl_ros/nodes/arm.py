@@ -52,6 +52,12 @@ PARAMS = (
           positive=True),
     Param('hold_kp', 100.0, 'hold requests: PD stiffness [Nm/rad]', positive=True),
     Param('hold_kd', 5.0, 'hold requests: PD damping [Nm s/rad]; 0 = 2 sqrt(kp)', range=(0, None)),
+    Param('lockstep', False, 'step one publish period per effort command received (or after lockstep_timeout '
+          'without one), as a simulator whose controllers run in its own loop: the arm waits for its controller, '
+          'so a loaded machine slows it down instead of delaying the control; real_time_factor caps its speed',
+          read_only=True),
+    Param('lockstep_timeout', 0.005, 'lockstep: wall seconds the arm waits for a command before it steps on',
+          positive=True, read_only=True),
     Param('sim_services', True, 'offer the simulator accelerator topics arm/* (settle, hold, step and reset '
           'requests); false = only what a ros2_control arm has: joint_states, effort_controller/commands, clock, '
           'diagnostics, robot_description', read_only=True),
@@ -115,7 +121,9 @@ class ArmNode(Node):
         # tick (machine load) must not run it open loop for long when clients close their loops
         # through the topics (sim_services false); the accelerator path keeps its half second
         self._max_tick_sim = 0.5 if cfg.sim_services else MAX_LATE_TICKS * period * self.rtf
-        self.create_timer(period, self._on_physics)
+        self._lock_steps = max(1, int(round(self.pub_period * self.sim.physics_rate)))
+        self._commanded = False                   # lockstep: a command arrived since the last state
+        self.create_timer(0.001 if cfg.lockstep else period, self._on_lockstep if cfg.lockstep else self._on_physics)
         self.create_timer(1.0, self._on_diagnostics)
         self.get_logger().info(
             f'arm {self.spec.name}: {self.n} joints {list(self.spec.joint_names)}, physics '
@@ -152,6 +160,20 @@ class ArmNode(Node):
     def _rebase(self):
         self._wall0 = time.monotonic()
         self._sim0 = self.sim.time
+
+    def _on_lockstep(self):
+        """lockstep: one publish period as soon as a command answered the last state (or it timed out)."""
+        now = time.monotonic()
+        if not self._commanded and now - self._last_state_wall < self.cfg.lockstep_timeout:
+            return
+        target = self._sim0 + self.rtf * (now - self._wall0)
+        if self.rtf > 0 and self.sim.time + self.pub_period > target:
+            return                   # never faster than real_time_factor
+        self._commanded = False
+        self.sim.step(self._lock_steps)
+        self._publish_state()
+        if self.rtf > 0 and target - self.sim.time > 2 * self.pub_period:
+            self._rebase()           # behind (waiting for commands): no catching up later
 
     def _on_physics(self):
         sim = self.sim
@@ -211,6 +233,9 @@ class ArmNode(Node):
             return
         self.cmd_received += 1
         self._apply(data)
+        if self.cfg.lockstep:
+            self._commanded = True
+            self._on_lockstep()
 
     def _decode(self, table, msg, topic, check=None):
         """The fields of a request table, or None (rejected and counted) if it breaks its contract."""

@@ -99,6 +99,10 @@ PARAMS = (
 ) + STANDARD_PARAMS
 
 
+HOME_TRIES = 3        # physical homing attempts before the babbler gives up
+HOME_TOL = 1e-2       # rad: home is reached this close to q_home
+
+
 def joint_config(cfg, n):
     """The per-joint parameters for n joints (ParameterError naming a parameter that does not fit)."""
     out = joint_values(cfg, PARAMS, n)
@@ -286,7 +290,7 @@ class BabblerNode(Node):
     def _go_home(self, then):
         self._settle(self.tau_home, then)
 
-    def _reset_home(self, then):
+    def _reset_home(self, then, tries=0):
         """Go home after a joint-limit hit: the arm is put back at q_home at rest.
 
         Physically, τ_home cannot always bring the arm home from a limit (a 2R
@@ -294,10 +298,23 @@ class BabblerNode(Node):
         babbler asks the arm client to move it home (ArmClient.reset): on the
         simulator's accelerator a teleport, the counterpart of a position-controlled
         homing routine; through the standard topics a PD hold of q_home plus τ_home
-        that moves it there, then τ_home alone.
+        that moves it there, then τ_home alone.  That can fail (a hold that keeps hitting a limit):
+        it is tried ``HOME_TRIES`` times, then the babbler stops in state error.
         """
         self.counts['homed'] += 1
-        self.arm.reset(self.q_home, self._arm_then(then), tau_ff=self.tau_home)
+
+        def back(out):
+            off = float(np.max(np.abs(out.q - self.q_home)))
+            if out.settled and off <= HOME_TOL:
+                then(out)
+            elif tries + 1 < HOME_TRIES:
+                self.get_logger().warning(f'homing ended {out.status} {off:.3g} rad from q_home; again',
+                                          throttle_duration_sec=2.0)
+                self._reset_home(then, tries + 1)
+            else:
+                self._fail(f'the arm did not come home in {HOME_TRIES} tries (last: {out.status}, '
+                           f'{off:.3g} rad from q_home)')
+        self.arm.reset(self.q_home, self._arm_then(back), tau_ff=self.tau_home)
 
     def _after_first_home(self, out):
         if out.status == 'joint_limit':

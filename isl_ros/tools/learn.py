@@ -47,7 +47,7 @@ from isl_ros.tools import launch_file
 from isl_ros.tools.learn_monitor import Monitor
 from isl_ros.tools.packages import find_launch_file
 from isl_ros.tools.session import Session
-from isl_ros.tools.topic_evaluation import evaluate_external, own_goals_task
+from isl_ros.tools.topic_evaluation import evaluate_external, hold_summary, own_goals_task
 
 LEARNING = ('arm', 'learner', 'babbler')
 
@@ -76,6 +76,8 @@ def parse_args(argv=None):
     ap.add_argument('--external', action='store_true',
                     help='learn from the arm already running on this domain (with --interface standard and '
                          '--urdf: its joints, limits, tip); no arm node is started, nothing reads ground truth')
+    ap.add_argument('--test-targets', type=int, default=16,
+                    help='--external: testing targets among the configurations the arm settled at (default 16)')
     ap.add_argument('--real-time-factor', type=float, default=1.0,
                     help="the simulated arm's speed in sim seconds per wall second (default 1.0; robot time is "
                          'reported in sim seconds either way)')
@@ -405,8 +407,9 @@ def report(args, plan, live, wall, relation_info, interrupted):
         extra.update(ext)
     metrics = write_report(args.out, plan.spec, plan.task, targets, ev, plan.model_path, np.asarray(m.samples),
                            m.curve, m.sst_points, run_info=run_info, extra=extra)
-    if args.external:                 # what the evaluation through the arm cost, measured while it ran
-        metrics = update_metrics(args.out, metrics, evaluation_robot_time_s=ev.robot_time_s)
+    if args.external:                 # what the evaluation through the arm cost, and the compensator's holds
+        metrics = update_metrics(args.out, metrics, evaluation_robot_time_s=ev.robot_time_s,
+                                 compensator_hold=hold_summary(ev.holds, ev.compensator.kp, ev.compensator.kd))
     return metrics
 
 

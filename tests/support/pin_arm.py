@@ -46,7 +46,8 @@ PARAMS = (
 )
 
 
-TICK = 0.002          # s (wall) between physics ticks
+TICK = 0.001          # s (wall) between physics ticks (a client closing a loop through the topics
+                      # waits a tick for its command to act: at rtf 10 that is 10 ms of sim time)
 MAX_LATE = 4          # a tick advances at most this many ticks' worth of sim time
 
 
