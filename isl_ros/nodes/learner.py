@@ -206,7 +206,6 @@ class LearnerNode(Node):
                 raise ValueError(f"model is for robot '{meta['robot']}', this learner is for '{self.p.robot}'")
             if self.joint_names and names and names != self.joint_names:
                 raise ValueError(f'model is for joints {names}, this learner is for {self.joint_names}')
-            n = int(meta.get('n_joints', len(names) or 0)) or self._infer_n(model)
             samples = int(meta.get('samples_applied', 0))
             sources = {int(k): {key: int(v[key]) for key in ('last_seq', 'gaps', 'restarts')}
                        for k, v in (meta.get('sources') or {}).items()}
@@ -232,10 +231,6 @@ class LearnerNode(Node):
         self.load_error = str(exc)
         self.get_logger().error(f"cannot resume from model_path '{path}': {exc}; start_fresh: moved it to {bad} "
                                 '(nothing deleted) and starting from scratch')
-
-    @staticmethod
-    def _infer_n(model):
-        return int(getattr(model, 'n_joints', 0))
 
     @property
     def _version(self):
