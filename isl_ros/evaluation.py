@@ -79,16 +79,27 @@ class Evaluator:
     """Ground-truth judge for one robot (owns a private ArmSim and GroundTruth).
 
     Tip positions come from the URDF's kinematics (:class:`isl_ros.kinematics.Kinematics`,
-    exact), torques and stability from ground truth.
+    exact), torques and stability from ground truth.  ``payload`` [kg]: the point mass at
+    the tip the arm carries (the judge's arm and G carry it too; ``learn --payload-change``
+    judges with the final one).
     """
 
     def __init__(self, spec, *, settle_max_time=SETTLE_MAX_TIME, vel_tol=SETTLE_VEL_TOL,
-                 hold_time=SETTLE_HOLD_TIME):
+                 hold_time=SETTLE_HOLD_TIME, payload=0.0):
         self.spec = spec
-        self.gt = GroundTruth(spec)
+        self.gt = GroundTruth(spec, payload=payload)
         self.kin = Kinematics.from_spec(spec)
-        self.sim = ArmSim(spec)
+        self.sim = ArmSim(spec, payload=payload)
         self.settle_kw = dict(vel_tol=vel_tol, hold_time=hold_time, max_time=settle_max_time)
+
+    @property
+    def payload(self):
+        return self.gt.payload
+
+    def set_payload(self, kg):
+        """Judge an arm carrying ``kg`` at the tip from now on (ValueError if negative or not finite)."""
+        self.gt.set_payload(kg)
+        self.sim.set_payload(kg)
 
     def close(self):
         self.gt.close()

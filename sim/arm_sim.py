@@ -24,6 +24,7 @@ DEFAULT_VEL_TOL = 5e-5         # rad/s
 DEFAULT_HOLD_TIME = 0.2        # s (sim)
 DEFAULT_MAX_TIME = 30.0        # s (sim): the slowest modes decay at ~1/s (sim/README.md)
 LIMIT_MARGIN = 1e-3            # rad: closer than this to a limit counts as "at the limit"
+PAYLOAD_RADIUS = 0.01          # m: the payload's inertia is a solid sphere's of this radius (statics ignore it)
 
 @dataclass
 class SettleResult:
@@ -53,16 +54,57 @@ def _vector(value, n, name, default):
     return v
 
 
+def check_payload(kg):
+    """The payload as a float, or ValueError saying why not (negative, NaN, infinite, not a number)."""
+    try:
+        v = float(kg)
+    except (TypeError, ValueError):
+        raise ValueError(f'payload must be a number of kg, got {kg!r}') from None
+    if not np.isfinite(v) or v < 0:
+        raise ValueError(f'payload must be a finite mass >= 0 kg, got {kg!r}')
+    return v
+
+
+class TipLink:
+    """The tip link of a loaded body, whose mass a payload adds to (pybullet ``changeDynamics``).
+
+    The point mass sits at the link's inertial origin, which must be its frame
+    origin (the tip) unless the link is massless: pybullet cannot move a link's
+    centre of mass, so a payload on a tip whose own COM is elsewhere is refused.
+    """
+
+    def __init__(self, body, link_name, cid):
+        self.body, self.cid = body, cid
+        self.index = next((j for j in range(pb.getNumJoints(body, physicsClientId=cid))
+                           if pb.getJointInfo(body, j, physicsClientId=cid)[12].decode() == link_name), None)
+        if self.index is None:
+            raise ValueError(f'tip link {link_name!r} not found')
+        info = pb.getDynamicsInfo(body, self.index, physicsClientId=cid)
+        self.mass0, self.inertia0 = float(info[0]), list(info[2])
+        self.offset = np.asarray(info[3], dtype=float)
+        self.link_name = link_name
+
+    def set_payload(self, kg):
+        kg = check_payload(kg)
+        if kg > 0 and self.mass0 > 0 and np.linalg.norm(self.offset) > 1e-9:
+            raise ValueError(f'payload: the tip link {self.link_name!r} has its own mass with its centre '
+                             f'{self.offset.tolist()} m off its frame; a point mass at the tip cannot be added there')
+        sphere = 0.4 * kg * PAYLOAD_RADIUS ** 2
+        pb.changeDynamics(self.body, self.index, mass=self.mass0 + kg,
+                          localInertiaDiagonal=[v + sphere for v in self.inertia0], physicsClientId=self.cid)
+
+
 class ArmSim(OwnsClient):
     """One arm in its own pybullet DIRECT client; several instances coexist.
 
     ``physics_rate`` defaults to the robot's (spec.physics_rate); ``damping``
     (Nm s/rad, scalar or per joint) to the URDF's; ``friction`` (Nm, >= 0) to 0;
-    ``torque_limits`` (Nm) to the URDF effort limits.
+    ``torque_limits`` (Nm) to the URDF effort limits; ``payload`` (kg, >= 0) a
+    point mass at the tip (:meth:`set_payload` changes it while running).
     """
 
     def __init__(self, spec, *, physics_rate=None, damping=None, friction=0.0,
-                 torque_limits=None, limit_margin=LIMIT_MARGIN):
+                 torque_limits=None, limit_margin=LIMIT_MARGIN, payload=0.0):
         if not isinstance(spec, RobotSpec):
             spec = load_spec(spec)
         if physics_rate is None:
@@ -113,6 +155,9 @@ class ArmSim(OwnsClient):
         pb.setJointMotorControlArray(self._body, self._joints, pb.VELOCITY_CONTROL,
                                      targetVelocities=[0.0] * self.n, forces=list(self.friction),
                                      physicsClientId=c)
+        self._tip = TipLink(self._body, spec.ee_link, c)
+        self.payload = 0.0
+        self.set_payload(payload)
         self._bounds = list(zip(self.lower.tolist(), self.upper.tolist()))
         self._tau = np.zeros(self.n)
         self._tau_list = [0.0] * self.n
@@ -121,6 +166,12 @@ class ArmSim(OwnsClient):
         self._extra_time = 0.0     # sim time spent in fine-step PD holds
         self.steps = 0
         self.reset()
+
+    # -- payload ---------------------------------------------------------
+    def set_payload(self, kg):
+        """Put a point mass of ``kg`` (>= 0, finite) at the tip, now (ValueError otherwise; nothing changes)."""
+        self._tip.set_payload(kg)
+        self.payload = float(kg)
 
     # -- state -----------------------------------------------------------
     def _read(self):

@@ -7,14 +7,24 @@ import numpy as np
 import pybullet as pb
 
 from ._client import OwnsClient
+from .arm_sim import check_payload
 
 GRAVITY = 9.81
 
 
 class GroundTruth(OwnsClient):
-    """Gravity torques G(q), forward kinematics and their derivatives for one robot."""
+    """Gravity torques G(q), forward kinematics and their derivatives for one robot.
 
-    def __init__(self, spec):
+    ``payload`` (kg): a point mass at the tip link's centre of mass (its frame
+    origin on the built-in robots), as :class:`ArmSim` carries it;
+    :meth:`set_payload` changes it.  Its torque is added in closed form,
+    m g J_tip(q)^T e_z (the URDF body itself is never changed: pybullet caches a
+    body's inverse-dynamics model at first use and ``changeDynamics`` does not
+    always reach that cache -- measured: 0.5 kg after 0.25 kg still gave 0.25 kg).
+    """
+
+    def __init__(self, spec, payload=0.0):
+        self.payload = check_payload(payload)
         self.spec = spec
         self.n = spec.n
         self._cid = pb.connect(pb.DIRECT)
@@ -31,6 +41,10 @@ class GroundTruth(OwnsClient):
         if self._ee is None:
             raise ValueError(f'ee link {spec.ee_link!r} not in {spec.urdf}')
 
+    def set_payload(self, kg):
+        """The point mass at the tip [kg] from now on (ValueError if negative or not finite)."""
+        self.payload = check_payload(kg)
+
     def _rows(self, Q):
         Q = np.asarray(Q, dtype=float)
         single = Q.ndim == 1
@@ -42,6 +56,8 @@ class GroundTruth(OwnsClient):
         z = [0.0] * self.n
         out = np.array([pb.calculateInverseDynamics(self._body, list(q), z, z, physicsClientId=self._cid)
                         for q in Q])
+        if self.payload > 0:          # holding m at the tip: tau = J^T (m g e_z)
+            out += self.payload * GRAVITY * np.array([self.ee_jacobian(q)[2] for q in Q])
         return out[0] if single else out
 
     def _set(self, q):
