@@ -34,6 +34,7 @@ local linear approximation's (about |G''| sigma^2).
 """
 import numpy as np
 
+from . import change
 from . import model_file as _persist  # renamed: the model file format and input checks
 
 KIND = 'llm'
@@ -68,15 +69,24 @@ class LocalLinearMap(_persist.Persistent):
     weighted local fits, see the module docstring; ``learning_rate``,
     ``matrix_rate``, ``rate_decay`` and ``min_rate`` are then unused);
     ``rls_prior`` the RLS's initial P (> 0; larger = weaker prior);
-    ``forgetting`` its factor lambda in (0, 1]; ``rls_cutoff``: prototypes
-    with phi_k(q) below it are not updated by a sample (speed).
+    ``forgetting`` its factor lambda in (0, 1] (see :meth:`_rls_step`: a
+    prototype forgets in proportion to its activation, and never below its
+    insertion prior); ``rls_cutoff``: prototypes with phi_k(q) below it are not
+    updated by a sample (speed); ``change_detection`` (local_fit 'rls' only):
+    judge every sample's a priori residual, and on a change reset every
+    prototype's P to its insertion prior ``rls_prior`` I (keeping its local
+    model), with ``change_threshold`` [Nm], ``change_sigmas``, ``change_confirm``
+    (:mod:`isl_ros.learners.change`).  The gradient step needs no detector: it
+    forgets by its rate (constant, or with ``rate_decay`` floored at ``min_rate``).
     """
 
     kind = KIND
 
     def __init__(self, n_joints, n_outputs=None, radius=0.3, sigma=None, learning_rate=0.5,
                  tau_home=None, max_prototypes=2000, matrix_rate=0.0, rate_decay=0.0, min_rate=0.0,
-                 local_fit='gradient', rls_prior=100.0, forgetting=1.0, rls_cutoff=1e-3):
+                 local_fit='gradient', rls_prior=100.0, forgetting=1.0, rls_cutoff=1e-3,
+                 change_detection=False, change_threshold=change.DEFAULT_THRESHOLD,
+                 change_sigmas=change.DEFAULT_SIGMAS, change_confirm=change.DEFAULT_CONFIRM):
         self.n_joints = int(n_joints)
         self.n_outputs = self.n_joints if n_outputs is None else int(n_outputs)
         if self.n_joints < 1 or self.n_outputs < 1:
@@ -123,6 +133,12 @@ class LocalLinearMap(_persist.Persistent):
         self.activity_ = np.empty(0)
         self.precisions_ = np.empty((0, n + 1, n + 1))    # RLS's P_k (local_fit='rls' only)
         self.n_samples_seen_ = 0
+        self.change_detection = bool(change_detection)
+        if self.change_detection and self.local_fit != 'rls':
+            raise ValueError("change_detection needs local_fit 'rls' (the gradient step forgets by its rate)")
+        self.detector_ = (change.ChangeDetector(change_threshold, change_sigmas, change_confirm)
+                          if self.change_detection else None)
+        self.suspects_ = change.Suspects(n, m)
 
     # -- model ---------------------------------------------------------------
     @property
@@ -196,6 +212,11 @@ class LocalLinearMap(_persist.Persistent):
                         np.linalg.norm(self.centers_ - q, axis=1)) > self.radius:
                     self._insert(q)
             if self.local_fit == 'rls':
+                if self.detector_ is not None and self._judge(q, tau, wi) == change.CHANGE:
+                    self._reset_precisions()
+                    for qs, ts, ws in zip(*self.suspects_.take()):
+                        self._rls_step(qs, ts, ws)
+                    continue
                 self._rls_step(q, tau, wi)
                 continue
             psi = self._activations(q[None, :])[0]
@@ -212,7 +233,14 @@ class LocalLinearMap(_persist.Persistent):
         return self
 
     def _rls_step(self, q, tau, wi):
-        """One weighted RLS update of every prototype with phi_k(q) >= rls_cutoff (module docstring)."""
+        """One weighted RLS update of every prototype with phi_k(q) >= rls_cutoff (module docstring).
+
+        With forgetting lambda < 1, prototype k forgets with lambda_k = 1 - (1 - lambda) min(a_k, 1)
+        (a_k = w phi_k(q), its share of the sample: a prototype the arm only brushes forgets
+        little) and its information never falls below the insertion prior's I / rls_prior,
+        anchored at its current model: J_k <- lambda_k J_k + (1 - lambda_k) I / rls_prior + a_k x x^T.
+        (Without the floor a prototype brushed by many weakly active samples winds its P up.)
+        """
         diff = q - self.centers_
         phi = np.exp(-np.einsum('kn,kn->k', diff, diff) / (2.0 * self.sigma ** 2))
         idx = np.nonzero(phi >= max(self.rls_cutoff, 1e-300))[0]
@@ -221,15 +249,47 @@ class LocalLinearMap(_persist.Persistent):
         a = wi * phi[idx]
         x = np.concatenate([np.ones((len(idx), 1)), diff[idx] / self.sigma], axis=1)   # (k, n+1)
         P = self.precisions_[idx]
-        Px = np.einsum('kij,kj->ki', P, x)
-        lam = self.forgetting
-        gain = Px / (lam / a + np.einsum('ki,ki->k', x, Px))[:, None]
         err = tau - (self.offsets_[idx] + np.einsum('kmn,kn->km', self.matrices_[idx], diff[idx]))
+        if self.forgetting == 1.0:
+            Px = np.einsum('kij,kj->ki', P, x)
+            gain = Px / (1.0 / a + np.einsum('ki,ki->k', x, Px))[:, None]
+            P = P - gain[:, :, None] * Px[:, None, :]
+            P = 0.5 * (P + P.transpose(0, 2, 1))
+        else:
+            lam = 1.0 - (1.0 - self.forgetting) * np.minimum(a, 1.0)
+            J = lam[:, None, None] * np.linalg.inv(P) + a[:, None, None] * x[:, :, None] * x[:, None, :]
+            J += ((1.0 - lam) / self.rls_prior)[:, None, None] * np.eye(x.shape[1])
+            P = np.linalg.inv(J)
+            P = 0.5 * (P + P.transpose(0, 2, 1))
+            gain = a[:, None] * np.einsum('kij,kj->ki', P, x)
         self.offsets_[idx] += gain[:, :1] * err
         self.matrices_[idx] += err[:, :, None] * (gain[:, None, 1:] / self.sigma)
-        P = P - gain[:, :, None] * Px[:, None, :]
-        self.precisions_[idx] = 0.5 * (P + P.transpose(0, 2, 1)) / lam
+        self.precisions_[idx] = P
         self.activity_[idx] += a
+
+    def _judge(self, q, tau, wi):
+        """The detector's verdict on one sample: its a priori residual against the blend, normalised by
+        the blend's leverage h = sum_k psi_k^2 x_k^T P_k x_k (a new prototype: P = rls_prior I, large h)."""
+        diff = q - self.centers_
+        psi = self._activations(q[None, :])[0]
+        x = np.concatenate([np.ones((len(diff), 1)), diff / self.sigma], axis=1)
+        h = float(np.einsum('k,ki,kij,kj->', psi ** 2, x, self.precisions_, x))
+        e = tau - self._predict(q[None, :])[0]
+        verdict = self.detector_.update(change.normalised_residual(e, wi, h))
+        if verdict == change.NORMAL:
+            self.suspects_.clear()
+        else:
+            self.suspects_.add(q, tau, wi, self.detector_.confirm)
+        return verdict
+
+    def _reset_precisions(self):
+        """Covariance resetting: every prototype's P back to its insertion prior (its local model stays)."""
+        self.precisions_[:] = self.rls_prior * np.eye(self.n_joints + 1)
+
+    @property
+    def changes_detected(self):
+        """Changes the detector found so far (0 without change_detection)."""
+        return 0 if self.detector_ is None else self.detector_.changes
 
     # -- persistence ---------------------------------------------------------
     def get_params(self):
@@ -238,12 +298,16 @@ class LocalLinearMap(_persist.Persistent):
                 'tau_home': self.tau_home.tolist(), 'max_prototypes': self.max_prototypes,
                 'matrix_rate': self.matrix_rate, 'rate_decay': self.rate_decay, 'min_rate': self.min_rate,
                 'local_fit': self.local_fit, 'rls_prior': self.rls_prior, 'forgetting': self.forgetting,
-                'rls_cutoff': self.rls_cutoff}
+                'rls_cutoff': self.rls_cutoff, 'change_detection': self.change_detection,
+                **({f'change_{k}': v for k, v in self.detector_.get_params().items() if k != 'noise_rate'}
+                   if self.detector_ is not None else {})}
 
     def _arrays(self):
         return {'centers': self.centers_, 'offsets': self.offsets_, 'matrices': self.matrices_,
                 'activity': self.activity_, 'precisions': self.precisions_,
-                'n_samples_seen': np.array(self.n_samples_seen_)}
+                'n_samples_seen': np.array(self.n_samples_seen_),
+                **({'change_state': self.detector_.state_array(), **self.suspects_.arrays()}
+                   if self.detector_ is not None else {})}
 
     def _restore(self, path, arrays):
         """Fill the fitted state from a file's arrays (checked)."""
@@ -268,3 +332,9 @@ class LocalLinearMap(_persist.Persistent):
             self.precisions_ = np.asarray(prec, dtype=float)
         else:
             self.precisions_ = np.empty((0, n + 1, n + 1))
+        if self.detector_ is not None and 'change_state' in arrays:     # an older file: a fresh detector
+            try:
+                self.detector_.restore(arrays['change_state'])
+                self.suspects_.restore(arrays)
+            except (KeyError, ValueError) as exc:
+                raise ValueError(f'{path}: corrupt learner file (change detector: {exc})') from None

@@ -16,7 +16,7 @@ import itertools
 
 import numpy as np
 
-from . import model_file
+from . import change, model_file
 
 KIND = 'trig'
 
@@ -56,6 +56,27 @@ def _givens_fold(R, Z, v, r):
         Zi = Z[i].copy()
         Z[i] = c * Zi + s * r
         r = c * r - s * Zi
+
+
+def _forget(R, Z, lam, floor):
+    """Exponential forgetting with an information floor, in place: J <- lam J + (1 - lam) floor I.
+
+    J = R^T R is the information matrix.  The floor is anchored at the current
+    estimate (Z follows so that R^-1 Z does not change), so directions the data
+    no longer excite keep what they were instead of winding up (with floor 0, R
+    shrinks by sqrt(lam) per sample in every direction and, under data that
+    excite few directions, the unexcited ones decay until round-off moves them).
+    """
+    if floor <= 0:
+        R *= np.sqrt(lam)
+        Z *= np.sqrt(lam)
+        return
+    theta = _back_substitute(R, Z)
+    p = R.shape[0]
+    Rn = np.linalg.qr(np.vstack([np.sqrt(lam) * R, np.sqrt((1.0 - lam) * floor) * np.eye(p)]), mode='r')
+    Rn *= np.where(np.diag(Rn) < 0, -1.0, 1.0)[:, None]      # positive diagonal, as Givens keeps it
+    R[:] = Rn
+    Z[:] = Rn @ theta
 
 
 def _null_rows(C, rtol=1e-9):
@@ -102,13 +123,20 @@ class TrigRLS(model_file.Persistent):
     Parameters: ``n_joints``; ``n_outputs`` (default n_joints); ``tau_home``
     initial output (weights of the constant feature); ``forgetting`` lambda in
     (0, 1] (1: no forgetting); ``prior`` > 0 ridge strength towards Theta_0;
-    ``features`` optional list of index tuples restricting the basis.
+    ``features`` optional list of index tuples restricting the basis;
+    ``forgetting_floor`` >= 0 the information (per unit sample weight) that
+    forgetting leaves in every direction and a detected change resets to, around
+    the current estimate (:func:`_forget`); ``change_detection`` judge every
+    sample's a priori residual and reset on a change, with ``change_threshold``
+    [Nm], ``change_sigmas`` and ``change_confirm`` (:mod:`isl_ros.learners.change`).
     """
 
     kind = KIND
 
     def __init__(self, n_joints, n_outputs=None, tau_home=None, forgetting=1.0, prior=1e-12,
-                 features=None):
+                 features=None, forgetting_floor=change.DEFAULT_FLOOR, change_detection=False,
+                 change_threshold=change.DEFAULT_THRESHOLD, change_sigmas=change.DEFAULT_SIGMAS,
+                 change_confirm=change.DEFAULT_CONFIRM):
         self.n_joints = int(n_joints)
         self.n_outputs = self.n_joints if n_outputs is None else int(n_outputs)
         if self.n_joints < 1 or self.n_outputs < 1:
@@ -146,6 +174,15 @@ class TrigRLS(model_file.Persistent):
         self.n_samples_seen_ = 0
         self.w_sum_ = 0.0
         self.subspaces_ = self.Rs_ = self.Zs_ = None
+        self.forgetting_floor = float(forgetting_floor)
+        if not (np.isfinite(self.forgetting_floor) and self.forgetting_floor >= 0):
+            raise ValueError(f'forgetting_floor must be >= 0, got {forgetting_floor}')
+        self.change_detection = bool(change_detection)
+        if self.change_detection and self.forgetting_floor <= 0:
+            raise ValueError('change_detection needs forgetting_floor > 0 (the information a reset leaves)')
+        self.detector_ = (change.ChangeDetector(change_threshold, change_sigmas, change_confirm)
+                          if self.change_detection else None)
+        self.suspects_ = change.Suspects(self.n_joints, self.n_outputs)
 
     @property
     def n_features(self):
@@ -164,42 +201,77 @@ class TrigRLS(model_file.Persistent):
     def partial_fit(self, X, y, sample_weight=None):
         """Fold the rows in one after the other (forgetting applied per sample); returns self.
 
-        A zero-weight sample is a no-op (no forgetting step either).
+        A zero-weight sample is a no-op (no forgetting step either).  With
+        ``change_detection`` each sample is first judged by its a priori residual
+        (:mod:`isl_ros.learners.change`); a detected change resets the information
+        to ``forgetting_floor`` around the current estimate and the suspicious
+        samples are learned again on top of it.
         """
         X, y, w = model_file.check_fit_args(X, y, sample_weight, self.n_joints, self.n_outputs)
-        Phi = trig_features(X, self.features)
-        sl = np.sqrt(self.forgetting)
-        if self.subspaces_ is None:
-            R, Z = self.R_.copy(), self.Z_.copy()
-            for phi, tau, wi in zip(Phi, y, w):
-                self.n_samples_seen_ += 1
-                if wi == 0.0:
-                    continue
-                if sl != 1.0:
-                    R *= sl
-                    Z *= sl
-                self.w_sum_ = self.forgetting * self.w_sum_ + wi
-                sw = np.sqrt(wi)
-                _givens_fold(R, Z, sw * phi, sw * tau)
-            self.R_, self.Z_ = R, Z
-        else:
-            Rs = [R.copy() for R in self.Rs_]
-            Zs = [Z.copy() for Z in self.Zs_]
-            Phis = [Phi @ B.T for B in self.subspaces_]
-            for t, (tau, wi) in enumerate(zip(y, w)):
-                self.n_samples_seen_ += 1
-                if wi == 0.0:
-                    continue
-                self.w_sum_ = self.forgetting * self.w_sum_ + wi
-                sw = np.sqrt(wi)
-                for i in range(self.n_outputs):
-                    if sl != 1.0:
-                        Rs[i] *= sl
-                        Zs[i] *= sl
-                    _givens_fold(Rs[i], Zs[i], sw * Phis[i][t], sw * tau[i:i + 1])
-            self.Rs_, self.Zs_ = Rs, Zs
+        blocks = self._blocks(trig_features(X, self.features))
+        for t in range(len(X)):
+            self.n_samples_seen_ += 1
+            if w[t] == 0.0:
+                continue
+            if self.detector_ is not None and self._judge(blocks, t, X[t], y[t], w[t]) == change.CHANGE:
+                self._reset_blocks(blocks)
+                Xs, ys, ws = self.suspects_.take()
+                suspects = self._blocks(trig_features(Xs, self.features), blocks)
+                for k in range(len(Xs)):
+                    self._fold(suspects, k, ys[k], ws[k])
+                continue
+            self._fold(blocks, t, y[t], w[t])
+        self._store(blocks)
         self._solve()
         return self
+
+    # -- the square-root information blocks: one (all outputs), or one per output when restricted ---
+    def _blocks(self, Phi, like=None):
+        """[(R, Z, Phi_b, cols)]: working copies of the factors (or those of ``like``) with the features."""
+        if self.subspaces_ is None:
+            R, Z = (self.R_.copy(), self.Z_.copy()) if like is None else like[0][:2]
+            return [(R, Z, Phi, slice(None))]
+        src = [(R.copy(), Z.copy()) for R, Z in zip(self.Rs_, self.Zs_)] if like is None else \
+            [b[:2] for b in like]
+        return [(R, Z, Phi @ B.T, slice(i, i + 1)) for i, ((R, Z), B) in enumerate(zip(src, self.subspaces_))]
+
+    def _store(self, blocks):
+        if self.subspaces_ is None:
+            self.R_, self.Z_ = blocks[0][0], blocks[0][1]
+        else:
+            self.Rs_, self.Zs_ = [b[0] for b in blocks], [b[1] for b in blocks]
+
+    def _fold(self, blocks, t, tau, wi):
+        """One sample into every block: forgetting (with its floor), then the Givens fold."""
+        self.w_sum_ = self.forgetting * self.w_sum_ + wi
+        sw = np.sqrt(wi)
+        for R, Z, Phi, cols in blocks:
+            if self.forgetting != 1.0:
+                _forget(R, Z, self.forgetting, self.forgetting_floor)
+            _givens_fold(R, Z, sw * Phi[t], sw * np.atleast_1d(tau[cols]))
+
+    def _judge(self, blocks, t, x, tau, wi):
+        """The detector's verdict on one sample from its a priori residual and leverage (per block)."""
+        num = 0.0
+        for R, Z, Phi, cols in blocks:
+            e = np.atleast_1d(tau[cols]) - Phi[t] @ _back_substitute(R, Z)
+            u = np.linalg.solve(R.T, Phi[t])
+            num += float(e @ e) / (1.0 / wi + float(u @ u))
+        verdict = self.detector_.update(np.sqrt(num / self.n_outputs))
+        if verdict == change.NORMAL:
+            self.suspects_.clear()
+        else:
+            self.suspects_.add(x, tau, wi, self.detector_.confirm)
+        return verdict
+
+    def _reset_blocks(self, blocks):
+        """Covariance resetting: information forgetting_floor * I around the current estimate."""
+        c = np.sqrt(self.forgetting_floor)
+        for R, Z, _, _ in blocks:
+            theta = _back_substitute(R, Z)
+            R[:] = c * np.eye(R.shape[0])
+            Z[:] = R @ theta
+        self.w_sum_ = 0.0
 
     def _solve(self):
         if self.subspaces_ is None:
@@ -275,12 +347,23 @@ class TrigRLS(model_file.Persistent):
 
     # -- persistence ---------------------------------------------------------
     def get_params(self):
-        return {'n_joints': self.n_joints, 'n_outputs': self.n_outputs,
-                'tau_home': self.tau_home.tolist(), 'forgetting': self.forgetting,
-                'prior': self.prior, 'features': [list(f) for f in self.features]}
+        out = {'n_joints': self.n_joints, 'n_outputs': self.n_outputs,
+               'tau_home': self.tau_home.tolist(), 'forgetting': self.forgetting,
+               'prior': self.prior, 'features': [list(f) for f in self.features],
+               'forgetting_floor': self.forgetting_floor, 'change_detection': self.change_detection}
+        if self.detector_ is not None:
+            out.update({f'change_{k}': v for k, v in self.detector_.get_params().items() if k != 'noise_rate'})
+        return out
+
+    @property
+    def changes_detected(self):
+        """Changes the detector found so far (0 without change_detection)."""
+        return 0 if self.detector_ is None else self.detector_.changes
 
     def _arrays(self):
         common = {'n_samples_seen': np.array(self.n_samples_seen_), 'w_sum': np.array(self.w_sum_)}
+        if self.detector_ is not None:
+            common.update({'change_state': self.detector_.state_array(), **self.suspects_.arrays()})
         if self.subspaces_ is None:
             return {'R': self.R_, 'Z': self.Z_, **common}
         out = {'restricted': np.array(len(self.subspaces_)), **common}
@@ -319,4 +402,10 @@ class TrigRLS(model_file.Persistent):
             self.R_, self.Z_ = R, arrays['Z'].astype(float)
         self.n_samples_seen_ = int(arrays['n_samples_seen'])
         self.w_sum_ = float(arrays['w_sum']) if 'w_sum' in arrays else float(self.n_samples_seen_)
+        if self.detector_ is not None and 'change_state' in arrays:     # an older file: a fresh detector
+            try:
+                self.detector_.restore(arrays['change_state'])
+                self.suspects_.restore(arrays)
+            except (KeyError, ValueError) as exc:
+                raise ValueError(f'{path}: corrupt learner file (change detector: {exc})') from None
         self._solve()
