@@ -21,7 +21,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from isl_ros import wire
 from isl_ros.ros.diagnostics import OK, WARN, RejectCounter, status_array
-from isl_ros.ros.params import Param, ParameterError, declare_params
+from isl_ros.ros.params import Param, ParameterError, declare_params, dynamic_params
 from isl_ros.ros.runtime import run_node
 from isl_ros.sim import arm_sim
 from isl_ros.sim.arm_sim import ArmSim
@@ -51,10 +51,17 @@ PARAMS = (
           positive=True),
     Param('hold_kp', 100.0, 'hold requests: PD stiffness [Nm/rad]', positive=True),
     Param('hold_kd', 5.0, 'hold requests: PD damping [Nm s/rad]; 0 = 2 sqrt(kp)', range=(0, None)),
+    Param('payload', 0.0, 'point mass at the tip [kg]; dynamic: `ros2 param set /arm payload 0.5` changes the '
+          'physics at once (a negative or non-finite mass is refused, the old one kept)', check=lambda v: v >= 0,
+          message='must be a mass >= 0 kg'),
     Param('sim_services', True, 'offer the simulator accelerator topics arm/* (settle, hold, step and reset '
           'requests); false = only what a ros2_control arm has: joint_states, effort_controller/commands, clock, '
           'diagnostics, robot_description', read_only=True),
 )
+
+# Parameters that may change while the arm runs (isl_ros.ros.params.dynamic_params): the payload and
+# what each settle or hold request reads afresh.  Every other one is read at start only (a set is refused).
+DYNAMIC = ('payload', 'settle_vel_tol', 'settle_hold_time', 'settle_max_time', 'hold_kp', 'hold_kd')
 
 
 def _stamp(t):
@@ -99,10 +106,12 @@ class ArmNode(Node):
         self.rejects = RejectCounter(self)
         self.cmd_received = self.clamped_count = self.limit_hits = 0
         self.settle_requests = self.settle_rows = self.step_requests = 0
+        self.payload_changes = 0
         self._next_pub = 0.0
         self._last_state_wall = 0.0
         self._last_clamped = np.zeros(self.n, dtype=bool)
         self._create_topics(cfg.sim_services)
+        dynamic_params(self, PARAMS, cfg, DYNAMIC, self._on_param)
         self._rebase()
         self._diag_wall, self._diag_sim = time.monotonic(), self.sim.time
         if self.rtf > 0:
@@ -114,17 +123,32 @@ class ArmNode(Node):
         self.create_timer(1.0, self._on_diagnostics)
         self.get_logger().info(
             f'arm {self.spec.name}: {self.n} joints {list(self.spec.joint_names)}, physics '
-            f'{self.sim.physics_rate:g} Hz, rtf {self.rtf:g}, friction {cfg.friction:g} Nm, '
+            f'{self.sim.physics_rate:g} Hz, rtf {self.rtf:g}, friction {cfg.friction:g} Nm, payload {cfg.payload:g} kg, '
             f"sim services {'on' if cfg.sim_services else 'off'}")
         self._publish_state()
 
     def _make_sim(self, cfg):
         damping = cfg.damping if cfg.damping.size and np.all(cfg.damping >= 0) else None
         try:
-            return ArmSim(self.spec, physics_rate=cfg.physics_rate or None, damping=damping, friction=cfg.friction,
-                          torque_limits=cfg.torque_limits if cfg.torque_limits.size else None)
+            sim = ArmSim(self.spec, physics_rate=cfg.physics_rate or None, damping=damping, friction=cfg.friction,
+                         torque_limits=cfg.torque_limits if cfg.torque_limits.size else None)
         except ValueError as exc:
             raise ParameterError(f"parameter '{'urdf' if cfg.urdf else 'robot'}': {exc}") from None
+        try:
+            sim.set_payload(cfg.payload)
+        except ValueError as exc:
+            sim.close()
+            raise ParameterError(f"parameter 'payload': {exc}") from None
+        return sim
+
+    # -- parameters changed while running (ros2 param set) ------------------
+    def _on_param(self, name, value):
+        """A dynamic parameter's new value, checked by its row (``DYNAMIC``); ValueError refuses it."""
+        if name == 'payload':
+            old = self.sim.payload
+            self.sim.set_payload(value)
+            self.payload_changes += 1
+            self.get_logger().info(f'payload {old:g} kg -> {value:g} kg at sim time {self.sim.time:.3f} s')
 
     def _create_topics(self, sim_services):
         self.pub_js = self.create_publisher(JointState, wire.JOINT_STATES, wire.STATE)
@@ -355,6 +379,7 @@ class ArmNode(Node):
             'settle_rows': self.settle_rows, 'settle_joint_limit_hits': self.limit_hits,
             'sim_time': f'{sim_t:.6f}', 'real_time_factor_target': self.rtf,
             'real_time_factor_achieved': f'{rtf_achieved:.3f}',
+            'payload_kg': self.sim.payload, 'payload_changes': self.payload_changes,
         }
         arr = status_array(self, f'{self.get_name()}: arm', level, message, values, hardware_id=self.spec.name)
         arr.header.stamp = _stamp(sim_t)

@@ -223,3 +223,51 @@ def joint_values(cfg, table, n):
             v = np.atleast_1d(np.asarray(cfg[p.name], dtype=float))
             out[p.name] = v.copy() if v.size == 0 else per_joint(v, n, p.name)
     return out
+
+
+# -- parameters changed while the node runs (``ros2 param set``) ---------------------------------
+def dynamic_params(node, table, cfg, names, apply):
+    """Let the rows ``names`` of ``table`` change while ``node`` runs, through its parameter services.
+
+    A new value is typed and checked like a start value (:func:`validate`), then
+    ``apply(name, value)`` may refuse it by raising ``ValueError``; a refused set
+    keeps the old value and the caller gets the reason (``ros2 param set`` prints
+    ``Setting parameter failed: <reason>``).  An accepted value is stored in
+    ``cfg``.  Every other row may only be set to the value it already has: its
+    value is read at start only, so a change would do nothing (refused, saying so).
+    """
+    from rcl_interfaces.msg import SetParametersResult
+    rows = {p.name: p for p in table}
+
+    def on_set(params):
+        staged = []
+        for prm in params:
+            p = rows.get(prm.name)
+            if p is None:
+                continue
+            try:
+                value = validate(p, _typed(p, prm.value))
+            except ParameterError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            if prm.name not in names:
+                if not _same(value, cfg[prm.name]):
+                    return SetParametersResult(successful=False, reason=(
+                        f"parameter '{prm.name}' is read at start only; restart the node to change it"))
+                continue
+            staged.append((prm.name, value))
+        for name, value in staged:
+            try:
+                apply(name, value)
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=f"parameter '{name}': {exc}")
+            cfg[name] = value
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+    return on_set
+
+
+def _same(a, b):
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.array_equal(np.asarray(a), np.asarray(b))
+    return a == b
