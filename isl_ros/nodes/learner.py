@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import wire
-from isl_ros.learners import load_learner, make_learner
+from isl_ros.learners import change, load_learner, make_learner
 from isl_ros.learners.llm import LOCAL_FITS, ONLINE_DEFAULTS as LLM
 from isl_ros.learners.trig import relation_subspaces
 from isl_ros.ros.model_stream import ModelPublisher
@@ -52,6 +52,18 @@ PARAMS = (
           'towards its value at insertion)', positive=True),
     Param('forgetting', 1.0, "RLS forgetting factor (trig, and the LLM with local_fit 'rls'); 1 = none",
           range=(0, 1), positive=True),
+    # -- forgetting and change detection (isl_ros.learners.change; msgs_doc/learning.md "Forgetting") --
+    Param('forgetting_floor', change.DEFAULT_FLOOR, 'trig: the information forgetting leaves in every direction '
+          'and a detected change resets to, around the current estimate', positive=True),
+    Param('change_detection', True, "detect a change of the arm (a payload) from the a priori residuals of new "
+          "samples and re-learn at once (trig, and the LLM with local_fit 'rls'; the gradient LLM forgets by its "
+          'rate)'),
+    Param('change_threshold', change.DEFAULT_THRESHOLD, 'change detection: a normalised residual above this [Nm] '
+          '(and above change_sigmas times its running noise level) is suspicious', positive=True),
+    Param('change_sigmas', change.DEFAULT_SIGMAS, 'change detection: times the running noise level of the '
+          'normalised residuals', range=(0, None)),
+    Param('change_confirm', change.DEFAULT_CONFIRM, 'change detection: this many suspicious samples in a row are '
+          'a change', range=(1, 1000)),
     Param('model_path', '', "file the model is loaded from at start (if it exists) and checkpointed to; '' = "
           'no persistence'),
     Param('checkpoint_period', 5.0, 'seconds (wall clock) between atomic checkpoints; 0 = only on shutdown',
@@ -139,9 +151,10 @@ class LearnerNode(Node):
             return False
         if self.p.learner == 'llm':
             hyper = {k: self.p[k] for k in LLM_HYPER}
-            self.model = make_learner('llm', n, sigma=self.p.sigma or self.p.radius / 2, tau_home=tau_home, **hyper)
+            self.model = make_learner('llm', n, sigma=self.p.sigma or self.p.radius / 2, tau_home=tau_home, **hyper,
+                                      **change.adaptation_hyper('llm', self.p))
         else:
-            self.model = make_learner('trig', n, tau_home=tau_home, forgetting=self.p.forgetting)
+            self.model = make_learner('trig', n, tau_home=tau_home, **change.adaptation_hyper('trig', self.p))
         self.n = n
         if self.relations_obj:
             self._apply_relations()
@@ -249,7 +262,11 @@ class LearnerNode(Node):
 
     def _learn(self, q, tau, w):
         """Eq. 4 update; with primary relations, each sample also teaches its partners."""
+        changes = getattr(self.model, 'changes_detected', 0)
         self.model.partial_fit(q, tau, sample_weight=w)
+        if getattr(self.model, 'changes_detected', 0) > changes:      # isl_ros.learners.change
+            self.get_logger().warning(f'the arm changed (a priori residuals, sample {self.samples_applied + len(q)}): '
+                                      'the old data are forgotten, re-learning')
         self.samples_applied += len(q)
         self._dirty = True
         if self.relations_obj and self.p.use_relations and self.p.relation_mode == 'augment':
@@ -405,6 +422,7 @@ class LearnerNode(Node):
             'relations_rejected': self.relations_rejected,
             'free_coefficients': (getattr(self.model, 'n_free', '') if self.model is not None else ''),
             'load_error': self.load_error,
+            'changes_detected': getattr(self.model, 'changes_detected', 0) if self.model is not None else 0,
         }
         self.pub_diag.publish(status_array(self, 'isl_ros/learner', level, message, kv,
                                            hardware_id=self.p.robot or 'arm'))
