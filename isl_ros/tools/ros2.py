@@ -6,11 +6,13 @@ The shim implements the verbs isl_ros needs (see ``msgs_doc/cli.md``):
 * ``ros2 launch <pkg> <file.launch.yaml> [name:=value ...]`` (same as ``launch_graph``)
 * ``ros2 topic list [-t]``, ``echo``, ``hz``, ``info``
 * ``ros2 node list [-a]``
+* ``ros2 param list [NODE]``, ``get NODE NAME``, ``set NODE NAME VALUE``, ``describe NODE NAME...``
 * ``ros2 pkg prefix [--share] <pkg>``, ``ros2 pkg executables [--full-path] [pkg]``,
   ``ros2 pkg list``
 
 Output formats follow ros2cli (Jazzy).  The graph verbs (topic, node) are
-:mod:`isl_ros.tools.ros2_graph`, package lookup :mod:`isl_ros.tools.packages`.
+:mod:`isl_ros.tools.ros2_graph`, the parameter verbs :mod:`isl_ros.tools.ros2_param`,
+package lookup :mod:`isl_ros.tools.packages`.
 
 Set ``ISL_ROS2_SHIM=1`` to use the shim even where ros2cli is importable.
 """
@@ -24,6 +26,7 @@ from isl_ros.tools.packages import (CliError, ament_packages, ament_prefix, cons
                                     entry_point_command, find_launch_file, known_packages,
                                     package_executables, resolve_executable)
 from isl_ros.tools.ros2_graph import NODE_VERBS, STOPS, TOPIC_VERBS, Terminate
+from isl_ros.tools.ros2_param import PARAM_VERBS
 
 # --------------------------------------------------------------------------------------
 # verbs: run, launch, pkg
@@ -138,6 +141,7 @@ COMMANDS = {
     'pkg': cmd_pkg,
     'topic': lambda argv: _dispatch(TOPIC_VERBS, 'topic', argv),
     'node': lambda argv: _dispatch(NODE_VERBS, 'node', argv),
+    'param': lambda argv: _dispatch(PARAM_VERBS, 'param', argv),
 }
 
 USAGE = """usage: ros2 <command> [options]
@@ -148,6 +152,7 @@ isl_ros ros2 shim (ros2cli is not installed). Commands:
   pkg       prefix | executables | list
   topic     list | echo | hz | info
   node      list
+  param     list | get | set | describe
 
   Call `ros2 <command> -h` for more detailed usage."""
 
