@@ -21,13 +21,15 @@ from isl_ros.targets import TAU_HOME
 def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_samples=1000,
         sst_samples=200, sst_step=0.1, torque_box=None, L=10, p_home=1e-4, noise_amplitude=0.003,
         noise_slope=0.003, noise_step=0.1, seed=0, learn_from_sst=True, mode='goal_babbling',
-        epsilon=0.05, callback=None, every=0):
+        epsilon=0.05, callback=None, every=0, sst_margin=0.0):
     """Learn for ``max_samples`` samples; returns (model, samples array, stats dict).
 
     ``goals`` None: Goal Babbling's goals are chosen from the configurations the
     arm settled at during the SST exploration (``goal_sets.choose_goals``, as the
     babbler does without goals; ``stats['goals']``).  ``callback(model,
     n_samples)`` is called every ``every`` samples (e.g. to record a learning curve).
+    ``sst_margin``: as the babbler's parameter (grow the SST estimate by settled torques up to
+    that far outside it).
     """
     n = spec.n
     rng = np.random.default_rng(seed)
@@ -78,10 +80,11 @@ def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_sampl
     stats['goals'] = goals
     if mode == 'goal_babbling':
         scheme = GoalBabbling(goals, q_home=q_home, tau_home=tau_home, L=L, p_home=p_home, noise=noise,
-                              sst=sst, rng=rng)
+                              sst=sst, rng=rng, sst_margin=sst_margin)
     else:
         scheme = DirectionSampling(q_home=q_home, tau_home=tau_home, lower=spec.lower, upper=spec.upper,
-                                   epsilon=epsilon, p_home=p_home, noise=noise, sst=sst, rng=rng)
+                                   epsilon=epsilon, p_home=p_home, noise=noise, sst=sst, rng=rng,
+                                   sst_margin=sst_margin)
     t_babble = time.perf_counter()
     while len(samples) < max_samples:
         q_star = scheme.next_target()

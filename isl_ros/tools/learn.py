@@ -34,6 +34,7 @@ from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME, task_targets
 from isl_ros.tools.data_hooks import RunData, add_arguments
 from isl_ros.tools import launch_file
 from isl_ros.tools.learn_monitor import Monitor
+from isl_ros.tools import payload_change
 from isl_ros.tools.packages import find_launch_file
 from isl_ros.tools.session import Session
 
@@ -77,6 +78,10 @@ def parse_args(argv=None):
     ap.add_argument('--private-domain', action='store_true',
                     help='run the graph on a private ROS_DOMAIN_ID (default: the environment\'s, so that '
                          '`ros2 topic echo /learned_torque` in another terminal sees it)')
+    ap.add_argument('--payload-change', type=payload_change.argument, default=None, metavar='SAMPLES:KG',
+                    help="after SAMPLES learning samples set the arm's payload to KG kg (its parameter service, as "
+                         '`ros2 param set /arm payload KG`); the model is judged with the final payload and '
+                         'metrics.json reports adaptation.samples_to_recover (isl_ros/tools/payload_change.py)')
     add_arguments(ap)                   # --record, --view (isl_ros.tools.data_hooks)
     args = ap.parse_args(argv)
     if args.in_process and args.arm_process:
@@ -175,7 +180,10 @@ def plan_run(args):
             args.max_samples = defaults.for_task(args.task_name, args.learner)['budget']
         except ValueError:
             args.max_samples = 5000
-    return Plan(spec, task, targets, ev, model_path, build_params(args, spec, targets))
+    params = build_params(args, spec, targets)
+    if getattr(args, 'payload_change', None):
+        payload_change.check_args(args, params)
+    return Plan(spec, task, targets, ev, model_path, params)
 
 
 def learn_graph(args, params):
@@ -209,6 +217,8 @@ class LearnRun:
                                eval_every, args.max_samples, args.quiet)
         self.monitor.data = self.data
         self.data.start(self.rt.context, self.rt.executor, self.monitor.node)   # recorder and view first
+        self.payload = (payload_change.attach(self.monitor, self.graph['arm'], args, plan.evaluator, plan.params)
+                        if args.payload_change else None)
         self.data_info = {}
         self.t_start = time.monotonic()
 
@@ -305,6 +315,8 @@ def run(args):
     finally:
         live.close()
     m = live.monitor
+    if live.payload is not None:            # judged with the payload the arm carries at the end
+        plan.evaluator.set_payload(live.payload.payload_for(float('inf')))
     metrics = write_report(args.out, plan.spec, plan.task, plan.targets, plan.evaluator, plan.model_path,
                            np.asarray(m.samples), m.curve, m.sst_points,
                            run_info={'wall_s': wall, 'in_process': bool(args.in_process),
@@ -313,6 +325,8 @@ def run(args):
                                      'babbler': m.babbler, 'learner_status': m.learner,
                                      'symmetries': relation_info, 'interrupted': interrupted,
                                      'data': live.data_info})
+    if live.payload is not None:
+        payload_change.report(args.out, metrics, live.payload, m.curve, plan.task, plan.evaluator)
     plan.evaluator.close()
     return metrics
 

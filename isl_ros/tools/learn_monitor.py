@@ -23,6 +23,7 @@ class Monitor:
         self.node, self.ev, self.targets, self.n = node, evaluator, targets, n
         self.eval_every, self.budget, self.quiet = eval_every, budget, quiet
         self.data = None                 # learn --record/--view (isl_ros.tools.data_hooks.RunData)
+        self.payload_for = None          # learn --payload-change: count -> the payload its samples had
         self.samples = []            # rows (seq, w, tau, q) of the babbler's samples, in arrival order
         self.last = (-1, -1)         # (source, seq) of the latest sample
         self.sst_points = None
@@ -112,6 +113,8 @@ class Monitor:
             return
         k = len(self.targets.train_q)
         Q = np.vstack([self.targets.train_q, self.targets.test_q])
+        if self.payload_for is not None:         # judged with the payload the arm carried then
+            self.ev.set_payload(self.payload_for(count))
         train, test, torque = self.ev.curve_point(Q, f['tau'], k)
         self.curve.append([count, train, test, torque,
                            time.monotonic() - self.t0])
