@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import wire
-from isl_ros.learners import load_learner
+from isl_ros.learners import change, load_learner
 from isl_ros.learners.model_file import remove_stale_temporaries
 from isl_ros.learners.llm import LOCAL_FITS, ONLINE_DEFAULTS as LLM
 from isl_ros.learning_core import RELATION_MODES, CoreConfig, LearningCore
@@ -54,6 +54,18 @@ PARAMS = (
           'towards its value at insertion)', positive=True),
     Param('forgetting', 1.0, "RLS forgetting factor (trig, and the LLM with local_fit 'rls'); 1 = none",
           range=(0, 1), positive=True),
+    # -- forgetting and change detection (isl_ros.learners.change; msgs_doc/learning.md "Forgetting") --
+    Param('forgetting_floor', change.DEFAULT_FLOOR, 'trig: the information forgetting leaves in every direction '
+          'and a detected change resets to, around the current estimate', positive=True),
+    Param('change_detection', True, "detect a change of the arm (a payload) from the a priori residuals of new "
+          "samples and re-learn at once (trig, and the LLM with local_fit 'rls'; the gradient LLM forgets by its "
+          'rate)'),
+    Param('change_threshold', change.DEFAULT_THRESHOLD, 'change detection: a normalised residual above this [Nm] '
+          '(and above change_sigmas times its running noise level) is suspicious', positive=True),
+    Param('change_sigmas', change.DEFAULT_SIGMAS, 'change detection: times the running noise level of the '
+          'normalised residuals', range=(0, None)),
+    Param('change_confirm', change.DEFAULT_CONFIRM, 'change detection: this many suspicious samples in a row are '
+          'a change', range=(1, 1000)),
     Param('model_path', '', "file the model is loaded from at start (if it exists) and checkpointed to; '' = "
           'no persistence'),
     Param('start_fresh', False, "a model_path file that cannot be resumed (corrupt, truncated, foreign, a future "
@@ -85,7 +97,8 @@ def core_config(cfg):
         hyper = {k: cfg[k] for k in LLM_HYPER}
         hyper['sigma'] = cfg.sigma or cfg.radius / 2
     else:
-        hyper = {'forgetting': cfg.forgetting}
+        hyper = {}
+    hyper.update(change.adaptation_hyper(cfg.learner, cfg))      # forgetting and change detection
     return CoreConfig(kind=cfg.learner, hyper=hyper, use_relations=cfg.use_relations,
                       relation_mode=cfg.relation_mode, relation_tolerance=cfg.relation_tolerance)
 
@@ -305,7 +318,11 @@ class LearnerNode(Node):
         if self._queue:
             rows = self._queue[0] if len(self._queue) == 1 else np.vstack(self._queue)
             self._queue, self._queued = [], 0
+            changes = getattr(self.core.model, 'changes_detected', 0)
             self.core.learn_rows(wire.SAMPLE.unpack(rows, self.core.n))
+            if getattr(self.core.model, 'changes_detected', 0) > changes:      # isl_ros.learners.change
+                self.get_logger().warning(f'the arm changed (a priori residuals, by sample {self.core.samples_applied}):'
+                                          ' the old data are forgotten, re-learning')
         return self.core
 
     def _on_request(self, msg):
@@ -409,6 +426,7 @@ class LearnerNode(Node):
             'relations_rejected': self.relations_rejected,
             'free_coefficients': (getattr(self.model, 'n_free', '') if self.model is not None else ''),
             'load_error': self.load_error, 'models_published': self.model_pub.published,
+            'changes_detected': getattr(self.model, 'changes_detected', 0) if self.model is not None else 0,
         }
         self.pub_diag.publish(status_array(self, 'isl_ros/learner', level, message, kv,
                                            hardware_id=self.p.robot or 'arm'))

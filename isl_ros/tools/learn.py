@@ -45,6 +45,7 @@ from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME, task_targets
 from isl_ros.tools.data_hooks import RunData, add_arguments
 from isl_ros.tools import launch_file
 from isl_ros.tools.learn_monitor import Monitor
+from isl_ros.tools import payload_change
 from isl_ros.tools.packages import find_launch_file
 from isl_ros.tools.session import Session
 from isl_ros.tools.topic_evaluation import evaluate_external, hold_summary, own_goals_task
@@ -101,6 +102,10 @@ def parse_args(argv=None):
     ap.add_argument('--private-domain', action='store_true',
                     help='run the graph on a private ROS_DOMAIN_ID (default: the environment\'s, so that '
                          '`ros2 topic echo /learned_torque` in another terminal sees it)')
+    ap.add_argument('--payload-change', type=payload_change.argument, default=None, metavar='SAMPLES:KG',
+                    help="after SAMPLES learning samples set the arm's payload to KG kg (its parameter service, as "
+                         '`ros2 param set /arm payload KG`); the model is judged with the final payload and '
+                         'metrics.json reports adaptation.samples_to_recover (isl_ros/tools/payload_change.py)')
     add_arguments(ap)                   # --record, --view (isl_ros.tools.data_hooks)
     args = ap.parse_args(argv)
     if args.in_process and args.arm_process:
@@ -229,7 +234,10 @@ def plan_run(args):
             args.max_samples = defaults.for_task(args.task_name, args.learner)['budget']
         except ValueError:
             args.max_samples = 5000
-    return Plan(spec, task, targets, ev, model_path, build_params(args, spec, targets))
+    params = build_params(args, spec, targets)
+    if getattr(args, 'payload_change', None):
+        payload_change.check_args(args, params)
+    return Plan(spec, task, targets, ev, model_path, params)
 
 
 def learn_graph(args, params):
@@ -265,6 +273,8 @@ class LearnRun:
         self.monitor.data = self.data
         self.monitor.on_goals = self._goals_arrived
         self.data.start(self.rt.context, self.rt.executor, self.monitor.node)   # recorder and view first
+        self.payload = (payload_change.attach(self.monitor, self.graph['arm'], args, plan.evaluator, plan.params)
+                        if args.payload_change else None)
         self.data_info = {}
         self.t_start = time.monotonic()
 
@@ -405,11 +415,15 @@ def report(args, plan, live, wall, relation_info, interrupted):
     if args.external:
         ev, targets, ext = evaluate_external(live, plan, np.asarray(m.samples), m.goals)
         extra.update(ext)
+    elif live.payload is not None:            # judged with the payload the arm carries at the end
+        plan.evaluator.set_payload(live.payload.payload_for(float('inf')))
     metrics = write_report(args.out, plan.spec, plan.task, targets, ev, plan.model_path, np.asarray(m.samples),
                            m.curve, m.sst_points, run_info=run_info, extra=extra)
     if args.external:                 # what the evaluation through the arm cost, and the compensator's holds
         metrics = update_metrics(args.out, metrics, evaluation_robot_time_s=ev.robot_time_s,
                                  compensator_hold=hold_summary(ev.holds, ev.compensator.kp, ev.compensator.kd))
+    elif live.payload is not None:
+        payload_change.report(args.out, metrics, live.payload, m.curve, plan.task, plan.evaluator)
     return metrics
 
 

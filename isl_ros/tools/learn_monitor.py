@@ -44,6 +44,7 @@ class Monitor:
         self.interface, self.arm_node = interface, arm_node
         self.eval_every, self.budget, self.quiet = eval_every, budget, quiet
         self.data = None                 # learn --record/--view (isl_ros.tools.data_hooks.RunData)
+        self.payload_for = None          # learn --payload-change: count -> the payload its samples had
         self.samples = []            # rows (seq, w, tau, q) of the babbler's samples, in arrival order
         self.last = (-1, -1)         # (source, seq) of the latest sample
         self.sst_points = None
@@ -184,6 +185,8 @@ class Monitor:
         rid, count = self.pending_eval
         if int(f['id'][0]) != rid:
             return
+        if self.payload_for is not None and self.ev is not None:     # judged with the payload the arm carried then
+            self.ev.set_payload(self.payload_for(count))
         train, test, torque = self._curve_values(self._eval_q, f['tau'])
         self.curve.append([count, train, test, torque,
                            time.monotonic() - self.t0])
