@@ -35,6 +35,7 @@ import numpy as np
 import yaml
 from rclpy.parameter import Parameter
 
+from isl_ros.progress import Progress
 from isl_ros import wire
 from isl_ros.lattice import lattice_in_box, lattice_in_region
 from isl_ros.learners import make_learner
@@ -320,8 +321,8 @@ def run(args):
                          real_time_factor=args.real_time_factor)
     try:
         t_hold = time.perf_counter()
-        q, tau, status, clamped = session.hold(
-            Q_lat, progress=None if args.quiet else (lambda k, m: say(f'held {k}/{m}') if k % 640 == 0 or k == m else None))
+        with Progress(total=len(Q_lat), desc='batch holds', unit='configurations', quiet=args.quiet) as bar:
+            q, tau, status, clamped = session.hold(Q_lat, progress=lambda k, m: bar.set(k))
         hold_s = time.perf_counter() - t_hold
         ok = status == 0
         say(f'{ok.sum()} settled, {(status == 1).sum()} joint limit, {(status == 2).sum()} timeout '

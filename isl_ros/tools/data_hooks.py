@@ -31,6 +31,7 @@ class RunData:
         self.show = bool(getattr(args, 'view', False))
         self.bag_dir = os.path.join(args.out, 'bag')
         self.port = int(getattr(args, 'view_port', 8765))
+        self.quiet = bool(getattr(args, 'quiet', False))
         self.recorder = self.view = None
 
     @property
@@ -42,6 +43,9 @@ class RunData:
         if self.record:
             from isl_ros.tools.record import start_recording
             self.recorder = start_recording(context, executor, self.bag_dir)
+            if self.quiet:          # --quiet: the recorder's warnings and errors only
+                from rclpy.logging import LoggingSeverity
+                self.recorder.get_logger().set_level(LoggingSeverity.WARN)
         if self.show:
             from isl_ros.view import start_view
             try:

@@ -353,6 +353,7 @@ class LearnRun:
         # metrics.json does not carry a stale snapshot
         self.rt.spin_until(lambda: int(m.learner.get('samples_applied', -1)) >= len(m.samples), 3.0, allowed=1)
         wall = time.monotonic() - self.t_start
+        m.close_progress()
         learner = self.session.node('learner')
         if learner is not None:
             learner.checkpoint()

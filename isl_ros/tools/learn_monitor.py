@@ -15,6 +15,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64MultiArray
 
 from isl_ros import wire
+from isl_ros.progress import Progress
 from isl_ros.metrics import rmse
 from isl_ros.ros.graph import published_by, subscribed_by
 from isl_ros.wire import BadMessage
@@ -43,6 +44,8 @@ class Monitor:
         self.node, self.ev, self.targets, self.n = node, evaluator, targets, n
         self.interface, self.arm_node = interface, arm_node
         self.eval_every, self.budget, self.quiet = eval_every, budget, quiet
+        # a bar on a terminal; plain lines every 10 s in a log or with --quiet (isl_ros.progress)
+        self.bar = Progress(total=budget or None, desc='learn', unit='samples', quiet=quiet)
         self.data = None                 # learn --record/--view (isl_ros.tools.data_hooks.RunData)
         self.payload_for = None          # learn --payload-change: count -> the payload its samples had
         self.samples = []            # rows (seq, w, tau, q) of the babbler's samples, in arrival order
@@ -213,14 +216,18 @@ class Monitor:
             self.pub_req.publish(self._eval_msg)
         elif self.pending_eval is None and len(self.samples) >= self.next_eval:
             self._request_eval()
-        if self.quiet:
-            return
         s = len(self.samples)
-        el = time.monotonic() - self.t0
         err = f'train {self.curve[-1][1] * 1e3:.3f} mm, test {self.curve[-1][2] * 1e3:.3f} mm, ' \
               f'torque {self.curve[-1][3]:.4f} Nm' if self.curve else 'no estimate yet'
-        state = self.babbler.get('state', 'starting')
-        rate = self.babbler.get('samples_per_s', '-')
-        pct = f'{100 * s / self.budget:5.1f}%' if self.budget else ''
-        print(f'[learn {el:7.1f}s] {state:10s} samples {s:7d}/{self.budget} {pct} '
-              f'({rate}/s)  error: {err}', flush=True)
+        self.bar.set(s, f"{self.babbler.get('state', 'starting')}, {err}")
+
+    def close_progress(self):
+        """The last progress line (or the finished bar)."""
+        self._progress_shown()
+        self.bar.close()
+
+    def _progress_shown(self):
+        if self.curve:
+            c = self.curve[-1]
+            self.bar.set(len(self.samples), f'train {c[1] * 1e3:.3f} mm, test {c[2] * 1e3:.3f} mm, '
+                                            f'torque {c[3]:.4f} Nm')
