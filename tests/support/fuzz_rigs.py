@@ -57,7 +57,8 @@ class LearnerRig(Rig):
             'learner': 'trig', 'n_joints': 2, 'joint_names': NAMES, 'tau_home': [0.5, -0.5],
             'model_path': self.path, 'checkpoint_period': 0.0, 'model_period': 0.0, 'state_rate': 1e6,
             'use_relations': False, 'request_timeout': 0.0})
-        self.mirror = make_learner('trig', 2, tau_home=[0.5, -0.5])
+        from isl_ros.learners import change     # the node's forgetting and change detection, too
+        self.mirror = make_learner('trig', 2, tau_home=[0.5, -0.5], **change.adaptation_hyper('trig', self.node.p))
         c = self.client
         self.pubs = {t: c.create_publisher(JointState if t == wire.JOINT_STATES else Float64MultiArray, t,
                                            wire.LATCHED if t in (wire.SST, wire.PRIMARY_RELATIONS) else
