@@ -442,3 +442,38 @@ def test_every_command_published_was_safe():
            if len(d) != n or not np.all(np.isfinite(d)) or (lim is not None and np.any(np.abs(d) > lim))]
     assert not bad, bad[:5]
     assert len(AUDIT) > 500
+
+
+def test_view_streams_the_state_and_g_hat_next_to_each_command(ros_graph, models):
+    """view:=true: a Foxglove client sees the joint states and, per command, Ĝ(q) next to the torque sent."""
+    import json
+    from websockets.sync.client import connect
+    from test_view import SUBPROTOCOL, Client
+    from isl_ros.view import CHANNELS
+    arm, rig, states = _arm_rig(ros_graph, models['exact'], [0.3, -0.2], view=True, view_port=0, kp=20.0, kd=1.0)
+    view = rig.node.live_view
+    with connect(f'ws://127.0.0.1:{view.port}', subprotocols=[SUBPROTOCOL], open_timeout=5) as ws:
+        client = Client(ws)
+        assert client.pump(lambda: client.info and len(client.channels) == len(CHANNELS))
+        sub = client.subscribe([CHANNELS['joint_states'], CHANNELS['torque']])
+        time.sleep(0.2)
+        ros_graph.spin_for(0.5)
+        assert client.pump(lambda: len(client.data.get(sub[CHANNELS['torque']], [])) >= 3
+                           and len(client.data.get(sub[CHANNELS['joint_states']], [])) >= 3)
+    tq = [json.loads(b) for b in client.data[sub[CHANNELS['torque']]]]
+    sent = {tuple(np.round(c, 9)) for c in rig.cmds}
+    for m in tq:
+        assert tuple(np.round(m['applied'], 9)) in sent, 'applied = a command the compensator sent'
+        np.testing.assert_allclose(np.subtract(m['applied'], m['g_hat']), m['error'], atol=1e-12)
+    js = json.loads(client.data[sub[CHANNELS['joint_states']]][-1])
+    assert js['name'] == ['joint1', 'joint2'] and len(js['position']) == 2
+
+
+def test_view_port_in_use_stops_the_compensator_naming_it(ros_graph, models):
+    import socket
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        s.listen()
+        port = s.getsockname()[1]
+        with pytest.raises(ParameterError, match="view_port"):
+            Rig(ros_graph, {'model': models['exact'], 'view': True, 'view_port': port})

@@ -68,6 +68,9 @@ PARAMS = (
           '(catches a slow creep); 0 = off', range=(0.0, None), read_only=True),
     Param('model_poll_period', 0.2, "seconds between checks of the 'model' file for a new version",
           range=(0.01, 1.0), read_only=True),
+    Param('view', False, 'live view: a Foxglove WebSocket server on localhost streaming the joint states and '
+          'Ĝ(q) next to the command sent (isl_ros/view.py)', read_only=True),
+    Param('view_port', 8765, 'port of the view server (0 = any free port)', range=(0, 65535), read_only=True),
     Param('diagnostics_period', 1.0, 'seconds between diagnostics', range=(0.05, None), read_only=True),
 )
 
@@ -121,6 +124,23 @@ class CompensatorNode(Node):
                                f"{'enabled' if self.enabled else 'disabled'}")
         if cfg.torque_limits.size == 0:
             self.get_logger().warning("no 'torque_limits': commands are checked for finiteness only, not clamped")
+        self.live_view = self._start_view() if cfg.view else None
+
+    def _start_view(self):
+        """``view``: the Foxglove server; a port in use stops the node naming the parameter."""
+        from isl_ros.view import LiveView           # optional: foxglove-sdk is loaded only for a view
+        try:
+            view = LiveView(None, port=self.cfg.view_port, name='isl_ros compensator')
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'view_port': {exc}") from None
+        self.get_logger().info(f'live view: Foxglove WebSocket server on {view.url}')
+        return view
+
+    def destroy_node(self):
+        if getattr(self, 'live_view', None) is not None:
+            self.live_view.close()
+            self.live_view = None
+        return super().destroy_node()
 
     def _model_source(self):
         return f"file:{self.cfg.model}" if self.cfg.model else f'topic:{self.resolve_topic_name(wire.LEARNED_MODEL)}'
@@ -219,11 +239,22 @@ class CompensatorNode(Node):
             self.q_ref = q.copy()                             # the configuration seen on enabling
         if self.cfg.learn_while_working:
             self._observe(self.last_stamp, q, qd_msg)
+        g_hat = None
         try:
-            tau = control_torque(self.cfg.mode, self.view.predict(q), q, qd, self.q_ref, self.kp, self.kd)
+            g_hat = self.view.predict(q)
+            tau = control_torque(self.cfg.mode, g_hat, q, qd, self.q_ref, self.kp, self.kd)
         except Exception as exc:                              # a model that fails must not take the node down
             tau = exc
-        self._send(tau)
+        sent = self._send(tau)
+        if self.live_view is not None:
+            self._show(msg, q, qd, g_hat if sent else None)
+
+    def _show(self, msg, q, qd, g_hat):
+        """The live view: the state, and Ĝ(q) next to the command just sent for it."""
+        names = self.matcher.joints
+        self.live_view.joint_state(self.last_stamp, names, q, [] if qd is None else qd, list(msg.effort))
+        if g_hat is not None:
+            self.live_view.torque(self.last_stamp, names, self.last_cmd, np.asarray(g_hat, dtype=float).ravel())
 
     def _freshness(self, t):
         """A good state after a stale period re-enables; a stamp that went back (an arm restart, a
@@ -299,7 +330,7 @@ class CompensatorNode(Node):
         except UnsafeCommand as exc:
             self.counts['unsafe_refused'] += 1
             self.get_logger().error(f'not sent (#{self.counts["unsafe_refused"]}): {exc}', throttle_duration_sec=2.0)
-            return
+            return False
         self.pub_cmd.publish(Float64MultiArray(data=cmd.data))
         self.counts['commands_sent'] += 1
         if cmd.any_clamped:
@@ -307,6 +338,7 @@ class CompensatorNode(Node):
             self.get_logger().warning(f'torque clamped on joints {np.flatnonzero(cmd.clamped).tolist()} '
                                       f'(#{self.counts["clamps"]})', throttle_duration_sec=2.0)
         self.last_cmd = np.array(cmd.data)
+        return True
 
     def _observe(self, t, q, qd):
         """Learning while working: still under the torque in force -> one sample per still segment."""
