@@ -10,7 +10,7 @@
 * **off** -- nothing at all.
 
 The environment variable ``ISL_PROGRESS`` (``bar``, ``lines``, ``off``) overrides
-the automatic choice.  Typical use::
+the automatic choice, and ``ISL_PROGRESS_INTERVAL`` (seconds) the time between plain lines.  Typical use::
 
     with Progress(total=budget, desc='learn', unit='samples', quiet=args.quiet) as bar:
         ...
@@ -55,7 +55,8 @@ class Progress:
         self.stream = sys.stderr if stream is None else stream
         self.mode = choose_mode(self.stream, quiet, mode)
         self.total, self.desc, self.unit = total, desc, unit
-        self.interval, self.clock = float(interval), clock
+        env = os.environ.get('ISL_PROGRESS_INTERVAL', '').strip()
+        self.interval, self.clock = float(env) if env else float(interval), clock
         self.n, self.info = 0, ''
         self.lines = 0                    # plain lines written
         self._t0 = clock()

@@ -195,6 +195,9 @@ def test_live_graph_recorded_and_replayed_gives_the_same_model(ros_graph, tmp_pa
         state = _learner_state(fresh.model)
         assert state.keys() == reference.keys()
         for k in reference:
+            if k == 'change_state':       # the detector's running noise level: summed in another batching order
+                np.testing.assert_allclose(state[k], reference[k], rtol=1e-9, atol=0, err_msg=k)
+                continue
             assert np.array_equal(state[k], reference[k]), f'{k} differs after replay'
         assert fresh.sst_rows is not None and np.array_equal(fresh.sst_rows, learner.sst_rows), 'SST replayed latched'
         assert fresh.rejects.total == 0 and fresh.sequence_gaps == 0

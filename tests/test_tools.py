@@ -1,4 +1,5 @@
 """The learn and evaluate tools end to end (small budgets)."""
+import re
 import json
 import os
 import subprocess
@@ -44,7 +45,7 @@ def test_learn_writes_model_metrics_tables_and_plots(tmp_path, way):
     curve = (out / 'learning_curve.csv').read_text().splitlines()
     assert len(curve) >= 3, 'progress was recorded along the way'
     assert '| samples | 120 |' in r.stdout, 'the table is printed'
-    assert '[learn' in r.stdout, 'progress lines are shown'
+    assert re.search(r'learn: 100% 120/120 \[.*samples/s, train', r.stderr), 'progress lines are shown'
     if way == ['--arm-process']:
         assert (out / 'arm.log').exists() and not (out / 'learner.log').exists(), 'only the arm ran apart'
 
@@ -143,7 +144,7 @@ def test_learn_is_visible_to_other_ros_tools_and_ctrl_c_reports_the_model_so_far
     import signal
     import time
     out = tmp_path / 'run'
-    env = _env(PYTHONUNBUFFERED='1')
+    env = _env(PYTHONUNBUFFERED='1', ISL_PROGRESS='lines', ISL_PROGRESS_INTERVAL='0.5')
     p = subprocess.Popen([sys.executable, '-m', 'isl_ros.tools.learn', '--robot', '2r', '--learner', 'trig',
                           '--max-samples', '1000000', '--sst-samples', '30', '--out', str(out)] + way,
                          env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -153,12 +154,12 @@ def test_learn_is_visible_to_other_ros_tools_and_ctrl_c_reports_the_model_so_far
         while time.monotonic() < end:
             line = p.stdout.readline()
             lines.append(line)
-            if look and echo is None and '[learn' in line:     # the graph is up: a second terminal looks
+            if look and echo is None and line.startswith('learn:'):     # the graph is up: a second terminal looks
                 echo = subprocess.Popen([os.path.join(os.path.dirname(sys.executable), 'ros2'), 'topic', 'echo',
                                          '/learned_torque', '--once', '--spin-time', '20'],
                                         env=dict(env, ISL_ROS2_SHIM='1'), stdout=subprocess.PIPE,
                                         stderr=subprocess.PIPE, text=True)
-            m = re.search(r'babble\s+samples\s+(\d+)/', line)
+            m = re.search(r'^learn: .* (\d+)/1000000 \[.*, babble, ', line)
             if m and int(m.group(1)) >= 100:
                 break
         else:
