@@ -53,6 +53,7 @@ def _finish(proc, timeout=120):
     return out
 
 
+@pytest.mark.timeout(300)
 def test_learn_standard_2r_touches_no_arm_topic_and_meets_table1(tmp_path):
     domain = fresh_domain_id()
     proc = _learn(tmp_path / 'run', domain, '--robot', '2r', '--real-time-factor', '20', '--max-samples', '40',
@@ -78,6 +79,7 @@ def test_learn_standard_2r_touches_no_arm_topic_and_meets_table1(tmp_path):
     assert t['learning']['settles'] >= 40 and t['learning']['homings'] > 0, 'homing through the topics happened'
 
 
+@pytest.mark.timeout(300)
 def test_learn_standard_3r_meets_table1(tmp_path):
     domain = fresh_domain_id()
     proc = _learn(tmp_path / 'run', domain, '--robot', '3r', '--task', '3r_6x5x1.8', '--real-time-factor', '15',

@@ -52,6 +52,10 @@ PARAMS = (
           'least-squares fit of each local linear model, by recursive least squares)', choices=LOCAL_FITS),
     Param('rls_prior', 100.0, "LLM with local_fit 'rls': initial P of each prototype (larger = weaker pull "
           'towards its value at insertion)', positive=True),
+    Param('trig_prior', 1e-12, 'trig: ridge towards Ĝ = tau_home (the information every coefficient starts with). '
+          'Tiny = exact interpolation of exact samples; measured static pairs carry an error (a settle judged still '
+          'at |q̇| < tol), and while fewer samples than features are learned a tiny ridge interpolates that error '
+          'into large coefficients (learn --interface standard uses 1e-9)', positive=True),
     Param('forgetting', 1.0, "RLS forgetting factor (trig, and the LLM with local_fit 'rls'); 1 = none",
           range=(0, 1), positive=True),
     # -- forgetting and change detection (isl_ros.learners.change; msgs_doc/learning.md "Forgetting") --
@@ -97,7 +101,7 @@ def core_config(cfg):
         hyper = {k: cfg[k] for k in LLM_HYPER}
         hyper['sigma'] = cfg.sigma or cfg.radius / 2
     else:
-        hyper = {}
+        hyper = {'prior': cfg.trig_prior}
     hyper.update(change.adaptation_hyper(cfg.learner, cfg))      # forgetting and change detection
     return CoreConfig(kind=cfg.learner, hyper=hyper, use_relations=cfg.use_relations,
                       relation_mode=cfg.relation_mode, relation_tolerance=cfg.relation_tolerance)

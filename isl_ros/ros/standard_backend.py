@@ -67,6 +67,18 @@ STANDARD_PARAMS = (
 STANDARD_ARM = {'sim_services': False, 'physics_rate': 500.0, 'publish_rate': 100.0}
 
 
+# The trig learner's ridge for static pairs measured through the standard topics.  A settle is
+# judged still at |q̇| < settle_vel_tol, so a pair carries an error of about D·vel_tol + M·q̈
+# (~1e-4 Nm on the simulated arms, more on hardware).  While fewer samples than trig features
+# (3^n) are learned, the default ridge (1e-12) interpolates that error exactly; two pairs the
+# babbler gets 1e-5 rad apart (one SST vertex commanded twice) then demand a slope of ~10 Nm/rad
+# along their difference, and the coefficients that give it spoil Ĝ everywhere else (the 3R
+# standard run went from 0.5 mm to 28 mm at its 21st sample).  A ridge of (noise / coefficient
+# scale)^2 ~ (1e-4 / 3)^2 ~ 1e-9 leaves those directions at Ĝ's prior; once the samples determine
+# the coefficients its bias is below 1e-8 Nm (tests/test_learn_standard.py, msgs_doc/arm.md).
+MEASURED_TRIG_PRIOR = 1e-9
+
+
 def spec_params(spec, arm_node='arm'):
     """The ``STANDARD_PARAMS`` values for an arm described by a RobotSpec (its URDF's joints only)."""
     out = {'interface': 'standard', 'joint_names': list(spec.joint_names), 'limit_lower': spec.lower.tolist(),

@@ -37,7 +37,7 @@ from isl_ros import defaults, wire
 from isl_ros.evaluation import Evaluator, random_stable_targets
 from isl_ros.kinematics import Kinematics
 from isl_ros.ros.runtime import Runtime
-from isl_ros.ros.standard_backend import STANDARD_ARM, spec_params
+from isl_ros.ros.standard_backend import MEASURED_TRIG_PRIOR, STANDARD_ARM, spec_params
 from isl_ros.sim.robots import load_spec
 from isl_ros.report import format_table, update_metrics, write_report
 from isl_ros.symmetry import relations_to_rows
@@ -150,6 +150,8 @@ def build_params(args, spec, targets):
                                                  'joint_upper': spec.upper.tolist()})
     if args.interface == 'standard':
         params['arm'].update(STANDARD_ARM)
+        if args.learner == 'trig':          # measured static pairs: a ridge at their error (standard_backend)
+            params['learner']['trig_prior'] = MEASURED_TRIG_PRIOR
         for node in ('babbler', 'symmetry_discovery'):
             if node in params:
                 params[node].update(spec_params(spec, '' if args.external else 'arm'))

@@ -43,6 +43,12 @@ PARAMS = (
     Param('publish_rate', 100.0, 'joint_states and clock rate [sim Hz]', range=(1.0, 10000.0)),
     Param('real_time_factor', 1.0, 'sim seconds per wall second', range=(0.01, 1000.0)),
     Param('home', [], 'start configuration [rad]; [] = all zero (clipped into the limits)', kind='floats'),
+    Param('lockstep', False, 'step one publish period as soon as a command answered the last joint state (or '
+          'after lockstep_timeout), never faster than real_time_factor: a controller closing its loop through '
+          'the topics then acts one publish period late at any real_time_factor (free-running, a DDS round '
+          'trip of ~1 ms wall costs real_time_factor ms of sim time, and PD holds at 20x go unstable)'),
+    Param('lockstep_timeout', 0.005, 'lockstep: wall seconds to wait for a command before stepping on',
+          range=(0.0, 10.0)),
 )
 
 
@@ -116,7 +122,9 @@ class PinArmNode(Node):
         self.pub_clock = self.create_publisher(Clock, wire.CLOCK, wire.STATE)
         self.create_subscription(Float64MultiArray, wire.EFFORT_COMMANDS, self._on_command, wire.STATE)
         self._wall0, self._sim0 = time.monotonic(), 0.0
-        self.create_timer(TICK, self._on_timer)
+        self._commanded, self._last_state_wall = False, time.monotonic()
+        self._lock_steps = max(1, int(round(cfg.physics_rate / cfg.publish_rate)))
+        self.create_timer(TICK, self._on_lockstep if cfg.lockstep else self._on_timer)
         self._publish()
 
     def _on_command(self, msg):
@@ -126,6 +134,26 @@ class PinArmNode(Node):
             return
         self.commands += 1
         self.tau = np.clip(tau, -self.dyn.limits, self.dyn.limits)
+        if self.cfg.lockstep:
+            self._commanded = True
+            self._on_lockstep()
+
+    def _on_lockstep(self):
+        """lockstep: one publish period once a command answered the last state (or it timed out)."""
+        now = time.monotonic()
+        if not self._commanded and now - self._last_state_wall < self.cfg.lockstep_timeout:
+            return
+        target = self._sim0 + self.cfg.real_time_factor * (now - self._wall0)
+        period = self._lock_steps * self.dt
+        if self.t + period > target + 1e-12:
+            return                          # never faster than real_time_factor
+        self._commanded = False
+        for _ in range(self._lock_steps):
+            self.q, self.v = self.dyn.step(self.q, self.v, self.tau, self.dt)
+            self.t += self.dt
+        self._publish()
+        if target - self.t > 2 * period:    # behind (waiting for commands): no catching up later
+            self._wall0, self._sim0 = now, self.t
 
     def _on_timer(self):
         target = self._sim0 + self.cfg.real_time_factor * (time.monotonic() - self._wall0)
@@ -152,6 +180,7 @@ class PinArmNode(Node):
         clock = Clock()
         clock.clock.sec, clock.clock.nanosec = sec, nsec
         self.pub_clock.publish(clock)
+        self._last_state_wall = time.monotonic()
         self._next_pub = self.t + 1.0 / self.cfg.publish_rate
 
 
