@@ -12,18 +12,33 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from conftest import RosGraph, fresh_domain_id
 
 LEARNING_SIDE = ('learner', 'babbler', 'learn_monitor', 'symmetry_discovery')
+# the top-level keys of a run's metrics.json (report.write_report + learn's robot time); --external adds
+# how it evaluated (evaluation_through, test_targets_from, evaluation_robot_time_s, compensator_hold)
+RUN_KEYS = {'arm_clock_s', 'evaluation', 'grid_points', 'meets_paper', 'model', 'n_test_targets', 'n_train_targets',
+            'not_settled_targets', 'paper', 'robot', 'robot_time_s', 'run', 'samples', 'targets', 'task', 'task_max_m',
+            'task_rmse_m', 'test_task_max_m', 'test_task_rmse_m', 'torque_rmse_full_range_nm', 'torque_rmse_nm',
+            'torque_rmse_targets_nm', 'torque_rmse_test_targets_nm', 'torque_rmse_visited_nm', 'totals',
+            'unstable_targets', 'visited_grid_points'}
+EXTERNAL_KEYS = {'evaluation_through', 'test_targets_from', 'evaluation_robot_time_s', 'compensator_hold'}
+PIN_ARM = os.path.join(os.path.dirname(__file__), 'support', 'pin_arm.py')
+URDF_2R = os.path.join(os.path.dirname(__file__), '..', 'sim', 'urdf', '2r.urdf')
 
 
-def _learn(out, domain, *args):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    return subprocess.Popen([sys.executable, '-m', 'isl_ros.tools.learn', '--interface', 'standard', '--in-process',
+def _env(domain):
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+
+
+def _learn(out, domain, *args, in_process=True):
+    return subprocess.Popen([sys.executable, '-m', 'isl_ros.tools.learn', '--interface', 'standard',
+                             *(['--in-process'] if in_process else []),
                              '--learner', 'trig', '--quiet', '--out', str(out), *args],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            env=_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 def _watch(proc, domain, timeout):
@@ -70,6 +85,7 @@ def test_learn_standard_2r_touches_no_arm_topic_and_meets_table1(tmp_path):
     assert not [s for s in learning if s[2].startswith('/arm/')], sorted(learning)
     assert not [s for s in seen if s[2].startswith('/arm/')], 'the arm runs with sim_services false'
     m = json.loads((tmp_path / 'run' / 'metrics.json').read_text())
+    assert set(m) == RUN_KEYS
     assert m['meets_paper'] is True and m['samples'] == 40
     assert m['targets']['train']['n_targets'] == 25 and m['targets']['test']['n_targets'] == 16
     assert m['run']['interface'] == 'standard' and m['robot_time_s'] > 60
@@ -103,3 +119,38 @@ def test_learn_external_needs_the_standard_interface_and_a_urdf(tmp_path, argv, 
     r = subprocess.run([sys.executable, '-m', 'isl_ros.tools.learn', '--out', str(tmp_path), *argv],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and message in r.stderr
+
+
+@pytest.mark.timeout(240)
+def test_learn_external_against_the_pinocchio_arm_process(tmp_path):
+    """issue 12 §2b: an arm already running (the Pinocchio arm, another process, its masses 1.3x the
+    URDF's), ``learn --external --urdf`` learns and evaluates it through the two standard topics alone."""
+    domain = fresh_domain_id()
+    arm = subprocess.Popen([sys.executable, PIN_ARM, '--ros-args', '-p', f'urdf:={URDF_2R}', '-p', 'mass_scale:=1.3',
+                            '-p', 'real_time_factor:=40.0', '-p', 'lockstep:=true'],
+                           env=_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        proc = _learn(tmp_path / 'run', domain, '--external', '--urdf', URDF_2R, '--max-samples', '20',
+                      '--sst-samples', '10', in_process=False)
+        try:
+            seen = _watch(proc, domain, 200)
+            _finish(proc, 30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    finally:
+        arm.terminate()
+        arm.communicate(timeout=10)
+    assert not [s for s in seen if s[2].startswith('/arm/')], sorted(s for s in seen if s[2].startswith('/arm/'))
+    assert ('arm', 'sub', '/effort_controller/commands') in seen and ('babbler', 'sub', '/joint_states') in seen
+    m = json.loads((tmp_path / 'run' / 'metrics.json').read_text())
+    assert set(m) == RUN_KEYS | EXTERNAL_KEYS
+    assert m['run']['external'] is True and m['samples'] == 20
+    n_train, n_test = m['targets']['train']['n_targets'], m['targets']['test']['n_targets']
+    assert n_train > 0 and n_test > 0 and m['n_train_targets'] == n_train
+    assert np.isfinite(m['task_rmse_m']) and np.isfinite(m['test_task_rmse_m'])   # open loop, over every target
+    hold = m['compensator_hold']
+    assert hold['n_targets'] == n_train + n_test and len(hold['targets']) == hold['n_targets']
+    assert hold['settled'] == hold['n_targets'], hold
+    assert hold['max_err_rad'] < 2e-3, hold          # "within a couple of milliradians", every target
+    assert m['robot_time_s'] > 0 and m['evaluation_robot_time_s'] > 0
