@@ -98,8 +98,11 @@ def test_learn_standard_2r_touches_no_arm_topic_and_meets_table1(tmp_path):
 @pytest.mark.timeout(300)
 def test_learn_standard_3r_meets_table1(tmp_path):
     domain = fresh_domain_id()
-    proc = _learn(tmp_path / 'run', domain, '--robot', '3r', '--task', '3r_6x5x1.8', '--real-time-factor', '15',
-                  '--max-samples', '30', '--sst-samples', '16')
+    # 24 SST samples + 16 babbling ones: more pairs than the 27 trig features of a 3R (with fewer, whether the
+    # error ends below 0.5 mm depends on which pairs the run happens to get: 0.53-0.57 mm at 16 + 14).  The arm
+    # steps in lockstep with the commands, so holds closed through the topics act one state late at 40x.
+    proc = _learn(tmp_path / 'run', domain, '--robot', '3r', '--task', '3r_6x5x1.8', '--real-time-factor', '40',
+                  '--param', 'arm.lockstep:=true', '--max-samples', '40', '--sst-samples', '24')
     try:
         _finish(proc, 240)
     finally:
