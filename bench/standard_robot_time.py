@@ -69,7 +69,7 @@ def run_one(name, out, domain, mass_scale):
         row['arm_command'] = ' '.join(['python'] + arm_cmd[1:])
     path = os.path.join(out, 'metrics.json')
     if r.returncode != 0 or not os.path.exists(path):
-        row['error'] = (r.stdout + r.stderr)[-800:]
+        row['error'] = (r.stdout + r.stderr)[-3000:]
         return row
     m = json.load(open(path))
     row.update({k: m.get(k) for k in ('samples', 'robot_time_s', 'task_rmse_m', 'test_task_rmse_m', 'task_max_m',
@@ -99,7 +99,8 @@ def write_md(result, path):
              '|---|---|---|---|---|---|---|---|']
     for row in result['runs']:
         if 'error' in row:
-            lines.append(f"| {row['name']} | failed: {row['error'][-200:]!r} | | | | | | |")
+            last = [x for x in row['error'].splitlines() if x.strip()][-1:] or ['']
+            lines.append(f"| {row['name']} | failed (exit {row['returncode']}): {last[0][-200:]} | | | | | | |")
             continue
         n = row['samples'] or 1
         lines.append(f"| {row['name']} | {row['samples']} | {row['robot_time_s']:.0f} | "
@@ -135,10 +136,15 @@ def main(argv=None):
             runs.append(run_one(name, os.path.join(tmp, name), args.domain, args.mass_scale))
             print('[bench]', json.dumps({k: v for k, v in runs[-1].items() if k != 'command'}, default=str)[:400],
                   flush=True)
-    result = {'machine': machine(), 'command': ' '.join(['python bench/standard_robot_time.py'] + (argv or sys.argv[1:])),
+    path = os.path.join(HERE, 'results', 'standard_robot_time.json')
+    if args.only and os.path.exists(path):         # these runs again: the others stay as they were measured
+        done = {r['name']: r for r in json.load(open(path))['runs']}
+        done.update({r['name']: r for r in runs})
+        runs = [done[k] for k in RUNS if k in done]
+    result = {'machine': machine(), 'command': 'python bench/standard_robot_time.py',
               'mass_scale': args.mass_scale, 'rtf': RTF, 'runs': runs}
     os.makedirs(os.path.join(HERE, 'results'), exist_ok=True)
-    with open(os.path.join(HERE, 'results', 'standard_robot_time.json'), 'w') as f:
+    with open(path, 'w') as f:
         json.dump(result, f, indent=2, default=float)
     write_md(result, os.path.join(HERE, 'results', 'standard_robot_time.md'))
     print(open(os.path.join(HERE, 'results', 'standard_robot_time.md')).read())

@@ -95,7 +95,7 @@ def test_learn_standard_2r_touches_no_arm_topic_and_meets_table1(tmp_path):
     assert t['learning']['settles'] >= 40 and t['learning']['homings'] > 0, 'homing through the topics happened'
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(450)
 def test_learn_standard_3r_meets_table1(tmp_path):
     domain = fresh_domain_id()
     # 24 SST samples + 16 babbling ones: more pairs than the 27 trig features of a 3R (with fewer, whether the
@@ -104,7 +104,7 @@ def test_learn_standard_3r_meets_table1(tmp_path):
     proc = _learn(tmp_path / 'run', domain, '--robot', '3r', '--task', '3r_6x5x1.8', '--real-time-factor', '40',
                   '--param', 'arm.lockstep:=true', '--max-samples', '40', '--sst-samples', '24')
     try:
-        _finish(proc, 240)
+        _finish(proc, 420)          # ~930 s of robot time, 100 s wall alone, 3-6 min on a loaded 2-core machine
     finally:
         if proc.poll() is None:
             proc.kill()
