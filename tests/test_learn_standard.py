@@ -157,3 +157,31 @@ def test_learn_external_against_the_pinocchio_arm_process(tmp_path):
     assert hold['settled'] == hold['n_targets'], hold
     assert hold['max_err_rad'] < 2e-3, hold          # "within a couple of milliradians", every target
     assert m['robot_time_s'] > 0 and m['evaluation_robot_time_s'] > 0
+
+
+def test_standard_interface_gives_trig_the_ridge_of_measured_pairs():
+    """Measured static pairs carry the settle tolerance's error: under --interface standard the trig
+    learner gets a ridge at it (standard_backend.MEASURED_TRIG_PRIOR), the simulator's path keeps
+    the node's default; the learner node builds its model with the parameter's value."""
+    from types import SimpleNamespace
+
+    from isl_ros.nodes.learner import PARAMS, core_config
+    from isl_ros.ros.standard_backend import MEASURED_TRIG_PRIOR
+    from isl_ros.sim.robots import load_spec
+    from isl_ros.tools import learn
+    spec, targets = load_spec('2r'), SimpleNamespace(train_q=np.zeros((2, 2)))
+
+    def learner_params(*extra):
+        args = learn.parse_args(['--robot', '2r', '--learner', 'trig', '--out', 'x', *extra])
+        args.task_name = '2r_6x3'
+        return learn.build_params(args, spec, targets)['learner']
+    assert learner_params('--interface', 'standard')['trig_prior'] == MEASURED_TRIG_PRIOR
+    assert 'trig_prior' not in learner_params()
+    cfg = {p.name: p.default for p in PARAMS}
+    cfg.update(learner='trig', trig_prior=MEASURED_TRIG_PRIOR)
+    core = core_config(_Cfg(cfg))
+    assert core.hyper['prior'] == MEASURED_TRIG_PRIOR
+
+
+class _Cfg(dict):
+    __getattr__ = dict.__getitem__
