@@ -30,7 +30,10 @@ RTF = 20.0
 
 
 def _arm(ros_graph, **kw):
-    return ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': RTF, **STANDARD_ARM, **kw})
+    # lockstep: a hold closed through the topics acts one state late at 20x (free-running, a loaded
+    # machine's DDS latency times 20 is tens of ms of sim time, and the PD holds go unstable)
+    return ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': RTF, 'lockstep': True,
+                                              **STANDARD_ARM, **kw})
 
 
 def _client(ros_graph, name='std_client', **kw):
