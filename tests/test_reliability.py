@@ -5,6 +5,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 from conftest import fresh_domain_id
 from support import shutdown
 
@@ -23,6 +25,7 @@ def test_every_node_stops_within_2_s_of_sigint_and_sigterm_alone_and_in_one_proc
     assert sum(len(v) for v in times.values()) == 2 * len(shutdown.NODES) + 2
 
 
+@pytest.mark.timeout(300)         # 16 writer processes, each fitting a model first (~60 s idle, more loaded)
 def test_model_files_survive_writers_killed_mid_save(tmp_path):
     """A writer SIGKILLed at random moments while it saves a ~MB model in a loop: every load succeeds, and
     some kills did land mid-save (their temporary files were left, and cleared).  The same loop with a writer
