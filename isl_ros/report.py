@@ -151,8 +151,11 @@ def format_table(m):
         f"| {m['robot']} {m['task']} | this run | paper |",
         '|---|---|---|',
         f"| samples | {m['samples']} | {p['samples'] or '-'} |",
-        f"| training error (task RMSE over all {m['n_train_targets']} targets) [m] | {m['task_rmse_m']:.2e} | {_p(p['train_m'])} |",
-        f"| testing error (task RMSE over all {m['n_test_targets']} targets) [m] | {m['test_task_rmse_m']:.2e} | {_p(p['test_m'])} |",
+        *_totals_rows(m.get('totals')),
+        f"| training error (task RMSE over all {m['n_train_targets']} targets) [m] | "
+        f"{m['task_rmse_m']:.2e}{_tick(m['task_rmse_m'], p['train_m'])} | {_p(p['train_m'])} |",
+        f"| testing error (task RMSE over all {m['n_test_targets']} targets) [m] | "
+        f"{m['test_task_rmse_m']:.2e}{_tick(m['test_task_rmse_m'], p['test_m'])} | {_p(p['test_m'])} |",
         f"| meets the paper's row | {mark} | - |",
         f"| training targets: settled / joint limit / timeout | {outcome_text(tg.get('train'))} | - |",
         f"| testing targets: settled / joint limit / timeout | {outcome_text(tg.get('test'))} | - |",
@@ -173,6 +176,23 @@ def format_table(m):
                 lines.append(f"| {label}: task RMSE over the {k} holdable targets only [m] | "
                              f"{_f(t.get('task_rmse_holdable_m'))} | - |")
     return '\n'.join(lines)
+
+
+def _tick(value, paper):
+    """' ✓' if a figure is at or below the paper's, ' ✗' if above, '' without a paper figure."""
+    if paper is None or value is None:
+        return ''
+    return ' ✓' if value <= paper else ' ✗'
+
+
+def _totals_rows(t):
+    """What the arm was asked for: learning samples and discovery probes apart, and their sum."""
+    if not t:
+        return []
+    d = t.get('discovery', {})
+    return [f"| arm probes of symmetry discovery (settles / holds / steps) | {t['discovery_probes']} "
+            f"({d.get('settles', 0)} / {d.get('holds', 0)} / {d.get('steps', 0)}) | - |",
+            f"| learning samples + discovery probes | {t['samples_and_probes']} | - |"]
 
 
 def _p(v):

@@ -68,6 +68,12 @@ def test_meets_paper_only_if_the_rmse_over_all_targets_does(ev2, targets2):
     assert bad['meets_paper'] is False, 'one target at a limit: the row is not met'
     assert '✗' in format_table(bad) and '✓' in format_table(good)
     assert '24 settled, 1 joint limit, 0 timeout' in format_table(bad)
+    for m, mark in ((bad, ' ✗ |'), (good, ' ✓ |')):      # each error row says whether it meets the paper
+        rows = [line for line in format_table(m).splitlines() if line.startswith(('| training error', '| testing error'))]
+        assert len(rows) == 2 and all(mark in r for r in rows), rows
+    bad['totals'] = {'learning_samples': 40, 'discovery_probes': 57, 'samples_and_probes': 97,
+                     'discovery': {'settles': 30, 'holds': 27, 'steps': 0}}
+    assert '| 57 (30 / 27 / 0) |' in format_table(bad) and '| 97 |' in format_table(bad)
 
 
 def test_a_creeping_target_counts_where_it_was_at_the_time_limit(targets2):

@@ -262,6 +262,14 @@ def test_learn_symmetries_feedback_discovery_in_process(tmp_path, monkeypatch):
     info = m['run']['symmetries']
     assert 'feedback' in info['source'] and info['count'] == 7           # the whole analytic 2R group
     assert int(m['run']['learner_status']['augmented_samples']) > 0
+    # every probe of the arm is counted: discovery's settles and PD holds apart from the samples, and the sum
+    t, d = m['totals'], m['run']['symmetries']['discovery']
+    assert t['learning_samples'] == m['samples'] == 40
+    assert t['discovery']['settles'] > 0 and t['discovery']['holds'] > 0
+    assert t['discovery']['settles'] == int(d['probe_settles']) and t['discovery']['holds'] == int(d['probe_holds'])
+    assert t['discovery_probes'] == t['discovery']['settles'] + t['discovery']['holds'] + t['discovery']['steps']
+    assert t['samples_and_probes'] == 40 + t['discovery_probes']
+    assert f"| {t['samples_and_probes']} |" in (out / 'table.md').read_text()
 
 
 @pytest.mark.parametrize('bcts', [True, False])
