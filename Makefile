@@ -9,7 +9,8 @@ STAMP := $(VENV)/.installed
 # Keep DDS discovery on this machine (no traffic beyond loopback).
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 DEMO_OUT ?= runs/demo
-DEMO_SAMPLES ?= 40000
+# the documented 2r_6x3 budget (isl_ros/defaults.py BUDGET; EXPERIMENTS 4.3: holds up to 1.5x it)
+DEMO_SAMPLES ?= 15000
 
 .PHONY: demo test venv bench clean
 
