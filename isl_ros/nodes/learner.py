@@ -8,6 +8,7 @@ clients (the learning curve) and checkpoints the model atomically so that learni
 resumes after a restart.  Topic contracts: ``msgs_doc/learning.md``.
 """
 import os
+import re
 import time
 
 import numpy as np
@@ -78,6 +79,9 @@ PARAMS = (
           'their replicas from it', range=(0, None)),
     Param('state_rate', 50.0, 'max rate (Hz, wall clock) of learned_torque, one per joint_states received',
           positive=True),
+    Param('arm_namespaces', [''], "the arms learned_torque is served for: NS/joint_states -> NS/learned_torque for "
+          "each NS (relative to the learner's namespace; a fleet: [arm1, arm2, ...]); [''] = the learner's own "
+          'namespace (one arm)', kind='strs', read_only=True),
     Param('request_timeout', 0.5, 'seconds a prediction request waits for the sample it names before it is '
           'answered anyway (and counted)', range=(0, None)),
     Param('use_relations', True, 'use the primary relations that arrive on isl/primary_relations (how: '
@@ -103,6 +107,23 @@ def core_config(cfg):
                       relation_mode=cfg.relation_mode, relation_tolerance=cfg.relation_tolerance)
 
 
+_NAMESPACE = re.compile(r'^/?([A-Za-z_][A-Za-z0-9_]*)(/[A-Za-z_][A-Za-z0-9_]*)*$')
+
+
+def arm_namespaces(values):
+    """The ``arm_namespaces`` parameter as topic prefixes ('' = the node's own namespace, 'arm1/', '/arm1/');
+    ParameterError naming it for a name ROS would refuse or a repeated one."""
+    out = []
+    for v in (values or ['']):
+        ns = v.strip().rstrip('/')
+        if ns and not _NAMESPACE.match(ns):
+            raise ParameterError(f"parameter 'arm_namespaces': {v!r} is no valid namespace")
+        out.append(f'{ns}/' if ns else ('/' if v.strip() == '/' else ''))
+    if len(set(out)) != len(out):
+        raise ParameterError(f"parameter 'arm_namespaces': a namespace is repeated in {list(values)}")
+    return out
+
+
 QUEUE_ROWS = 64          # sample rows learned in one batch at most (see LearnerNode.learned)
 
 
@@ -123,6 +144,7 @@ class LearnerNode(Node):
                                  'basis to shrink)')
         if cfg.n_joints:
             per_joint(cfg.tau_home, cfg.n_joints, 'tau_home')
+        self.arm_prefixes = arm_namespaces(cfg.arm_namespaces)
         self.rejects = RejectCounter(self)
         self.core = LearningCore(core_config(cfg), log=self._log)
         self.error = ''                # a per-joint size that fits no joint count: the node idles
@@ -134,7 +156,7 @@ class LearnerNode(Node):
         self.sst_rows = None
         self.load_error = ''
         self.resumed = None            # what was resumed from model_path (samples, per-source last seq)
-        self._last_state_pub = 0.0
+        self._last_state_pub = {}      # arm namespace -> wall time of its last learned_torque
         self._accepted_seq = {}        # per source: the last sample seq accepted (queued or learned)
         self._sst_version = 0
         self._saved = None             # (core revision, SST version) of the last checkpoint
@@ -153,13 +175,16 @@ class LearnerNode(Node):
 
     def _create_topics(self):
         self.pub_reply = self.create_publisher(Float64MultiArray, wire.PREDICT_REPLY, wire.RELIABLE)
-        self.pub_learned = self.create_publisher(JointState, wire.LEARNED_TORQUE, wire.STATE)
+        self.pub_learned = {}          # arm namespace -> its learned_torque publisher
+        for prefix in self.arm_prefixes:
+            self.pub_learned[prefix] = self.create_publisher(JointState, prefix + wire.LEARNED_TORQUE, wire.STATE)
+            self.create_subscription(JointState, prefix + wire.JOINT_STATES,
+                                     lambda msg, prefix=prefix: self._on_joint_states(msg, prefix), wire.STATE)
         self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
         self.pub_sst = self.create_publisher(Float64MultiArray, wire.SST, wire.LATCHED)
         self.model_pub = ModelPublisher(self, self.p.model_period, self.snapshot)
         self.create_subscription(Float64MultiArray, wire.SAMPLES, self._on_samples, wire.RELIABLE)
         self.create_subscription(Float64MultiArray, wire.PREDICT_REQUEST, self._on_request, wire.RELIABLE)
-        self.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_states, wire.STATE)
         self.create_subscription(Float64MultiArray, wire.SST, self._on_sst, wire.LATCHED)
         self.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self._on_relations, wire.LATCHED)
         self.create_timer(0.05, self._on_timer)
@@ -362,7 +387,8 @@ class LearnerNode(Node):
             self.pub_reply.publish(wire.PREDICT_REP.encode(rows, self.n))
         self.pending = keep
 
-    def _on_joint_states(self, msg):
+    def _on_joint_states(self, msg, prefix=''):
+        """``prefix``joint_states of one arm -> Ĝ(q) on its ``prefix``learned_torque (at most state_rate)."""
         try:
             js = wire.joint_state(msg, names=self.joint_names or None)
             self._ensure_model(js.n, wire.JOINT_STATES)
@@ -372,15 +398,15 @@ class LearnerNode(Node):
         if not self.joint_names and js.names:
             self.joint_names = list(js.names)
         now = time.monotonic()
-        if now - self._last_state_pub < 1.0 / self.p.state_rate:
+        if now - self._last_state_pub.get(prefix, 0.0) < 1.0 / self.p.state_rate:
             return
-        self._last_state_pub = now
+        self._last_state_pub[prefix] = now
         out = JointState()
         out.header = msg.header
         out.name = list(js.names)
         out.position = js.q.tolist()
         out.effort = self.model.predict(js.q[None, :])[0].tolist()
-        self.pub_learned.publish(out)
+        self.pub_learned[prefix].publish(out)
 
     def _on_sst(self, msg):
         try:

@@ -43,7 +43,7 @@ from isl_ros.report import format_table, update_metrics, write_report
 from isl_ros.symmetry import relations_to_rows
 from isl_ros.targets import DEFAULT_TASK, TABLE1, TAU_HOME, task_targets
 from isl_ros.tools.data_hooks import RunData, add_arguments
-from isl_ros.tools import launch_file
+from isl_ros.tools import fleet, launch_file
 from isl_ros.tools.learn_monitor import Monitor
 from isl_ros.tools import payload_change
 from isl_ros.tools.packages import find_launch_file
@@ -107,7 +107,9 @@ def parse_args(argv=None):
                          '`ros2 param set /arm payload KG`); the model is judged with the final payload and '
                          'metrics.json reports adaptation.samples_to_recover (isl_ros/tools/payload_change.py)')
     add_arguments(ap)                   # --record, --view (isl_ros.tools.data_hooks)
+    fleet.add_argument(ap)              # --arms K (isl_ros.tools.fleet)
     args = ap.parse_args(argv)
+    fleet.check_args(ap, args)
     if args.in_process and args.arm_process:
         ap.error('--in-process and --arm-process exclude each other')
     if args.external and (args.interface != 'standard' or not args.urdf):
@@ -261,15 +263,15 @@ class LearnRun:
         self.args, self.plan = args, plan
         self.data = RunData(args)           # --record / --view
         plan.params['babbler']['sample_subscribers'] += self.data.sample_subscribers
-        self.graph = learn_graph(args, plan.params)
+        self.graph = self.build_graph(args, plan.params)
         # Ctrl-C / SIGTERM only count (isl_ros.ros.runtime): while babbling, the first stops the run
         # and the model so far is evaluated and reported; a second one, or one earlier, aborts
         self.rt = Runtime(domain_id=1 + os.getpid() % 100 if args.private_domain else None, name='learn')
-        self.session = Session(self.rt, args.out)
+        self.session = self.make_session(self.rt, args.out)
         eval_every = args.eval_every or max(1, args.max_samples // 20)
-        self.monitor = Monitor(self.rt.create_node('learn_monitor'), plan.evaluator, plan.targets, plan.spec.n,
-                               eval_every, args.max_samples, args.quiet, interface=args.interface,
-                               arm_node='' if args.external else 'arm')
+        self.monitor = self.make_monitor(self.rt.create_node('learn_monitor'), plan.evaluator, plan.targets,
+                                         plan.spec.n, eval_every, args.max_samples, args.quiet,
+                                         interface=args.interface, arm_node='' if args.external else 'arm')
         self.monitor.data = self.data
         self.monitor.on_goals = self._goals_arrived
         self.data.start(self.rt.context, self.rt.executor, self.monitor.node)   # recorder and view first
@@ -277,6 +279,20 @@ class LearnRun:
                         if args.payload_change else None)
         self.data_info = {}
         self.t_start = time.monotonic()
+
+    # what a fleet (isl_ros.tools.fleet, --arms K) replaces
+    def build_graph(self, args, params):
+        return learn_graph(args, params)
+
+    def make_session(self, rt, out):
+        return Session(rt, out)
+
+    def make_monitor(self, *args, **kwargs):
+        return Monitor(*args, **kwargs)
+
+    def run_extra(self):
+        """Further entries of metrics.json's ``run``."""
+        return {}
 
     def _goals_arrived(self, goals):
         """The babbler picked its goals (no goals were sent): they are the training targets."""
@@ -385,7 +401,7 @@ def robot_time(m):
 
 def run(args):
     plan = plan_run(args)
-    live = LearnRun(args, plan)
+    live = (fleet.fleet_run_class(LearnRun) if args.arms > 1 else LearnRun)(args, plan)
     relation_info, interrupted, metrics = None, False, None
     try:
         live.start(*(('learner',) if args.external else ('arm', 'learner')))
@@ -410,7 +426,8 @@ def report(args, plan, live, wall, relation_info, interrupted):
                 'interface': args.interface, 'external': bool(args.external),
                 'real_time_factor': args.real_time_factor, 'learner': args.learner, 'mode': args.mode,
                 'seed': args.seed, 'babbler': m.babbler, 'learner_status': m.learner,
-                'symmetries': relation_info, 'interrupted': interrupted, 'data': live.data_info}
+                'symmetries': relation_info, 'interrupted': interrupted, 'data': live.data_info,
+                'arms': args.arms, **live.run_extra()}
     extra, ev, targets = robot_time(m), plan.evaluator, plan.targets
     if args.external:
         ev, targets, ext = evaluate_external(live, plan, np.asarray(m.samples), m.goals)
