@@ -23,7 +23,6 @@ own seed (``--seed`` + k - 1) and ``max_samples`` its share of the budget.
 Not with ``--arms``: ``--symmetries``, ``--external``, ``--payload-change`` (one arm each).
 """
 import os
-import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -148,7 +147,7 @@ class FleetMonitor(Monitor):
         self.arms = list(arms)
         self.per_arm = {ns: {} for ns in self.arms}
         self.per_source = {}                 # source id -> samples received
-        self.t_first_sample = None
+        self.per_arm_rtf = {}                # namespace -> the arm's real_time_factor_achieved reports
         self.sources = {wire.source_id(f'/{ns}/babbler'): ns for ns in self.arms}
         for ns in self.arms:
             node.create_subscription(DiagnosticArray, f'{ns}/{wire.DIAGNOSTICS}',
@@ -173,17 +172,20 @@ class FleetMonitor(Monitor):
 
     def _on_arm_diag(self, ns, msg):
         for st in msg.status:
+            kv = {k.key: k.value for k in st.values}
             if st.name == 'isl_ros/babbler':
-                self.per_arm[ns] = {k.key: k.value for k in st.values}
+                self.per_arm[ns] = kv
                 self.babbler = aggregate(self.per_arm)
+            elif 'real_time_factor_achieved' in kv:         # the arm's
+                rtf = float(kv['real_time_factor_achieved'])
+                self.arm_rtf.append(rtf)
+                self.per_arm_rtf.setdefault(ns, []).append(rtf)
 
     def _on_samples(self, msg):
         before = len(self.samples)
         super()._on_samples(msg)
         if len(self.samples) == before:
             return
-        if self.t_first_sample is None:
-            self.t_first_sample = time.monotonic() - self.t0
         src = np.asarray(msg.data).reshape(-1, msg.layout.dim[1].size)[:, 0].astype(int)
         for s, c in zip(*np.unique(src, return_counts=True)):
             self.per_source[int(s)] = self.per_source.get(int(s), 0) + int(c)
@@ -198,10 +200,11 @@ class FleetMonitor(Monitor):
             rt = float(kv.get('robot_time_s', 0) or 0)
             arms[ns] = {'samples': samples, 'robot_time_s': rt, 'samples_per_robot_s': samples / rt if rt else None,
                         'state': kv.get('state', ''), 'sst_valid': int(float(kv.get('sst_valid', 0) or 0)),
-                        'replica_others': int(float(kv.get('replica_others', 0) or 0))}
+                        'replica_others': int(float(kv.get('replica_others', 0) or 0)),
+                        'rtf_achieved_median': (float(np.median(self.per_arm_rtf[ns][1:] or self.per_arm_rtf[ns]))
+                                                if self.per_arm_rtf.get(ns) else None)}
         other = sum(c for s, c in self.per_source.items() if s not in self.sources)
         return {'arms': len(self.arms), 'namespaces': self.arms, 'per_arm': arms, 'samples_other_sources': other,
-                'first_sample_wall_s': self.t_first_sample,
                 'shared_topics': ['/' + wire.SAMPLES, '/' + wire.LEARNED_MODEL],
                 'per_arm_topics': [wire.JOINT_STATES, wire.CLOCK, wire.EFFORT_COMMANDS, 'arm/*', wire.DIAGNOSTICS,
                                    wire.SST, wire.GOALS, wire.LEARNED_TORQUE]}

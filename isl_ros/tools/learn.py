@@ -427,7 +427,7 @@ def report(args, plan, live, wall, relation_info, interrupted):
                 'real_time_factor': args.real_time_factor, 'learner': args.learner, 'mode': args.mode,
                 'seed': args.seed, 'babbler': m.babbler, 'learner_status': m.learner,
                 'symmetries': relation_info, 'interrupted': interrupted, 'data': live.data_info,
-                'arms': args.arms, **live.run_extra()}
+                'arms': args.arms, **m.timing(), **live.run_extra()}
     extra, ev, targets = robot_time(m), plan.evaluator, plan.targets
     if args.external:
         ev, targets, ext = evaluate_external(live, plan, np.asarray(m.samples), m.goals)

@@ -54,6 +54,8 @@ class Monitor:
         self.next_eval = eval_every
         self.pending_eval = None
         self.t0 = time.monotonic()
+        self.t_first_sample = self.t_last_sample = None    # wall s after t0 (samples per wall second)
+        self.arm_rtf = []            # the arms' real_time_factor_achieved, each second (their diagnostics)
         self.last_print = 0.0
         self.pub_req = node.create_publisher(Float64MultiArray, wire.PREDICT_REQUEST, wire.RELIABLE)
         node.create_subscription(Float64MultiArray, wire.SAMPLES, self._on_samples, wire.RELIABLE)
@@ -116,6 +118,9 @@ class Monitor:
         f = wire.SAMPLE.unpack(rows, n)
         self.samples.extend(np.column_stack([f['seq'], f['w'], f['tau'], f['q']]).tolist())
         self.last = (int(f['source'][-1]), int(f['seq'][-1]))
+        self.t_last_sample = time.monotonic() - self.t0
+        if self.t_first_sample is None:
+            self.t_first_sample = self.t_last_sample
         if len(self.samples) >= self.next_eval and self.pending_eval is None:
             self._request_eval()
 
@@ -140,6 +145,16 @@ class Monitor:
                 self.babbler = kv
             elif st.name == 'isl_ros/learner':
                 self.learner = kv
+            elif 'real_time_factor_achieved' in kv:         # an arm's
+                self.arm_rtf.append(float(kv['real_time_factor_achieved']))
+
+    def timing(self):
+        """metrics.json ``run``: when the first and the last sample arrived (wall s after the monitor
+        started) and the real-time factor the arm(s) achieved (median, min over their 1 s reports)."""
+        rtf = np.asarray(self.arm_rtf[1:] or self.arm_rtf)          # the first report spans the start-up
+        return {'first_sample_wall_s': self.t_first_sample, 'last_sample_wall_s': self.t_last_sample,
+                'arm_rtf_achieved': None if not len(rtf) else
+                {'median': float(np.median(rtf)), 'min': float(rtf.min()), 'reports': int(len(rtf))}}
 
     def _eval_points(self):
         """Where a curve point asks Ĝ: the targets, or (no evaluator) the latest samples; None = not yet."""
