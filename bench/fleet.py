@@ -14,7 +14,7 @@ all testing targets at or under the row's paper figures), from the first sample 
 start of ``learn``, the arms' achieved real-time factor and the CPU seconds the run took
 (all its processes).  Speed-ups are against K = 1 of the same seed.
 
-    python bench/fleet.py                                  # K = 1, 2, 4, seeds 0 1 (about 10 min)
+    python bench/fleet.py                                  # K = 1, 2, 4, 8, seeds 0 1 (about 12 min)
     python bench/fleet.py --arms 1 2 --seeds 0 --out /tmp/fleet
 
 Writes ``fleet.json``/``.md`` (isl_ros.results) and ``fleet.png`` to ``--out``; runs stay in ``--work``.
@@ -37,15 +37,15 @@ from isl_ros.targets import TABLE1  # noqa: E402
 
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--arms', nargs='+', type=int, default=[1, 2, 4])
+    ap.add_argument('--arms', nargs='+', type=int, default=[1, 2, 4, 8])
     ap.add_argument('--seeds', nargs='+', type=int, default=[0, 1])
-    ap.add_argument('--robot', default='3r')
-    ap.add_argument('--task', default='3r_17x11')
+    ap.add_argument('--robot', default='2r')
+    ap.add_argument('--task', default='2r_6x3')
     ap.add_argument('--learner', default='trig')
     ap.add_argument('--rtf', type=float, default=5.0, help='real-time factor of every arm (default 5)')
-    ap.add_argument('--per-arm', type=int, default=30, help='samples per arm (budget = K x this; default 30)')
+    ap.add_argument('--per-arm', type=int, default=20, help='samples per arm (budget = K x this; default 20)')
     ap.add_argument('--sst-samples', type=int, default=10, help='valid torques of each arm\'s SST (default 10)')
-    ap.add_argument('--eval-every', type=int, default=2)
+    ap.add_argument('--eval-every', type=int, default=1)
     ap.add_argument('--timeout', type=float, default=400.0, help='seconds per run before it is stopped')
     ap.add_argument('--out', default=os.path.join(HERE, 'results'))
     ap.add_argument('--work', default=os.path.join(ROOT, 'runs', 'bench_fleet'))

@@ -441,6 +441,7 @@ class BabblerNode(Node):
             self._t_done = time.monotonic()
             self._publish_grown_sst(force=True)
             self.get_logger().info(f"done: {self.counts['samples']} samples")
+            self._flush_samples()          # the last sample before the 'done' that ends a run (learn stops then)
             self._publish_diagnostics()
             return
         q_star = self.scheme.next_target()
