@@ -17,7 +17,8 @@ start of ``learn``, the arms' achieved real-time factor and the CPU seconds the 
     python bench/fleet.py                                  # K = 1, 2, 4, 8, seeds 0 1 (about 12 min)
     python bench/fleet.py --arms 1 2 --seeds 0 --out /tmp/fleet
 
-Writes ``fleet.json``/``.md`` (isl_ros.results) and ``fleet.png`` to ``--out``; runs stay in ``--work``.
+Writes ``NAME.json``/``.md`` (isl_ros.results) and ``NAME.png`` to ``--out`` (``--name``, default
+``fleet``); the runs stay in ``--work``.
 """
 import argparse
 import csv
@@ -31,7 +32,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
-from isl_ros.results import write_result  # noqa: E402
+from isl_ros.results import command_line, write_result  # noqa: E402
 from isl_ros.targets import TABLE1  # noqa: E402
 
 
@@ -47,6 +48,9 @@ def parse_args(argv=None):
     ap.add_argument('--sst-samples', type=int, default=10, help='valid torques of each arm\'s SST (default 10)')
     ap.add_argument('--eval-every', type=int, default=1)
     ap.add_argument('--timeout', type=float, default=400.0, help='seconds per run before it is stopped')
+    ap.add_argument('--name', default='fleet', help='result file stem in --out (default fleet)')
+    ap.add_argument('--recompute', action='store_true',
+                    help="derive the rows of --out/NAME.json again from its runs' directories (no new runs)")
     ap.add_argument('--out', default=os.path.join(HERE, 'results'))
     ap.add_argument('--work', default=os.path.join(ROOT, 'runs', 'bench_fleet'))
     return ap.parse_args(argv)
@@ -73,39 +77,58 @@ def reached(curve, task):
 
 
 def one(args, k, seed):
-    out = os.path.join(args.work, f'k{k}_seed{seed}')
+    """Run ``learn --arms k`` and derive its row."""
+    out = os.path.join(args.work, f'{args.name}_k{k}_seed{seed}')
     argv = learn_argv(args, k, seed, out)
     t0, cpu0, load0 = time.monotonic(), cpu_seconds(), os.getloadavg()[0]
+    base = {'arms': k, 'seed': seed, 'out': out,
+            'command': 'ros2 run isl_ros learn ' + ' '.join(a if a != out else os.path.relpath(out, ROOT) for a in argv)}
     try:
         r = subprocess.run([sys.executable, '-m', 'isl_ros.tools.learn', *argv], cwd=ROOT, capture_output=True,
                            text=True, timeout=args.timeout)
     except subprocess.TimeoutExpired:
-        return {'arms': k, 'seed': seed, 'failed': f'timeout after {args.timeout:g} s', 'out': out}
-    wall, cpu, load1 = time.monotonic() - t0, cpu_seconds() - cpu0, os.getloadavg()[0]
+        return dict(base, failed=f'timeout after {args.timeout:g} s')
+    wall = time.monotonic() - t0
+    base.update(cpu_s=cpu_seconds() - cpu0, wall_s=wall, loadavg_before=load0, loadavg_after=os.getloadavg()[0])
+    base['cpu_cores_busy'] = base['cpu_s'] / wall
     if r.returncode != 0:
-        return {'arms': k, 'seed': seed, 'failed': (r.stdout + r.stderr)[-1500:], 'out': out}
+        return dict(base, failed=(r.stdout + r.stderr)[-1500:])
+    return derive(base, TABLE1[args.task])
+
+
+def arrival(curve, count):
+    """Wall time (after learn started) at which ``count`` samples had arrived, from the curve points."""
+    for row in curve:
+        if row[0] >= count:
+            return row[4]
+    return None
+
+
+def derive(base, task):
+    """The row of a finished run (``base['out']``): rates, the error reached, the arms' rtf."""
+    out = base['out']
     with open(os.path.join(out, 'metrics.json')) as fh:
         m = json.load(fh)
     with open(os.path.join(out, 'learning_curve.csv')) as fh:
         curve = [[float(x) for x in row] for row in list(csv.reader(fh))[1:]]
-    run, task = m['run'], TABLE1[args.task]
+    run = m['run']
     first, last = run['first_sample_wall_s'], run['last_sample_wall_s']
     hit = reached(curve, task)
     n, robot_s = int(m['samples']), float(m['robot_time_s'])
     per_arm = run.get('fleet', {}).get('per_arm') or {'arm': {'samples': n, 'robot_time_s': robot_s}}
-    return {'arms': k, 'seed': seed, 'samples': n, 'robot_time_s': robot_s,
-            'samples_per_robot_s': n / robot_s if robot_s else None,
-            'samples_per_wall_s': (n - 1) / (last - first) if last and first and last > first else None,
-            'per_arm_samples': [a['samples'] for a in per_arm.values()],
-            'error_samples': int(hit[0]) if hit else None,
-            'error_wall_from_first_sample_s': hit[4] - first if hit else None,
-            'error_wall_from_start_s': hit[4] if hit else None,
-            'first_sample_wall_s': first, 'final_train_m': m['task_rmse_m'], 'final_test_m': m['test_task_rmse_m'],
-            'rtf_achieved': run.get('arm_rtf_achieved'), 'cpu_s': cpu, 'cpu_cores_busy': cpu / wall,
-            'loadavg_before': load0, 'loadavg_after': load1, 'wall_s': wall,
-            'command': 'ros2 run isl_ros learn ' + ' '.join(a if a != out else os.path.relpath(out, ROOT) for a in argv),
-            'curve': [[int(c[0]), float(f'{c[1]:.4g}'), float(f'{c[2]:.4g}'), round(c[4] - first, 2)] for c in curve],
-            'out': out}
+    half = arrival(curve, n // 2)            # the first half of the samples: every arm still babbling
+    return dict(base, samples=n, robot_time_s=robot_s,
+                samples_per_robot_s=n / robot_s if robot_s else None,
+                samples_per_wall_s=(n - 1) / (last - first) if last and first and last > first else None,
+                samples_per_wall_s_first_half=((n // 2 - 1) / (half - first) if half and first and half > first
+                                               else None),
+                per_arm_samples=[a['samples'] for a in per_arm.values()],
+                error_samples=int(hit[0]) if hit else None,
+                error_wall_from_first_sample_s=hit[4] - first if hit else None,
+                error_wall_from_start_s=hit[4] if hit else None,
+                first_sample_wall_s=first, final_train_m=m['task_rmse_m'], final_test_m=m['test_task_rmse_m'],
+                rtf_achieved=run.get('arm_rtf_achieved'),
+                curve=[[int(c[0]), float(f'{c[1]:.4g}'), float(f'{c[2]:.4g}'), round(c[4] - first, 2)] for c in curve])
 
 
 def speedups(rows):
@@ -117,6 +140,8 @@ def speedups(rows):
             continue
         ratio = lambda num, den: num / den if num and den else None          # noqa: E731
         r['speedup_samples_per_wall_s'] = ratio(r['samples_per_wall_s'], b['samples_per_wall_s'])
+        r['speedup_samples_per_wall_s_first_half'] = ratio(r['samples_per_wall_s_first_half'],
+                                                           b['samples_per_wall_s_first_half'])
         r['speedup_error_from_first_sample'] = ratio(b['error_wall_from_first_sample_s'],
                                                      r['error_wall_from_first_sample_s'])
         r['speedup_error_from_start'] = ratio(b['error_wall_from_start_s'], r['error_wall_from_start_s'])
@@ -127,13 +152,13 @@ def fmt(v, spec='.2f'):
 
 
 def table(rows):
-    lines = ['| K | seed | samples | samples per robot-s | fleet samples per wall s (speed-up) | to the Table 1 error: '
-             'samples, wall s from the first sample (speed-up), from the start (speed-up) | arms\' rtf (median / min) '
-             '| CPU cores busy | load avg | final train / test [m] |',
-             '|---|---|---|---|---|---|---|---|---|---|']
+    lines = ['| K | seed | samples | samples per robot-s | fleet samples per wall s, all (speed-up) | ... first half '
+             '(speed-up) | to the Table 1 error: samples, wall s from the first sample (speed-up), from the start '
+             '(speed-up) | arms\' rtf (median / min) | CPU cores busy | load avg | final train / test [m] |',
+             '|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         if 'failed' in r:
-            lines.append(f"| {r['arms']} | {r['seed']} | failed: {r['failed'][:200]!r} | | | | | | | |")
+            lines.append(f"| {r['arms']} | {r['seed']} | failed: {r['failed'].strip().splitlines()[-1][:200]} | | | | | | | | |")
             continue
         rtf = r['rtf_achieved'] or {}
         err = ('not reached' if r['error_samples'] is None else
@@ -141,7 +166,9 @@ def table(rows):
                f"({fmt(r.get('speedup_error_from_first_sample'))}x), {r['error_wall_from_start_s']:.1f} s "
                f"({fmt(r.get('speedup_error_from_start'))}x)")
         lines.append(f"| {r['arms']} | {r['seed']} | {r['samples']} | {fmt(r['samples_per_robot_s'], '.3f')} | "
-                     f"{fmt(r['samples_per_wall_s'])} ({fmt(r.get('speedup_samples_per_wall_s'))}x) | {err} | "
+                     f"{fmt(r['samples_per_wall_s'])} ({fmt(r.get('speedup_samples_per_wall_s'))}x) | "
+                     f"{fmt(r['samples_per_wall_s_first_half'])} "
+                     f"({fmt(r.get('speedup_samples_per_wall_s_first_half'))}x) | {err} | "
                      f"{fmt(rtf.get('median'))} / {fmt(rtf.get('min'))} | {r['cpu_cores_busy']:.2f} | "
                      f"{r['loadavg_before']:.1f} -> {r['loadavg_after']:.1f} | "
                      f"{r['final_train_m']:.2e} / {r['final_test_m']:.2e} |")
@@ -159,6 +186,8 @@ def summary(rows, ks):
         out[f'K{k}'] = {'runs': len(sel), 'samples_per_robot_s': med('samples_per_robot_s'),
                         'samples_per_wall_s': med('samples_per_wall_s'),
                         'speedup_samples_per_wall_s': med('speedup_samples_per_wall_s'),
+                        'samples_per_wall_s_first_half': med('samples_per_wall_s_first_half'),
+                        'speedup_samples_per_wall_s_first_half': med('speedup_samples_per_wall_s_first_half'),
                         'speedup_error_from_first_sample': med('speedup_error_from_first_sample'),
                         'speedup_error_from_start': med('speedup_error_from_start'),
                         'goal_0.9K': 0.9 * k}
@@ -183,7 +212,8 @@ def plot(rows, path, task):
     a.set_title(f'{task.name}: error over wall time')
     a.legend(fontsize=7)
     ks = sorted({r['arms'] for r in rows if 'failed' not in r})
-    for key, label, off in (('speedup_samples_per_wall_s', 'samples per wall s', -0.2),
+    for key, label, off in (('speedup_samples_per_wall_s', 'samples per wall s, all', -0.2),
+                            ('speedup_samples_per_wall_s_first_half', 'samples per wall s, first half', 0.0),
                             ('speedup_error_from_first_sample', 'time to the error', 0.2)):
         vals = [[r[key] for r in rows if r['arms'] == k and r.get(key) is not None] for k in ks]
         b.scatter([k + off for k, v in zip(ks, vals) for _ in v], [x for v in vals for x in v], label=label)
@@ -202,7 +232,20 @@ def main(argv=None):
     args = parse_args(argv)
     os.makedirs(args.work, exist_ok=True)
     t0, rows = time.monotonic(), []
-    for seed in args.seeds:
+    if args.recompute:                         # the rows of the last run again, from its run directories
+        from isl_ros.results import read_result
+        old = read_result(os.path.join(args.out, args.name + '.json'))
+        args.rtf, args.per_arm, args.sst_samples = (old['metrics'][k] for k in ('real_time_factor', 'per_arm_samples',
+                                                                                'sst_samples_per_arm'))
+        keep = ('arms', 'seed', 'command', 'cpu_s', 'wall_s', 'loadavg_before', 'loadavg_after', 'cpu_cores_busy',
+                'failed')
+        for r in old['rows']:
+            base = {k: r[k] for k in keep if k in r}
+            if 'command' in r:
+                base['out'] = os.path.join(ROOT, r['command'].split('--out ')[1].split()[0])
+            rows.append(base if 'failed' in r else derive(base, TABLE1[args.task]))
+        args.command = old['command']
+    for seed in ([] if args.recompute else args.seeds):
         for k in args.arms:
             rows.append(one(args, k, seed))
             r = rows[-1]
@@ -216,9 +259,13 @@ def main(argv=None):
                'per_arm_samples': args.per_arm, 'sst_samples_per_arm': args.sst_samples,
                'paper_train_m': task.paper_train_m, 'paper_test_m': task.paper_test_m,
                'by_K': summary(rows, args.arms), 'wall_s': time.monotonic() - t0}
-    out = os.path.join(args.out, 'fleet')
+    if args.recompute:
+        metrics.update(wall_s=old['metrics']['wall_s'], recomputed_by=command_line())
+    out = os.path.join(args.out, args.name)
     write_result(out, metrics, rows=[{k: v for k, v in r.items() if k != 'out'} for r in rows],
-                 title='learn --arms K: a fleet of arms teaching one learner', table=table(rows),
+                 command=getattr(args, 'command', None),
+                 title=f'learn --arms K: a fleet of arms teaching one learner (real-time factor {args.rtf:g})',
+                 table=table(rows),
                  notes=(f'Each row: `ros2 run isl_ros learn --arms K --interface standard --real-time-factor {args.rtf:g}` '
                         '(every node its own process; the arms settle physically through joint_states and '
                         'effort_controller/commands, in sim time at the fixed real-time factor).  "To the Table 1 '
@@ -226,9 +273,10 @@ def main(argv=None):
                         f'{args.eval_every} samples) with the task RMSE over all training and all testing targets at '
                         'or under the paper\'s figures.  Speed-ups against K = 1 of the same seed, measured one after '
                         'the other in this run.  CPU cores busy: CPU seconds of all the run\'s processes per wall '
-                        'second (the machine has 2, shared with other users: see the load average).  Plot: fleet.png.'))
-    plot(rows, os.path.join(args.out, 'fleet.png'), task)
-    print(f'[bench] wrote {out}.{{json,md}} and fleet.png in {time.monotonic() - t0:.0f} s')
+                        'second (the machine has 2, shared with other users: see the load average).  Plot: '
+                        f'{args.name}.png.'))
+    plot(rows, out + '.png', task)
+    print(f'[bench] wrote {out}.{{json,md,png}} in {time.monotonic() - t0:.0f} s')
     return 0
 
 

@@ -19,6 +19,8 @@ BENCHES = [
     ('bench_learning.py', 'learning_4r_16x16x2.5.md', ['--samples', '2000', '--task', '4r_16x16x2.5']),
     ('bench_data.py', 'data.md', []),
     ('compensator.py', 'compensator.md', []),          # about 20 minutes of real time (issue 12)
+    ('fleet.py', 'fleet.md', []),                      # about 20 minutes (issue 13, the fleet)
+    ('fleet.py', 'fleet_rtf2.md', ['--name', 'fleet_rtf2', '--rtf', '2', '--arms', '1', '2', '4']),  # about 20 minutes
 ]
 
 INTRO = """# Benchmarks

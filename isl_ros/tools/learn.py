@@ -22,6 +22,9 @@ from an arm that is already running on this domain and starts none: its evaluati
 through the same two topics (:mod:`isl_ros.tools.topic_evaluation`), without ground truth.
 With ``--urdf`` (and ``--external``) no goals are sent: the babbler picks its own, and they
 are the training targets (``isl/goals``).
+
+``--arms K``: a fleet, K arms with their babblers in namespaces ``arm1`` ... ``armK`` and one
+learner for all (:mod:`isl_ros.tools.fleet`, ``docs/fleet.md``); ``--arms 1`` is the graph above.
 """
 import argparse
 import os
