@@ -20,6 +20,8 @@ BENCHES = [
     ('bench_data.py', 'data.md', []),
     ('compensator.py', 'compensator.md', []),          # about 20 minutes of real time (issue 12)
     ('standard_robot_time.py', 'standard_robot_time.md', []),   # about 15-30 minutes (issue 12 §2, §2b)
+    ('fleet.py', 'fleet.md', []),                      # about 20 minutes (issue 13, the fleet)
+    ('fleet.py', 'fleet_rtf2.md', ['--name', 'fleet_rtf2', '--rtf', '2', '--arms', '1', '2', '4']),  # about 20 minutes
 ]
 
 INTRO = """# Benchmarks
