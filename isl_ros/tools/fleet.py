@@ -233,6 +233,18 @@ def fleet_run_class(base):
                 here = self.args.in_process or (self.args.arm_process and name != 'arm')
                 self.session.start([self.graph[k] for k in keys], in_process=here)
 
+        def finish(self, interrupted):
+            """As ``learn``'s, after every babbler's replica reports the other arms' samples learned (an arm
+            that finished first keeps learning them; its diagnostics come at 2 Hz): at most 3 s."""
+            m = self.monitor
+
+            def replicas_caught_up():
+                info = m.fleet_info()['per_arm']
+                total = sum(a['samples'] for a in info.values())
+                return all(a['replica_others'] >= total - a['samples'] for a in info.values())
+            self.rt.spin_until(replicas_caught_up, 3.0, allowed=1)
+            return super().finish(interrupted)
+
         def run_extra(self):
             return {'fleet': self.monitor.fleet_info()}
 
