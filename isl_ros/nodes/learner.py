@@ -138,6 +138,7 @@ class LearnerNode(Node):
         self._accepted_seq = {}        # per source: the last sample seq accepted (queued or learned)
         self._sst_version = 0
         self._saved = None             # (core revision, SST version) of the last checkpoint
+        self._gaps_at_start = 0        # sequence gaps already in the resumed model (see samples_lost)
         try:
             self._try_resume()
         except ParameterError:
@@ -148,7 +149,8 @@ class LearnerNode(Node):
         self._create_topics()
         if self.sst_rows is not None:
             self.pub_sst.publish(wire.SST_TABLE.encode(self.sst_rows))
-        resumed = f'resumed {self.samples_applied} samples from {cfg.model_path}' if self.samples_applied else ''
+        resumed = (f"resumed {self.samples_applied} samples from {cfg.model_path} (last seq per source "
+                   f"{self.resumed['last_seq']})" if self.samples_applied else '')
         self.get_logger().info(f'learner ready: kind={cfg.learner} {resumed or "from scratch"}')
 
     def _create_topics(self):
@@ -229,6 +231,7 @@ class LearnerNode(Node):
         self.joint_names = names or self.joint_names
         self.sst_rows = sst
         self.core.resume(model, meta)
+        self._gaps_at_start = self.core.sequence_gaps
         self.resumed = {'path': path, 'samples_applied': samples,
                         'last_seq': {str(k): v['last_seq'] for k, v in sources.items()}}
         self._saved = self._version
@@ -407,6 +410,13 @@ class LearnerNode(Node):
             self.get_logger().info(f'{len(rels)} primary relations received; samples are augmented from now on')
 
     @property
+    def samples_lost(self):
+        """Samples this learner process will never learn: sequence gaps since it started.  After a crash
+        they are the samples learned after the last checkpoint plus those sent while no learner ran
+        (the first seq that arrives after a resume minus the checkpoint's last one, minus 1)."""
+        return self.sequence_gaps - self._gaps_at_start
+
+    @property
     def state(self):
         return 'error' if self.error else ('learning' if self.core.model is not None else 'waiting')
 
@@ -426,6 +436,8 @@ class LearnerNode(Node):
             'relations_rejected': self.relations_rejected,
             'free_coefficients': (getattr(self.model, 'n_free', '') if self.model is not None else ''),
             'load_error': self.load_error, 'models_published': self.model_pub.published,
+            'resumed_samples': self.resumed['samples_applied'] if self.resumed else 0,
+            'samples_lost': self.samples_lost,
             'changes_detected': getattr(self.model, 'changes_detected', 0) if self.model is not None else 0,
         }
         self.pub_diag.publish(status_array(self, 'isl_ros/learner', level, message, kv,

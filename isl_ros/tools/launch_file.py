@@ -13,6 +13,9 @@ The real format (``launch_ros``'s YAML frontend), of which exactly this is accep
         - {name: robot, value: $(var robot)}
         remap:                  # optional, a list of from/to
         - {from: joint_states, to: /robot/joint_states}
+        respawn: true           # optional: start the process again when it exits (as launch does;
+        respawn_delay: 0.5      #   seconds before that; at most respawn_max_retries times, -1 = no
+        respawn_max_retries: 3  #   limit); only for nodes in their own process
 
 Substitutions in any string: ``$(var NAME)`` (a declared arg), ``$(env NAME [DEFAULT])``,
 ``$(dirname)`` (the file's directory) and ``$(find-pkg-share PKG)``.  A value that is exactly
@@ -32,7 +35,7 @@ from isl_ros.tools.packages import CliError, ament_prefix, launch_dirs, node_cla
 
 ACTIONS = ('arg', 'node')
 ARG_KEYS = ('name', 'default', 'description')
-NODE_KEYS = ('pkg', 'exec', 'name', 'namespace', 'param', 'remap')
+NODE_KEYS = ('pkg', 'exec', 'name', 'namespace', 'param', 'remap', 'respawn', 'respawn_delay', 'respawn_max_retries')
 _SUBST = re.compile(r'\$\((\w[\w-]*)((?:\s+[^)\s]+)*)\s*\)')
 
 
@@ -58,6 +61,9 @@ class NodeSpec:
     params: dict = field(default_factory=dict)
     remaps: list = field(default_factory=list)
     label: str = ''                      # output prefix as ros2 launch: '<exec>-<n>'
+    respawn: bool = False                # start the process again when it exits (launch's respawn)
+    respawn_delay: float = 0.0           # seconds before a respawn
+    respawn_max_retries: int = -1        # respawns at most (-1: no limit)
 
     def ros_args(self):
         """The ``--ros-args ...`` part of the command line (also the in-process ``cli_args``)."""
@@ -218,7 +224,27 @@ def _node(body, where):
         remaps.append((str(r['from']), str(r['to'])))
     opt = lambda k: None if body.get(k) in (None, '') else str(body[k])  # noqa: E731
     return NodeSpec(pkg=opt('pkg'), exec=str(body['exec']), name=opt('name'), namespace=opt('namespace'),
-                    params=params, remaps=remaps)
+                    params=params, remaps=remaps, **_respawn(body, where))
+
+
+def _respawn(body, where):
+    """respawn (a bool, or its text 'true'/'false'), respawn_delay (s >= 0), respawn_max_retries (int >= -1)."""
+    flag = body.get('respawn', False)
+    if isinstance(flag, str) and flag.strip().lower() in ('true', 'false'):
+        flag = flag.strip().lower() == 'true'
+    if not isinstance(flag, bool):
+        raise LaunchError(f"{where}: respawn must be true or false, got {flag!r}")
+    try:
+        delay = float(body.get('respawn_delay', 0.0))
+        retries = body.get('respawn_max_retries', -1)
+        if isinstance(retries, bool) or float(retries) != int(retries):
+            raise ValueError
+        retries = int(retries)
+    except (TypeError, ValueError):
+        raise LaunchError(f'{where}: respawn_delay must be a number and respawn_max_retries an integer') from None
+    if not delay >= 0 or retries < -1:
+        raise LaunchError(f'{where}: respawn_delay must be >= 0 and respawn_max_retries >= -1')
+    return {'respawn': flag, 'respawn_delay': delay, 'respawn_max_retries': retries}
 
 
 def load(path, overrides=None, nodes=True):

@@ -10,7 +10,9 @@ Also reachable as ``ros2 launch isl_ros FILE`` and ``ros2 run isl_ros launch_gra
 In process mode each node is its own subprocess started as
 ``<exe> --ros-args -r __node:=NAME [-r __ns:=NS] -p k:=v ... -r from:=to ...``; output lines
 are prefixed ``[<exec>-<n>]``; Ctrl-C/SIGTERM stops every child (SIGINT, then SIGTERM after
-``--sigterm-timeout`` s, then SIGKILL); if a node exits with an error the others are stopped
+``--sigterm-timeout`` s, then SIGKILL); a node entry with ``respawn: true`` is started again
+when its process exits (after ``respawn_delay``, at most ``respawn_max_retries`` times; not after
+exit code 2, a bad parameter); if any other node exits with an error the others are stopped
 and launch_graph exits non-zero.  In-process mode builds every node as
 ``NODE_CLASS(cli_args=[the same --ros-args])``, the class found through the executable's
 console-script module (:func:`isl_ros.tools.packages.node_class`).
@@ -44,9 +46,17 @@ def _report_exit(child, stopping):
     return None if stopping else (code if code > 0 else 1)
 
 
+def _may_respawn(spec, code, done):
+    """Launch's respawn: again unless the limit is reached; never for exit code 2 (a bad parameter)."""
+    return (spec.respawn and code != 2
+            and (spec.respawn_max_retries < 0 or done < spec.respawn_max_retries))
+
+
 def run_processes(desc, sigterm_timeout=5.0):
     """Run every node as its own process; return the exit code."""
     children = [NodeProcess(spec.command(), spec.label) for spec in desc.nodes]
+    specs = {id(c): spec for c, spec in zip(children, desc.nodes)}
+    respawns, due = {}, {}              # label -> respawns so far; index -> monotonic time a respawn is due
     env = dict(os.environ, PYTHONUNBUFFERED='1')
     if sys.stdout.isatty():
         env.setdefault('RCUTILS_COLORIZED_OUTPUT', '1')
@@ -59,22 +69,35 @@ def run_processes(desc, sigterm_timeout=5.0):
                 break
             child.start(env)
         while True:
-            for child in children:
+            for i, child in enumerate(children):
+                if stage == 0 and i in due and time.monotonic() >= due.pop(i):
+                    children[i] = NodeProcess(child.cmd, child.label).start(env)      # respawn (launch's)
+                    specs[id(children[i])] = specs[id(child)]
+                    continue
                 if child.proc is None or child.reported or child.running():
                     continue
                 child.reported = True
+                spec = specs[id(child)]
+                if stage == 0 and _may_respawn(spec, child.returncode(), respawns.get(child.label, 0)):
+                    respawns[child.label] = respawns.get(child.label, 0) + 1
+                    log_line('WARNING', child.label, f'process has died [pid {child.pid}, exit code '
+                             f'{child.returncode()}]: respawning it in {spec.respawn_delay:g} s '
+                             f'(respawn {respawns[child.label]})')
+                    due[i] = time.monotonic() + spec.respawn_delay
+                    continue
                 code = _report_exit(child, stage > 0)
                 if code is not None and stage == 0 and failure is None:
                     failure = code
                     log_line('INFO', 'launch', 'a node died: stopping the other nodes')
                     stop_now = True
             running = [c for c in children if c.running()]
-            if not running and all(c.reported or c.proc is None for c in children):
+            if not running and not due and all(c.reported or c.proc is None for c in children):
                 break
             now = time.monotonic()
             escalate = stops.count > seen or stop_now or (stage in (1, 2) and now - stage_time > sigterm_timeout)
             seen, stop_now = stops.count, False
             if escalate and stage < 3:           # first request: SIGINT; a repeated Ctrl-C escalates
+                due.clear()                      # no respawn once stopping
                 stage, stage_time = stage + 1, now
                 sig = {1: signal.SIGINT, 2: signal.SIGTERM, 3: signal.SIGKILL}[stage]
                 log_line('INFO' if stage == 1 else 'WARNING', 'launch', 'stopping all nodes (SIGINT)' if stage == 1

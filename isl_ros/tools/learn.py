@@ -266,6 +266,7 @@ class LearnRun:
         # and the model so far is evaluated and reported; a second one, or one earlier, aborts
         self.rt = Runtime(domain_id=1 + os.getpid() % 100 if args.private_domain else None, name='learn')
         self.session = Session(self.rt, args.out)
+        self.session.before_respawn = self._before_respawn       # launch's respawn (isl_ros/tools/session.py)
         eval_every = args.eval_every or max(1, args.max_samples // 20)
         self.monitor = Monitor(self.rt.create_node('learn_monitor'), plan.evaluator, plan.targets, plan.spec.n,
                                eval_every, args.max_samples, args.quiet, interface=args.interface,
@@ -277,6 +278,13 @@ class LearnRun:
                         if args.payload_change else None)
         self.data_info = {}
         self.t_start = time.monotonic()
+
+    def _before_respawn(self, name, spec):
+        """A babbler that died and is started again sends only the rest of the budget (its seqs restart at 1,
+        the learner counts a source restart); every other node restarts as it was (the learner resumes from
+        its model file)."""
+        if name == 'babbler' and self.args.max_samples:
+            spec.params['max_samples'] = max(1, self.args.max_samples - len(self.monitor.samples))
 
     def _goals_arrived(self, goals):
         """The babbler picked its goals (no goals were sent): they are the training targets."""
@@ -410,7 +418,8 @@ def report(args, plan, live, wall, relation_info, interrupted):
                 'interface': args.interface, 'external': bool(args.external),
                 'real_time_factor': args.real_time_factor, 'learner': args.learner, 'mode': args.mode,
                 'seed': args.seed, 'babbler': m.babbler, 'learner_status': m.learner,
-                'symmetries': relation_info, 'interrupted': interrupted, 'data': live.data_info}
+                'symmetries': relation_info, 'interrupted': interrupted, 'data': live.data_info,
+                'respawns': dict(live.session.respawns), 'respawn_events': list(live.session.events)}
     extra, ev, targets = robot_time(m), plan.evaluator, plan.targets
     if args.external:
         ev, targets, ext = evaluate_external(live, plan, np.asarray(m.samples), m.goals)

@@ -43,12 +43,13 @@ def _pump(pipe, label, stream):
 class NodeProcess:
     """One command in its own process group (``PR_SET_PDEATHSIG``: it dies with this process).
 
-    ``log``: a path to write its output to, or None to copy it to our stdout/stderr with a
-    ``[label]`` prefix.
+    ``log``: a path to write its output to (``append``: after what is there, e.g. a respawn's), or
+    None to copy it to our stdout/stderr with a ``[label]`` prefix.
     """
 
-    def __init__(self, cmd, label, log=None, env=None):
+    def __init__(self, cmd, label, log=None, env=None, append=False):
         self.cmd, self.label, self.log_path, self.extra_env = list(cmd), label, log, dict(env or {})
+        self.append = append
         self.proc = None
         self.threads = []
         self.reported = False
@@ -56,7 +57,7 @@ class NodeProcess:
     def start(self, env):
         env = dict(env, **self.extra_env)
         if self.log_path is not None:
-            with open(self.log_path, 'w') as log:
+            with open(self.log_path, 'a' if self.append else 'w') as log:
                 self.proc = subprocess.Popen(self.cmd, stdin=subprocess.DEVNULL, stdout=log,
                                              stderr=subprocess.STDOUT, env=env, process_group=0,
                                              preexec_fn=die_with_parent)
