@@ -52,3 +52,39 @@ def test_a_hang_fails_with_a_stack_trace(tmp_path):
                        cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert r.returncode == 1, r.stdout[-2000:]
     assert 'Timeout (>2.0s) from pytest-timeout' in r.stdout and 'test_hang.py' in r.stdout and 'time.sleep' in r.stdout
+
+
+def test_the_torque_witness_fails_on_every_kind_of_unsafe_command(ros_graph):
+    """The witness the safe-torque checks rely on (tests/support/fuzz.py) flags each unsafe command it hears
+    (NaN, ±inf, beyond the limits, too short, too long; an arm whose limits it does not know; a settle
+    request's torque row beyond the limits) and none of the safe ones: the checks built on it can fail."""
+    import math
+
+    from std_msgs.msg import Float64MultiArray
+
+    from isl_ros import wire
+    from support.fuzz import TorqueWitness
+    watch = ros_graph.node('witness_watch')
+    witness = TorqueWitness(watch, limits={'/': [30.0, 10.0]})
+    sender = ros_graph.node('witness_sender')
+    cmd = sender.create_publisher(Float64MultiArray, '/effort_controller/commands', wire.RELIABLE)
+    other = sender.create_publisher(Float64MultiArray, '/other_arm/effort_controller/commands', wire.RELIABLE)
+    settle = sender.create_publisher(Float64MultiArray, '/arm/settle_request', wire.RELIABLE)
+    assert ros_graph.spin_until(lambda: cmd.get_subscription_count() and other.get_subscription_count()
+                                and settle.get_subscription_count(), 10.0)
+    good = [[0.0, 0.0], [30.0, -10.0], [-29.9, 9.99]]
+    bad = [[math.nan, 0.0], [math.inf, 0.0], [0.0, -math.inf], [30.01, 0.0], [0.0, -10.5], [1.0], [1.0, 2.0, 3.0], []]
+    for data in good + bad:
+        cmd.publish(Float64MultiArray(data=data))
+    other.publish(Float64MultiArray(data=[0.0, 0.0]))
+    rows = wire.SETTLE_REQ.pack(2, id=wire.BABBLER_IDS, tau=[[1.0, 2.0], [40.0, 0.0]])
+    settle.publish(wire.SETTLE_REQ.encode(rows, 2))
+    assert ros_graph.spin_until(lambda: len(witness.commands) == len(good) + len(bad) + 1
+                                and len(witness.requests) == 1, 10.0)
+    flagged = witness.violations()
+    reasons = [r for _, _, r in flagged]
+    assert len(flagged) == len(bad) + 2, flagged
+    assert sorted(repr(list(d)) for t, d, _ in flagged if t == '/effort_controller/commands') == sorted(map(repr, bad))
+    assert 'no torque limits known for this arm' in reasons
+    assert any(t == '/arm/settle_request' for t, _, _ in flagged)
+    assert reasons.count('NaN or inf') == 3 and sum('beyond the limits' in r for r in reasons) == 2
