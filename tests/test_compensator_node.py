@@ -261,6 +261,8 @@ def test_a_model_gone_bad_commands_nothing_and_the_node_lives(ros_graph, models)
 def test_stale_states_command_nothing_and_recover_after_an_arm_restart(ros_graph, models):
     """The arm dies: diagnostics say so, nothing is commanded; a new arm (sim time from 0): commands again."""
     from isl_ros.nodes.arm import ArmNode
+    from support.fuzz import TorqueWitness
+    witness = TorqueWitness(ros_graph.node('witness'))        # the arm's URDF limits, from robot_description
     arm_params = {'robot': '2r', 'physics_rate': 100.0, 'publish_rate': 100.0, 'home': [-1.2, 0.3]}
     arm = ros_graph.add(ArmNode, parameters=arm_params)
     rig = Rig(ros_graph, {'model': models['exact'], 'mode': 'hold', 'state_timeout': 0.15,
@@ -280,6 +282,7 @@ def test_stale_states_command_nothing_and_recover_after_an_arm_restart(ros_graph
     q = np.array(arm2.sim.state()[0])
     assert np.abs(q - [-1.0, -0.2]).max() < 2e-3                                 # held where it came back
     assert rig.diag()[2]['stale_periods'] == '1'
+    assert witness.violations() == [] and len(witness.commands) >= len(rig.cmds) - 5, witness.summary()
 
 
 @pytest.mark.parametrize('what', ['missing', 'garbage', 'truncated', 'foreign', 'future', 'other_joints'])

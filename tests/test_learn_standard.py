@@ -26,10 +26,14 @@ def _learn(out, domain, *args):
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def _watch(proc, domain, timeout):
-    """Every (node, 'pub'/'sub', topic) of the graph seen while ``proc`` runs."""
+def _watch(proc, domain, timeout, witness=None):
+    """Every (node, 'pub'/'sub', topic) of the graph seen while ``proc`` runs; ``witness`` (a list) gets the
+    :class:`TorqueWitness` that heard every effort command of the run."""
+    from support.fuzz import TorqueWitness
     graph = RosGraph(domain)
     probe = graph.node('graph_probe')
+    if witness is not None:
+        witness.append(TorqueWitness(probe))
     seen = set()
     try:
         end = time.monotonic() + timeout
@@ -57,12 +61,15 @@ def test_learn_standard_2r_touches_no_arm_topic_and_meets_table1(tmp_path):
     domain = fresh_domain_id()
     proc = _learn(tmp_path / 'run', domain, '--robot', '2r', '--real-time-factor', '20', '--max-samples', '40',
                   '--sst-samples', '12')
+    witness = []
     try:
-        seen = _watch(proc, domain, 150)
+        seen = _watch(proc, domain, 150, witness)
         _finish(proc)
     finally:
         if proc.poll() is None:
             proc.kill()
+    # safe torques across the whole run: every command any node sent, checked against the URDF's limits
+    assert witness[0].violations() == [] and len(witness[0].commands) > 1000, witness[0].summary()
     learning = {s for s in seen if s[0] in LEARNING_SIDE}
     assert {('babbler', 'pub', '/effort_controller/commands'), ('babbler', 'sub', '/joint_states'),
             ('learn_monitor', 'sub', '/isl/samples')} <= learning, 'the probe saw the learning side'

@@ -56,8 +56,9 @@ STANDARD_PARAMS = (
           'not echo the command counts this long [sim s] after the command went out', range=(0, None)),
     Param('limit_margin', ec.Tuning.limit_margin, 'interface standard: this close to a joint limit [rad] and not '
           'moving away = resting at the limit', positive=True),
-    Param('state_timeout', 5.0, 'interface standard: a request is given up when no joint state arrives for this '
-          'long [wall s]', positive=True),
+    Param('state_timeout', 120.0, 'interface standard: while no joint state arrives (the arm killed or restarting) '
+          'a request waits (diagnostics: waiting) and starts again from its first row once the arm is back; it '
+          'is given up after this long without a joint state [wall s]', positive=True),
 )
 
 
@@ -87,7 +88,7 @@ class StandardOptions:
     upper: Optional[np.ndarray] = None
     torque_limits: Optional[np.ndarray] = None
     home: Optional[np.ndarray] = None
-    state_timeout: float = 5.0
+    state_timeout: float = 120.0
 
     @classmethod
     def from_spec(cls, spec, tuning=None):
@@ -135,10 +136,13 @@ class StandardBackend:
         if o.lower is None:
             node.create_subscription(String, wire.ROBOT_DESCRIPTION, self._on_description, wire.LATCHED)
         self.task = None
+        self._make_task = None         # builds the task again (a restart after the arm came back)
+        self._back = False             # the next joint state ends a silence of the arm (ArmClient.arm_back)
         self.state = None              # the latest State (client order)
         self._last = None              # (t, q) for velocities by finite differences
         self._t_state = None           # wall time of the latest joint state (or of the task's start)
-        self.counters = {'commands': 0, 'clamped': 0, 'unsafe': 0, 'states': 0, 'states_rejected': 0}
+        self.counters = {'commands': 0, 'clamped': 0, 'unsafe': 0, 'states': 0, 'states_rejected': 0,
+                         'time_jumps': 0, 'tasks_restarted': 0}
 
     # ------------------------------------------------------------ what is known
     @property
@@ -215,8 +219,15 @@ class StandardBackend:
             self.counters['states_rejected'] += 1
             self.client._reject(wire.JOINT_STATES, str(exc))
             return
+        jumped = self.state is not None and st.t < self.state.t - 1e-9     # a new arm: its clock from 0 again
         self.state, self._t_state = st, time.monotonic()
         self.counters['states'] += 1
+        if jumped:
+            self.counters['time_jumps'] += 1
+        if jumped or self._back:
+            self.restart_task(f'the arm\'s time jumped back to {st.t:.3f} s (a restarted arm)' if jumped
+                              else 'the arm is back after a silence')
+        self._back = False
         if self.task is not None:
             self._drive(st)
 
@@ -240,8 +251,21 @@ class StandardBackend:
             self.task = None
             self.client._complete(task.outcomes)
 
-    def _run(self, task):
-        self.task = task
+    def arm_back(self):
+        """The arm client heard the arm again after a silence: the request starts again with that state."""
+        self._back = True
+
+    def restart_task(self, why):
+        """Start the outstanding request again from its first row (the arm was gone: its state is new)."""
+        if self.task is None or self._make_task is None:
+            return
+        self.counters['tasks_restarted'] += 1
+        self.node.get_logger().warning(f'{why}: the outstanding request starts again', throttle_duration_sec=2.0)
+        self.task = self._make_task()
+
+    def _run(self, make):
+        self._make_task = make
+        self.task = task = make()
         self._t_state = self._t_state if self.state is not None else time.monotonic()
         if self.state is not None:
             self._drive(self.state)
@@ -250,14 +274,14 @@ class StandardBackend:
         return self.opt.lower, self.opt.upper
 
     def settle(self, taus):
-        self._run(ec.SettleTask(taus, self.opt.tuning, *self._limits()))
+        self._run(lambda: ec.SettleTask(taus, self.opt.tuning, *self._limits()))
 
     def hold(self, Q, F, teleport):
         """A PD hold of each row; ``teleport`` means: move there physically (the reference is ramped anyway)."""
-        self._run(ec.HoldTask(Q, F, self.opt.tuning, *self._limits()))
+        self._run(lambda: ec.HoldTask(Q, F, self.opt.tuning, *self._limits()))
 
     def step_profile(self, taus, duration):
-        self._run(ec.StepTask(taus, duration, self.opt.tuning, *self._limits()))
+        self._run(lambda: ec.StepTask(taus, duration, self.opt.tuning, *self._limits()))
 
     def reset(self, q, tau_ff=None):
         """Go to q physically (q None: the home posture) and settle there under ``tau_ff`` (None: the
@@ -268,9 +292,11 @@ class StandardBackend:
                 self.client._give_up('reset to the arm\'s home: no home posture known (parameter \'home\')')
                 return
         ff = np.zeros(self.n) if tau_ff is None else np.asarray(tau_ff, dtype=float)
-        self._run(ec.ResetTask(q, ff, self.opt.tuning, *self._limits(), tau_release=tau_ff))
+        self._run(lambda: ec.ResetTask(q, ff, self.opt.tuning, *self._limits(), tau_release=tau_ff))
 
     def tick(self, now):
+        if self.task is not None and self._t_state is not None:
+            self.client.arm_silent(now)             # logged once, the client's diagnostics say 'waiting'
         if self.task is not None and self._t_state is not None and now - self._t_state > self.opt.state_timeout:
             self.task = None
             self.client._give_up(f'no joint state for {now - self._t_state:.1f} s (is the arm running?)')
