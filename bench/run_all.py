@@ -19,6 +19,7 @@ BENCHES = [
     ('bench_learning.py', 'learning_4r_16x16x2.5.md', ['--samples', '2000', '--task', '4r_16x16x2.5']),
     ('bench_data.py', 'data.md', []),
     ('compensator.py', 'compensator.md', []),          # about 20 minutes of real time (issue 12)
+    ('reliability.py', 'reliability.md', []),          # a few minutes (issue 15)
 ]
 
 INTRO = """# Benchmarks

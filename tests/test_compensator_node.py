@@ -262,7 +262,8 @@ def test_stale_states_command_nothing_and_recover_after_an_arm_restart(ros_graph
     """The arm dies: diagnostics say so, nothing is commanded; a new arm (sim time from 0): commands again."""
     from isl_ros.nodes.arm import ArmNode
     from support.fuzz import TorqueWitness
-    witness = TorqueWitness(ros_graph.node('witness'))        # the arm's URDF limits, from robot_description
+    from isl_ros.sim.robots import ROBOTS
+    witness = TorqueWitness(ros_graph.node('witness'), limits={'/': ROBOTS['2r'].torque_limits})   # the URDF's
     arm_params = {'robot': '2r', 'physics_rate': 100.0, 'publish_rate': 100.0, 'home': [-1.2, 0.3]}
     arm = ros_graph.add(ArmNode, parameters=arm_params)
     rig = Rig(ros_graph, {'model': models['exact'], 'mode': 'hold', 'state_timeout': 0.15,

@@ -56,7 +56,8 @@ class LearnerRig(Rig):
         self.node = graph.add(LearnerNode, parameters={
             'learner': 'trig', 'n_joints': 2, 'joint_names': NAMES, 'tau_home': [0.5, -0.5],
             'model_path': self.path, 'checkpoint_period': 0.0, 'model_period': 0.0, 'state_rate': 1e6,
-            'use_relations': False, 'request_timeout': 0.0})
+            'use_relations': False, 'request_timeout': 0.0,
+            'change_detection': False})       # the mirror has none: random samples would look like a payload change
         self.mirror = make_learner('trig', 2, tau_home=[0.5, -0.5])
         c = self.client
         self.pubs = {t: c.create_publisher(JointState if t == wire.JOINT_STATES else Float64MultiArray, t,

@@ -1,0 +1,191 @@
+"""Reliability figures (issue 15): fuzzing, crashes survived, samples lost per crash, shutdown times.
+
+    python bench/reliability.py                    # ~4-6 min on 2 shared cores
+    python bench/reliability.py --examples 300 --burst 2000
+
+Writes ``bench/results/reliability.json`` (everything measured) and ``reliability.md`` (the tables, in
+BENCHMARKS.md through ``bench/run_all.py``).  Four parts, each the code the tests run, with more cases:
+
+* fuzz campaign: every node's rig of ``tests/support/fuzz_rigs.py`` (hypothesis, every subscription,
+  each (topic, kind) pair its own search, then a burst): messages sent, rejected, accepted, crashes
+  (exceptions out of a callback; goal 0) and wall time per node;
+* crashes: a whole ``learn`` run (2R, trig, nodes as processes) whose learner, babbler and arm are
+  SIGKILLed in turn (``tests/support/crashes.py``): crashes survived (respawns), how long each node was
+  gone, samples lost by the learner (at the crash: learned after the last checkpoint; and in all,
+  with those sent while no learner ran), the torques checked;
+* model files: writers SIGKILLed mid-save, then loaded (``tests/support/shutdown.py``);
+* shutdown: every node's time from SIGINT / SIGTERM to exit, each in its own process and all in one.
+"""
+import argparse
+import json
+import os
+import pathlib
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path[:0] = [ROOT, os.path.join(ROOT, 'tests')]
+RESULTS = os.path.join(HERE, 'results')
+
+RIGS = ('LearnerRig', 'ArmRig', 'CompensatorRig', 'BabblerRig', 'DiscoveryRig', 'RecorderRig', 'ReplayRig')
+BURSTS = {'LearnerRig': 1, 'ArmRig': 1, 'CompensatorRig': 1}      # rigs with a burst (x --burst messages)
+
+
+def fuzz_campaign(examples, burst, tmp):
+    from conftest import RosGraph, fresh_domain_id
+    from support import fuzz, fuzz_rigs
+    out = []
+    for name in RIGS:
+        graph = RosGraph(fresh_domain_id())
+        try:
+            os.makedirs(os.path.join(tmp, name), exist_ok=True)
+            rig = getattr(fuzz_rigs, name)(graph, pathlib.Path(tmp) / name)
+            t0 = time.monotonic()
+            try:
+                f = fuzz.run(rig, examples, burst * BURSTS.get(name, 0))
+            except fuzz.Crash as exc:            # a crash is a figure (goal 0), not the end of the campaign
+                f = rig.fig.as_dict()
+                f['crash_trace'] = str(exc)[:2000]
+            f['wall_s'] = round(time.monotonic() - t0, 2)
+            f = {k: v for k, v in f.items() if k not in ('by_kind',)}
+            print(f"[reliability] fuzz {f['node']}: {f['sent']} sent, {f['rejected']} rejected, "
+                  f"{f['crashes']} crashes, {f['wall_s']} s", flush=True)
+            out.append(f)
+        finally:
+            graph.close()
+    return out
+
+
+def crash_figures(tmp):
+    from conftest import fresh_domain_id
+    from support import crashes
+    f = crashes.crash_run(os.path.join(tmp, 'crash_run'), fresh_domain_id())
+    f.pop('output_tail', None)
+    print(f"[reliability] crash run: exit {f['exit_code']}, respawns {f.get('metrics', {}).get('respawns')}",
+          flush=True)
+    return f
+
+
+def shutdown_figures(tmp):
+    from conftest import fresh_domain_id
+    from support import shutdown
+    times = shutdown.shutdown_times(os.path.join(tmp, 'shutdown'), [fresh_domain_id() for _ in range(4)])
+    out = {case: {n: {'seconds': None if t is None else round(t, 3), 'exit_code': code}
+                  for n, (t, code) in nodes.items()} for case, nodes in times.items()}
+    print('[reliability] shutdown measured', flush=True)
+    return out
+
+
+def save_figures(tmp, rounds):
+    from support import shutdown
+    os.makedirs(os.path.join(tmp, 'safe'), exist_ok=True)
+    os.makedirs(os.path.join(tmp, 'naive'), exist_ok=True)
+    return {'atomic': shutdown.kill_during_saves(os.path.join(tmp, 'safe'), rounds=rounds),
+            'naive': shutdown.kill_during_saves(os.path.join(tmp, 'naive'), rounds=rounds, naive=True)}
+
+
+def markdown(res):
+    from bench_learning import machine
+    a = res['args']
+    lines = ['# Reliability: fuzzing, crashes, restarts, shutdown', '',
+             f"Machine: {machine()}.  Command: `python bench/reliability.py --examples {a['examples']} "
+             f"--burst {a['burst']}` ({res['wall_s']:.0f} s in all).  Raw results: "
+             '`bench/results/reliability.json`.  The tests run the same code with fewer cases '
+             '(`tests/test_fuzz.py`, `tests/test_crashes.py`, `tests/test_arm_restarts.py`, '
+             '`tests/test_reliability.py`).', '',
+             '## Fuzzing every subscription (hypothesis; goal: 0 crashes)', '',
+             'Well-typed messages that break their contract (wrong sizes, empty, NaN/±inf, 1e300 and values '
+             'beyond each field\'s bound, duplicate/out-of-order seqs, bad ids, unknown schema labels, joint names '
+             'missing/repeated/reordered, stamps from the future or the past, bad model files) and good ones, '
+             'then a burst.  Each bad one must be rejected and counted once; afterwards the node must be alive, '
+             'have kept its last good state and let nothing bad into a command or a model.', '',
+             '| node | messages sent | rejected | accepted | of them a burst | crashes | wall time [s] |',
+             '|---|---|---|---|---|---|---|']
+    for f in res['fuzz']:
+        lines.append(f"| {f['node']} | {f['sent'] + f['burst']} | {f['rejected']} | {f['accepted']} | {f['burst']} | "
+                     f"{f['crashes']} | {f['wall_s']} |")
+    tot = {k: sum(f[k] for f in res['fuzz']) for k in ('sent', 'rejected', 'crashes', 'burst')}
+    lines += [f"| **all** | {tot['sent'] + tot['burst']} | {tot['rejected']} | | {tot['burst']} | {tot['crashes']} | |",
+              '', '(Burst messages are counted in "sent"; "rejected"/"accepted" count the hypothesis cases.)', '']
+    c = res['crash']
+    m = c.get('metrics', {})
+    k = c['kills']
+    lines += ['## Crashes survived in a whole learn run', '',
+              f"`learn --robot 2r --learner trig --max-samples {c['budget']} --interface {c['interface']}` with its "
+              f"nodes as processes and `learner.checkpoint_period:={c['checkpoint_period_s']:g}`; the learner, "
+              'the babbler and the arm SIGKILLed in turn (`tests/support/crashes.py`).  learn respawned each '
+              '(launch\'s respawn, 0.5 s delay).', '',
+              f"Run completed: exit code {c['exit_code']}, {m.get('samples')} samples, respawns {m.get('respawns')}, "
+              f"{c['wall_s']} s.  Torques checked by the witness: {c['torques_checked']}, "
+              f"violations: {len(c['violations'])}.", '',
+              '| node killed | gone for [s] | what happened |', '|---|---|---|',
+              f"| learner | {k['learner']['down_s']} | resumed {k['learner']['resumed_samples']} samples from its "
+              f"checkpoint; lost at the crash {k['learner']['lost_at_crash']} (learned after the checkpoint; bound: "
+              f"{k['learner']['sent_in_checkpoint_window']} sent in the {c['checkpoint_period_s']:g} s checkpoint "
+              f"interval before it); lost in all {m.get('samples_lost')} (with those sent while no learner ran: "
+              f"{k['learner']['sent_while_down']}) |",
+              f"| babbler | {k['babbler']['down_s']} | the learner kept its model (samples applied "
+              f"{k['babbler']['learner_applied_before']:.0f} before, at least "
+              f"{k['babbler']['learner_applied_min_after']:.0f} after); the new babbler started at seq "
+              f"{k['babbler']['new_babbler_first_seq']} with the rest of the budget |",
+              f"| arm | {k['arm']['down_s']} | the babbler waited: \"{k['arm']['babbler_message']}\"; went on with the "
+              f"new arm (its sim time from 0) |", '',
+              'Samples lost per learner crash = the samples learned after the last checkpoint (at most one '
+              'checkpoint interval of them) plus those the babbler sent while no learner ran (it does not wait '
+              'for a learner that died).  The learner shows them in its diagnostics (`samples_lost`, '
+              '`resumed_samples`) and metrics.json (`run.learner_status`).', '']
+    s = res['saves']
+    lines += ['## Model files: writers SIGKILLed mid-save', '',
+              '| writer | rounds | loads ok | broken files | kills that landed mid-save (temporaries left) |',
+              '|---|---|---|---|---|']
+    for name, v in s.items():
+        lines.append(f"| {name} ({v['writer']}) | {v['rounds']} | {v['loads_ok']} | {len(v['load_errors'])} | "
+                     f"{v['temporaries_left']} |")
+    lines += ['', '## Shutdown: seconds from the signal to exit (goal < 2 s)', '']
+    cases = list(res['shutdown'])
+    nodes = sorted({n for v in res['shutdown'].values() for n in v})
+    lines += ['| node | ' + ' | '.join(cases) + ' |', '|---|' + '---|' * len(cases)]
+    for n in nodes:
+        cells = []
+        for case in cases:
+            v = res['shutdown'][case].get(n)
+            cells.append('' if v is None else ('alive after 10 s' if v['seconds'] is None else
+                                               f"{v['seconds']:.2f}" + ('' if v['exit_code'] == 0 else
+                                                                         f" (exit {v['exit_code']})")))
+        lines.append(f'| {n} | ' + ' | '.join(cells) + ' |')
+    lines += ['', '## Found and left as found', '',
+              "* symmetry_discovery's Alg. 3 torque profiles (cubic splines through random via torques) overshoot "
+              "beyond the arm's torque limits on `arm/step_request` (up to ~100 Nm against the 2R's 30 Nm in "
+              '`tests/test_arm_restarts.py`); the simulated arm clamps them and says so.  They are requests to '
+              'the simulator, not effort commands (those all pass the one safety gate).', '']
+    return '\n'.join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('--examples', type=int, default=600, help='hypothesis examples per node (default 600)')
+    ap.add_argument('--burst', type=int, default=2000, help='messages in the burst of learner, arm, compensator')
+    ap.add_argument('--save-rounds', type=int, default=10)
+    ap.add_argument('--out', default=RESULTS)
+    args = ap.parse_args(argv)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    t0 = time.monotonic()
+    with tempfile.TemporaryDirectory() as tmp:
+        res = {'args': vars(args)}
+        res['fuzz'] = fuzz_campaign(args.examples, args.burst, tmp)
+        res['crash'] = crash_figures(tmp)
+        res['saves'] = save_figures(tmp, args.save_rounds)
+        res['shutdown'] = shutdown_figures(tmp)
+    res['wall_s'] = time.monotonic() - t0
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, 'reliability.json'), 'w') as f:
+        json.dump(res, f, indent=1, default=str)
+    with open(os.path.join(args.out, 'reliability.md'), 'w') as f:
+        f.write(markdown(res))
+    print(f"wrote {args.out}/reliability.json and reliability.md ({res['wall_s']:.0f} s)")
+
+
+if __name__ == '__main__':
+    main()
