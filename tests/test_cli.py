@@ -568,6 +568,37 @@ def test_launch_graph_node_failure_stops_the_others(tmp_path):
         p.kill()
 
 
+def test_launch_graph_respawns_a_node_that_dies_up_to_its_retries(tmp_path):
+    """respawn: true (launch's): the process is started again after respawn_delay, respawn_max_retries times;
+    then its death ends the launch as any other; exit code 2 (a bad parameter) is never respawned."""
+    from isl_ros.tools.launch_file import LaunchError, load
+    from isl_ros.tools.launch_graph import _may_respawn
+    crash = _script(tmp_path, 'crash.py', 'import sys, time\ntime.sleep(0.2)\nprint("crashing", flush=True)\n'
+                                          'sys.exit(3)\n')
+    g = tmp_path / 'respawn.launch.yaml'
+    g.write_text(f'launch:\n- node: {{exec: {crash}, respawn: true, respawn_delay: 0.1, respawn_max_retries: 2}}\n')
+    p = Proc([LAUNCH_GRAPH, str(g)], private_env())
+    try:
+        rc = p.finish(timeout=60)
+        out = p.text()
+        assert rc == 3, out
+        assert out.count('] crashing') == 3, out
+        assert len(re.findall(r'process has died \[pid \d+, exit code 3\]: respawning it in 0.1 s', out)) == 2, out
+        assert re.search(r"^\[ERROR\] \[crash.py-1\]: process has died \[pid \d+, exit code 3,", out, re.M), out
+    finally:
+        p.kill()
+    spec = load(str(g)).nodes[0]
+    assert (spec.respawn, spec.respawn_delay, spec.respawn_max_retries) == (True, 0.1, 2)
+    assert _may_respawn(spec, 3, 1) and not _may_respawn(spec, 3, 2) and not _may_respawn(spec, 2, 0)
+    bad = tmp_path / 'bad.launch.yaml'
+    for text, what in (('respawn: maybe', 'respawn must be true or false'),
+                       ('respawn: true, respawn_max_retries: 1.5', 'respawn_max_retries an integer'),
+                       ('respawn: true, respawn_delay: -1', 'respawn_delay must be >= 0')):
+        bad.write_text(f'launch:\n- node: {{exec: {crash}, {text}}}\n')
+        with pytest.raises(LaunchError, match=what):
+            load(str(bad))
+
+
 HANGING_NODE = """\
 import sys, time
 from rclpy.node import Node

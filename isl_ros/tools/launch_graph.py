@@ -70,7 +70,8 @@ def run_processes(desc, sigterm_timeout=5.0):
             child.start(env)
         while True:
             for i, child in enumerate(children):
-                if stage == 0 and i in due and time.monotonic() >= due.pop(i):
+                if stage == 0 and i in due and time.monotonic() >= due[i]:
+                    del due[i]
                     children[i] = NodeProcess(child.cmd, child.label).start(env)      # respawn (launch's)
                     specs[id(children[i])] = specs[id(child)]
                     continue
