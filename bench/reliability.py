@@ -1,6 +1,6 @@
 """Reliability figures (issue 15): fuzzing, crashes survived, samples lost per crash, shutdown times.
 
-    python bench/reliability.py                    # ~4-6 min on 2 shared cores
+    python bench/reliability.py                    # ~5-10 min on 2 shared cores (loaded)
     python bench/reliability.py --examples 300 --burst 2000
 
 Writes ``bench/results/reliability.json`` (everything measured) and ``reliability.md`` (the tables, in
@@ -101,14 +101,17 @@ def markdown(res):
              'missing/repeated/reordered, stamps from the future or the past, bad model files) and good ones, '
              'then a burst.  Each bad one must be rejected and counted once; afterwards the node must be alive, '
              'have kept its last good state and let nothing bad into a command or a model.', '',
-             '| node | messages sent | rejected | accepted | of them a burst | crashes | wall time [s] |',
-             '|---|---|---|---|---|---|---|']
+             '| node | hypothesis cases | burst | messages sent | rejected | accepted | crashes | wall time [s] |',
+             '|---|---|---|---|---|---|---|---|']
     for f in res['fuzz']:
-        lines.append(f"| {f['node']} | {f['sent'] + f['burst']} | {f['rejected']} | {f['accepted']} | {f['burst']} | "
-                     f"{f['crashes']} | {f['wall_s']} |")
-    tot = {k: sum(f[k] for f in res['fuzz']) for k in ('sent', 'rejected', 'crashes', 'burst')}
-    lines += [f"| **all** | {tot['sent'] + tot['burst']} | {tot['rejected']} | | {tot['burst']} | {tot['crashes']} | |",
-              '', '(Burst messages are counted in "sent"; "rejected"/"accepted" count the hypothesis cases.)', '']
+        lines.append(f"| {f['node']} | {f['sent']} | {f['burst']} | {f['sent'] + f['burst']} | {f['rejected']} | "
+                     f"{f['accepted']} | {f['crashes']} | {f['wall_s']} |")
+    tot = {k: sum(f[k] for f in res['fuzz']) for k in ('sent', 'rejected', 'accepted', 'crashes', 'burst')}
+    lines += [f"| **all** | {tot['sent']} | {tot['burst']} | {tot['sent'] + tot['burst']} | {tot['rejected']} | "
+              f"{tot['accepted']} | {tot['crashes']} | |", '',
+              '"rejected" and "accepted" count every message the node handled, the burst\'s included; a burst on a '
+              'KEEP_LAST topic (joint states, commands) keeps only the newest, so some of its messages never reach '
+              'the node.  Crashes are exceptions out of a callback (in a process: the node would have died).', '']
     c = res['crash']
     m = c.get('metrics', {})
     k = c['kills']
@@ -165,11 +168,18 @@ def markdown(res):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--examples', type=int, default=600, help='hypothesis examples per node (default 600)')
+    ap.add_argument('--examples', type=int, default=300, help='hypothesis examples per node (default 300)')
     ap.add_argument('--burst', type=int, default=2000, help='messages in the burst of learner, arm, compensator')
     ap.add_argument('--save-rounds', type=int, default=10)
     ap.add_argument('--out', default=RESULTS)
+    ap.add_argument('--markdown', action='store_true', help='only write reliability.md again from reliability.json')
     args = ap.parse_args(argv)
+    if args.markdown:
+        with open(os.path.join(args.out, 'reliability.json')) as f:
+            res = json.load(f)
+        with open(os.path.join(args.out, 'reliability.md'), 'w') as f:
+            f.write(markdown(res))
+        return
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory() as tmp:
