@@ -61,7 +61,11 @@ def fuzz_campaign(examples, burst, tmp):
 def crash_figures(tmp):
     from conftest import fresh_domain_id
     from support import crashes
-    f = crashes.crash_run(os.path.join(tmp, 'crash_run'), fresh_domain_id())
+    try:
+        f = crashes.crash_run(os.path.join(tmp, 'crash_run'), fresh_domain_id())
+    except AssertionError as exc:              # a failed crash run is a result too (shown as such)
+        print(f'[reliability] crash run FAILED: {exc}', flush=True)
+        return {'error': str(exc)}
     f.pop('output_tail', None)
     print(f"[reliability] crash run: exit {f['exit_code']}, respawns {f.get('metrics', {}).get('respawns')}",
           flush=True)
@@ -113,9 +117,17 @@ def markdown(res):
               'KEEP_LAST topic (joint states, commands) keeps only the newest, so some of its messages never reach '
               'the node.  Crashes are exceptions out of a callback (in a process: the node would have died).', '']
     c = res['crash']
+    if 'error' in c:
+        lines += ['## Crashes survived in a whole learn run', '', f"The crash run FAILED: {c['error']}", '']
+    else:
+        lines += crash_lines(c)
+    return lines_rest(res, lines)
+
+
+def crash_lines(c):
     m = c.get('metrics', {})
     k = c['kills']
-    lines += ['## Crashes survived in a whole learn run', '',
+    return ['## Crashes survived in a whole learn run', '',
               f"`learn --robot 2r --learner trig --max-samples {c['budget']} --interface {c['interface']}` with its "
               f"nodes as processes and `learner.checkpoint_period:={c['checkpoint_period_s']:g}`; the learner, "
               'the babbler and the arm SIGKILLed in turn (`tests/support/crashes.py`).  learn respawned each '
@@ -139,6 +151,9 @@ def markdown(res):
               'checkpoint interval of them) plus those the babbler sent while no learner ran (it does not wait '
               'for a learner that died).  The learner shows them in its diagnostics (`samples_lost`, '
               '`resumed_samples`) and metrics.json (`run.learner_status`).', '']
+
+
+def lines_rest(res, lines):
     s = res['saves']
     lines += ['## Model files: writers SIGKILLed mid-save', '',
               '| writer | rounds | loads ok | broken files | kills that landed mid-save (temporaries left) |',

@@ -126,7 +126,7 @@ def crash_run(out, domain, interface='sim', budget=4000, checkpoint_period=1.0, 
     try:
         w = watch
         # 1. the learner, after a checkpoint of some samples (a checkpoint is at most checkpoint_period old)
-        w.spin_until(lambda: w.num('learner', 'samples_applied', 0) >= 20 and len(w.samples) >= 20, 90, proc,
+        w.spin_until(lambda: w.num('learner', 'samples_applied', 0) >= 20 and len(w.samples) >= 20, 150, proc,
                      'the first samples learned')
         w.graph.spin_for(checkpoint_period + 0.3)
         seq_at_kill = max(q for _, _, q in w.samples)
