@@ -9,6 +9,10 @@ evaluates the saved model against the simulator's ground truth and writes into `
 ``model.npz``, ``metrics.json``, ``samples.csv``, ``learning_curve.csv``,
 ``targets_train.csv``, ``targets_test.csv``, ``table.md`` and PNG plots.
 
+A node process that dies is started again, as the launch file's ``respawn`` says (the learner
+resumes from its checkpoint, a babbler gets the rest of the budget; :mod:`isl_ros.tools.session`);
+metrics.json records ``run.respawns`` per node.
+
 The graph runs on the environment's ``ROS_DOMAIN_ID`` (``--private-domain`` for a private
 one), so other ROS tools see it while it learns.  The monitor in this process is the
 evaluation side: it may use ground truth (to score the learner's answers for the learning
