@@ -45,9 +45,9 @@ def fuzz_campaign(examples, burst, tmp):
             t0 = time.monotonic()
             try:
                 f = fuzz.run(rig, examples, burst * BURSTS.get(name, 0))
-            except fuzz.Crash as exc:            # a crash is a figure (goal 0), not the end of the campaign
+            except AssertionError as exc:        # a crash (goal 0) or a failed check is a figure, not the end
                 f = rig.fig.as_dict()
-                f['crash_trace'] = str(exc)[:2000]
+                f['failed'] = f'{type(exc).__name__}: {exc}'[:2000]
             f['wall_s'] = round(time.monotonic() - t0, 2)
             f = {k: v for k, v in f.items() if k not in ('by_kind',)}
             print(f"[reliability] fuzz {f['node']}: {f['sent']} sent, {f['rejected']} rejected, "
@@ -109,7 +109,8 @@ def markdown(res):
              '|---|---|---|---|---|---|---|---|']
     for f in res['fuzz']:
         lines.append(f"| {f['node']} | {f['sent']} | {f['burst']} | {f['sent'] + f['burst']} | {f['rejected']} | "
-                     f"{f['accepted']} | {f['crashes']} | {f['wall_s']} |")
+                     f"{f['accepted']} | {f['crashes']} | {f['wall_s']} |"
+                     + (f" FAILED: {f['failed'][:200]} |" if f.get('failed') else ''))
     tot = {k: sum(f[k] for f in res['fuzz']) for k in ('sent', 'rejected', 'accepted', 'crashes', 'burst')}
     lines += [f"| **all** | {tot['sent']} | {tot['burst']} | {tot['sent'] + tot['burst']} | {tot['rejected']} | "
               f"{tot['accepted']} | {tot['crashes']} | |", '',

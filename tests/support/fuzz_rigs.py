@@ -620,7 +620,11 @@ class _ArmClientRig(Rig):
             msg = self.case(data, topic, kind)
         counter = self._counter(topic)
         rej = counter.counts.get(topic, 0)
+        before = getattr(self.node, '_relations', None)
         self.pubs[topic].publish(msg)
+        if kind == 'good' and topic == wire.PRIMARY_RELATIONS:
+            # latched (KEEP_LAST 1): a good set must be taken before the next case could replace it unread
+            assert self.spin_until(lambda: self.node._relations is not before), 'a good relation set was not taken'
         if kind in ('foreign_id', 'good'):
             self.spin_for(0.01)
             assert counter.counts.get(topic, 0) == rej, f'a good {topic} message was rejected'
