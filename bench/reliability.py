@@ -29,6 +29,7 @@ ROOT = os.path.dirname(HERE)
 sys.path[:0] = [ROOT, os.path.join(ROOT, 'tests')]
 RESULTS = os.path.join(HERE, 'results')
 
+PARTS = 'fuzz,crash,saves,shutdown'
 RIGS = ('LearnerRig', 'ArmRig', 'CompensatorRig', 'BabblerRig', 'DiscoveryRig', 'RecorderRig', 'ReplayRig')
 BURSTS = {'LearnerRig': 1, 'ArmRig': 1, 'CompensatorRig': 1}      # rigs with a burst (x --burst messages)
 
@@ -155,6 +156,13 @@ def crash_lines(c):
 
 
 def lines_rest(res, lines):
+    for part in ('saves', 'shutdown'):
+        if 'error' in res.get(part, {'error': 'not run'}):
+            lines += [f'## {part}: FAILED', '', str(res.get(part, {}).get('error', 'not run')), '']
+    if 'error' in res.get('saves', {'error': 1}):
+        res = dict(res, saves={})
+    if 'error' in res.get('shutdown', {'error': 1}):
+        res = dict(res, shutdown={})
     s = res['saves']
     lines += ['## Model files: writers SIGKILLed mid-save', '',
               '| writer | rounds | loads ok | broken files | kills that landed mid-save (temporaries left) |',
@@ -189,6 +197,8 @@ def main(argv=None):
     ap.add_argument('--save-rounds', type=int, default=10)
     ap.add_argument('--out', default=RESULTS)
     ap.add_argument('--markdown', action='store_true', help='only write reliability.md again from reliability.json')
+    ap.add_argument('--parts', default=PARTS, help=f'comma-separated parts to (re)run (default {PARTS}); the '
+                    "others' figures are kept from reliability.json")
     args = ap.parse_args(argv)
     if args.markdown:
         with open(os.path.join(args.out, 'reliability.json')) as f:
@@ -198,16 +208,25 @@ def main(argv=None):
         return
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     t0 = time.monotonic()
-    with tempfile.TemporaryDirectory() as tmp:
-        res = {'args': vars(args)}
-        res['fuzz'] = fuzz_campaign(args.examples, args.burst, tmp)
-        res['crash'] = crash_figures(tmp)
-        res['saves'] = save_figures(tmp, args.save_rounds)
-        res['shutdown'] = shutdown_figures(tmp)
-    res['wall_s'] = time.monotonic() - t0
     os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, 'reliability.json'), 'w') as f:
-        json.dump(res, f, indent=1, default=str)
+    path = os.path.join(args.out, 'reliability.json')
+    res = {}
+    if args.parts != PARTS and os.path.exists(path):       # re-run some parts, keep the others' figures
+        with open(path) as f:
+            res = json.load(f)
+    res['args'] = vars(args)
+    parts = {'fuzz': lambda tmp: fuzz_campaign(args.examples, args.burst, tmp), 'crash': crash_figures,
+             'saves': lambda tmp: save_figures(tmp, args.save_rounds), 'shutdown': shutdown_figures}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in args.parts.split(','):
+            try:
+                res[name] = parts[name](tmp)
+            except AssertionError as exc:            # a part that fails is reported, the others still run
+                print(f'[reliability] {name} FAILED: {exc}', flush=True)
+                res[name] = {'error': str(exc)}
+            res['wall_s'] = res.get('wall_s_before', 0.0) + time.monotonic() - t0
+            with open(path, 'w') as f:                # after every part: nothing measured is lost
+                json.dump(res, f, indent=1, default=str)
     with open(os.path.join(args.out, 'reliability.md'), 'w') as f:
         f.write(markdown(res))
     print(f"wrote {args.out}/reliability.json and reliability.md ({res['wall_s']:.0f} s)")
