@@ -6,7 +6,7 @@ launch:
 - arg: {name: method, default: profiles, description: 'profiles (Alg. 3, open-loop torque profiles) or feedback (Newton steps on PD holds)'}
 - arg: {name: seed, default: '0', description: random seed}
 - arg: {name: namespace, default: '', description: namespace of the arm it discovers on (empty = the root namespace)}
-- arg: {name: respawn, default: 'true', description: start the node process again when it dies (at most 3 times, after 0.5 s)}
+- arg: {name: respawn, default: 'true', description: 'start the node process again when it dies (at most 3 times, after 0.5 s)'}
 - node:
     pkg: isl_ros
     exec: symmetry_discovery
