@@ -267,8 +267,6 @@ class ArmClient:
             self.node.get_logger().info(f'the arm is back after {now - self.waiting_since:.1f} s without joint '
                                         'states: going on')
             self.waiting_since = None
-            if hasattr(self.backend, 'arm_back'):        # (standard) the outstanding request starts again
-                self.backend.arm_back()
         self.last_state_wall = now
         if self.n is None:
             self._set_n(checked.n)

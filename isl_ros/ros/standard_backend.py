@@ -57,7 +57,8 @@ STANDARD_PARAMS = (
     Param('limit_margin', ec.Tuning.limit_margin, 'interface standard: this close to a joint limit [rad] and not '
           'moving away = resting at the limit', positive=True),
     Param('state_timeout', 120.0, 'interface standard: while no joint state arrives (the arm killed or restarting) '
-          'a request waits (diagnostics: waiting) and starts again from its first row once the arm is back; it '
+          'a request waits (diagnostics: waiting) and starts again from its first row once a restarted arm is back (its '
+          'time jumped backwards); it '
           'is given up after this long without a joint state [wall s]', positive=True),
 )
 
@@ -137,7 +138,6 @@ class StandardBackend:
             node.create_subscription(String, wire.ROBOT_DESCRIPTION, self._on_description, wire.LATCHED)
         self.task = None
         self._make_task = None         # builds the task again (a restart after the arm came back)
-        self._back = False             # the next joint state ends a silence of the arm (ArmClient.arm_back)
         self.state = None              # the latest State (client order)
         self._last = None              # (t, q) for velocities by finite differences
         self._t_state = None           # wall time of the latest joint state (or of the task's start)
@@ -222,12 +222,9 @@ class StandardBackend:
         jumped = self.state is not None and st.t < self.state.t - 1e-9     # a new arm: its clock from 0 again
         self.state, self._t_state = st, time.monotonic()
         self.counters['states'] += 1
-        if jumped:
+        if jumped:          # (an arm that was only silent for a while goes on with its clock: the task too)
             self.counters['time_jumps'] += 1
-        if jumped or self._back:
-            self.restart_task(f'the arm\'s time jumped back to {st.t:.3f} s (a restarted arm)' if jumped
-                              else 'the arm is back after a silence')
-        self._back = False
+            self.restart_task(f'the arm\'s time jumped back to {st.t:.3f} s (a restarted arm)')
         if self.task is not None:
             self._drive(st)
 
@@ -250,10 +247,6 @@ class StandardBackend:
         if task.done:
             self.task = None
             self.client._complete(task.outcomes)
-
-    def arm_back(self):
-        """The arm client heard the arm again after a silence: the request starts again with that state."""
-        self._back = True
 
     def restart_task(self, why):
         """Start the outstanding request again from its first row (the arm was gone: its state is new)."""
