@@ -22,6 +22,7 @@ BENCHES = [
     ('standard_robot_time.py', 'standard_robot_time.md', []),   # about 15-30 minutes (issue 12 §2, §2b)
     ('fleet.py', 'fleet.md', []),                      # about 20 minutes (issue 13, the fleet)
     ('fleet.py', 'fleet_rtf2.md', ['--name', 'fleet_rtf2', '--rtf', '2', '--arms', '1', '2', '4']),  # about 20 minutes
+    ('reliability.py', 'reliability.md', []),          # a few minutes (issue 15)
 ]
 
 INTRO = """# Benchmarks

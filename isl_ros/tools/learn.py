@@ -9,6 +9,10 @@ evaluates the saved model against the simulator's ground truth and writes into `
 ``model.npz``, ``metrics.json``, ``samples.csv``, ``learning_curve.csv``,
 ``targets_train.csv``, ``targets_test.csv``, ``table.md`` and PNG plots.
 
+A node process that dies is started again, as the launch file's ``respawn`` says (the learner
+resumes from its checkpoint, a babbler gets the rest of the budget; :mod:`isl_ros.tools.session`);
+metrics.json records ``run.respawns`` per node.
+
 The graph runs on the environment's ``ROS_DOMAIN_ID`` (``--private-domain`` for a private
 one), so other ROS tools see it while it learns.  The monitor in this process is the
 evaluation side: it may use ground truth (to score the learner's answers for the learning
@@ -273,6 +277,7 @@ class LearnRun:
         # and the model so far is evaluated and reported; a second one, or one earlier, aborts
         self.rt = Runtime(domain_id=1 + os.getpid() % 100 if args.private_domain else None, name='learn')
         self.session = self.make_session(self.rt, args.out)
+        self.session.before_respawn = self._before_respawn       # launch's respawn (isl_ros/tools/session.py)
         eval_every = args.eval_every or max(1, args.max_samples // 20)
         self.monitor = self.make_monitor(self.rt.create_node('learn_monitor'), plan.evaluator, plan.targets,
                                          plan.spec.n, eval_every, args.max_samples, args.quiet,
@@ -298,6 +303,13 @@ class LearnRun:
     def run_extra(self):
         """Further entries of metrics.json's ``run``."""
         return {}
+
+    def _before_respawn(self, name, spec):
+        """A babbler that died and is started again sends only the rest of the budget (its seqs restart at 1,
+        the learner counts a source restart); every other node restarts as it was (the learner resumes from
+        its model file)."""
+        if name == 'babbler' and self.args.max_samples:
+            spec.params['max_samples'] = max(1, self.args.max_samples - len(self.monitor.samples))
 
     def _goals_arrived(self, goals):
         """The babbler picked its goals (no goals were sent): they are the training targets."""
@@ -433,7 +445,8 @@ def report(args, plan, live, wall, relation_info, interrupted):
                 'real_time_factor': args.real_time_factor, 'learner': args.learner, 'mode': args.mode,
                 'seed': args.seed, 'babbler': m.babbler, 'learner_status': m.learner,
                 'symmetries': relation_info, 'interrupted': interrupted, 'data': live.data_info,
-                'arms': args.arms, **m.timing(), **live.run_extra()}
+                'arms': args.arms, **m.timing(), **live.run_extra(),
+                'respawns': dict(live.session.respawns), 'respawn_events': list(live.session.events)}
     extra, ev, targets = robot_time(m), plan.evaluator, plan.targets
     if args.external:
         ev, targets, ext = evaluate_external(live, plan, np.asarray(m.samples), m.goals)
