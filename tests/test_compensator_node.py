@@ -283,7 +283,8 @@ def test_stale_states_command_nothing_and_recover_after_an_arm_restart(ros_graph
     q = np.array(arm2.sim.state()[0])
     assert np.abs(q - [-1.0, -0.2]).max() < 2e-3                                 # held where it came back
     assert rig.diag()[2]['stale_periods'] == '1'
-    assert witness.violations() == [] and len(witness.commands) >= len(rig.cmds) - 5, witness.summary()
+    # both read the commands best-effort (STATE QoS): on a loaded machine either may miss a few
+    assert witness.violations() == [] and len(witness.commands) >= 0.9 * len(rig.cmds), witness.summary()
 
 
 @pytest.mark.parametrize('what', ['missing', 'garbage', 'truncated', 'foreign', 'future', 'other_joints'])
