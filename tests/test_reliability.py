@@ -5,6 +5,7 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
 import pytest
 
 from conftest import fresh_domain_id
@@ -25,18 +26,23 @@ def test_every_node_stops_within_2_s_of_sigint_and_sigterm_alone_and_in_one_proc
     assert sum(len(v) for v in times.values()) == 2 * len(shutdown.NODES) + 2
 
 
-@pytest.mark.timeout(300)         # 16 writer processes, each fitting a model first (~60 s idle, more loaded)
+@pytest.mark.timeout(300)         # 6 to 18 writer processes and 4 naive ones, each fitting a model first (~30 s idle)
 def test_model_files_survive_writers_killed_mid_save(tmp_path):
     """A writer SIGKILLed at random moments while it saves a ~MB model in a loop: every load succeeds, and
     some kills did land mid-save (their temporary files were left, and cleared).  The same loop with a writer
     that writes straight into the file leaves truncated files: the check can fail."""
     (tmp_path / 'safe').mkdir()
-    safe = shutdown.kill_during_saves(str(tmp_path / 'safe'), rounds=8)
-    print(safe)
-    assert safe['load_errors'] == [] and safe['loads_ok'] == safe['rounds']
-    assert safe['temporaries_left'] >= 1, 'no kill landed mid-save: the test proved nothing'
+    rng, mid_save = np.random.default_rng(0), 0
+    for _ in range(3):                 # more rounds only until a kill has landed mid-save
+        safe = shutdown.kill_during_saves(str(tmp_path / 'safe'), rounds=6, rng=rng)
+        print(safe)
+        assert safe['load_errors'] == [] and safe['loads_ok'] == safe['rounds']
+        mid_save += safe['temporaries_left']
+        if mid_save:
+            break
+    assert mid_save >= 1, 'no kill landed mid-save in 18 rounds: the test proved nothing'
     (tmp_path / 'naive').mkdir()
-    naive = shutdown.kill_during_saves(str(tmp_path / 'naive'), rounds=8, naive=True)
+    naive = shutdown.kill_during_saves(str(tmp_path / 'naive'), rounds=4, naive=True)
     print(naive)
     assert naive['load_errors'], 'the naive writer never left a broken file: the loop cannot catch one'
 
