@@ -110,7 +110,7 @@ def _kill(proc, name):
     return pid, time.monotonic()
 
 
-def crash_run(out, domain, interface='sim', budget=4000, checkpoint_period=1.0, timeout=240.0):
+def crash_run(out, domain, interface='sim', budget=10000, checkpoint_period=1.0, timeout=240.0):
     """Run learn with three SIGKILLs (module docstring); -> figures (dict) for the asserts and the bench."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                PYTHONUNBUFFERED='1')
