@@ -173,6 +173,19 @@ class Suspects:
         self.X, self.y, self.w = list(X), list(y), [float(v) for v in w]
 
 
+def restore_state(path, detector, suspects, arrays):
+    """A learner file's detector state and suspicious samples into ``detector`` / ``suspects``
+    (nothing if the learner has no detector or the file predates it: a fresh detector);
+    ValueError naming ``path`` if they are corrupt."""
+    if detector is None or 'change_state' not in arrays:
+        return
+    try:
+        detector.restore(arrays['change_state'])
+        suspects.restore(arrays)
+    except (KeyError, ValueError) as exc:
+        raise ValueError(f'{path}: corrupt learner file (change detector: {exc})') from None
+
+
 def adaptation_hyper(kind, cfg):
     """The constructor arguments of forgetting and change detection a learner of ``kind`` takes from
     a node's parameters ``cfg`` (``forgetting``, ``forgetting_floor``, ``change_*``): trig all of them,

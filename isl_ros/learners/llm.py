@@ -332,9 +332,4 @@ class LocalLinearMap(_persist.Persistent):
             self.precisions_ = np.asarray(prec, dtype=float)
         else:
             self.precisions_ = np.empty((0, n + 1, n + 1))
-        if self.detector_ is not None and 'change_state' in arrays:     # an older file: a fresh detector
-            try:
-                self.detector_.restore(arrays['change_state'])
-                self.suspects_.restore(arrays)
-            except (KeyError, ValueError) as exc:
-                raise ValueError(f'{path}: corrupt learner file (change detector: {exc})') from None
+        change.restore_state(path, self.detector_, self.suspects_, arrays)

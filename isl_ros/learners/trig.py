@@ -402,10 +402,5 @@ class TrigRLS(model_file.Persistent):
             self.R_, self.Z_ = R, arrays['Z'].astype(float)
         self.n_samples_seen_ = int(arrays['n_samples_seen'])
         self.w_sum_ = float(arrays['w_sum']) if 'w_sum' in arrays else float(self.n_samples_seen_)
-        if self.detector_ is not None and 'change_state' in arrays:     # an older file: a fresh detector
-            try:
-                self.detector_.restore(arrays['change_state'])
-                self.suspects_.restore(arrays)
-            except (KeyError, ValueError) as exc:
-                raise ValueError(f'{path}: corrupt learner file (change detector: {exc})') from None
+        change.restore_state(path, self.detector_, self.suspects_, arrays)
         self._solve()

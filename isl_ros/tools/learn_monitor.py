@@ -231,18 +231,16 @@ class Monitor:
             self.pub_req.publish(self._eval_msg)
         elif self.pending_eval is None and len(self.samples) >= self.next_eval:
             self._request_eval()
-        s = len(self.samples)
-        err = f'train {self.curve[-1][1] * 1e3:.3f} mm, test {self.curve[-1][2] * 1e3:.3f} mm, ' \
-              f'torque {self.curve[-1][3]:.4f} Nm' if self.curve else 'no estimate yet'
-        self.bar.set(s, f"{self.babbler.get('state', 'starting')}, {err}")
+        self.bar.set(len(self.samples), f"{self.babbler.get('state', 'starting')}, {self._error_text()}")
 
     def close_progress(self):
-        """The last progress line (or the finished bar)."""
-        self._progress_shown()
+        """The last progress line (or the finished bar), with the last curve point."""
+        if self.curve:
+            self.bar.set(len(self.samples), self._error_text())
         self.bar.close()
 
-    def _progress_shown(self):
-        if self.curve:
-            c = self.curve[-1]
-            self.bar.set(len(self.samples), f'train {c[1] * 1e3:.3f} mm, test {c[2] * 1e3:.3f} mm, '
-                                            f'torque {c[3]:.4f} Nm')
+    def _error_text(self):
+        if not self.curve:
+            return 'no estimate yet'
+        c = self.curve[-1]
+        return f'train {c[1] * 1e3:.3f} mm, test {c[2] * 1e3:.3f} mm, torque {c[3]:.4f} Nm'
