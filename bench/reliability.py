@@ -133,7 +133,7 @@ def crash_lines(c):
               f"`learn --robot 2r --learner trig --max-samples {c['budget']} --interface {c['interface']}` with its "
               f"nodes as processes and `learner.checkpoint_period:={c['checkpoint_period_s']:g}`; the learner, "
               'the babbler and the arm SIGKILLed in turn (`tests/support/crashes.py`).  learn respawned each '
-              '(launch\'s respawn, 0.5 s delay).', '',
+              f"(launch's respawn, {c['respawn_delay_s']:g} s delay).", '',
               f"Run completed: exit code {c['exit_code']}, {m.get('samples')} samples, respawns {m.get('respawns')}, "
               f"{c['wall_s']} s.  Torques checked by the witness: {c['torques_checked']}, "
               f"violations: {len(c['violations'])}.", '',
@@ -141,17 +141,17 @@ def crash_lines(c):
               f"| learner | {k['learner']['down_s']} | resumed {k['learner']['resumed_samples']} samples from its "
               f"checkpoint; lost at the crash {k['learner']['lost_at_crash']} (learned after the checkpoint; bound: "
               f"{k['learner']['sent_in_checkpoint_window']} sent in the {c['checkpoint_period_s']:g} s checkpoint "
-              f"interval before it); lost in all {m.get('samples_lost')} (with those sent while no learner ran: "
-              f"{k['learner']['sent_while_down']}) |",
+              f"interval before it); lost in all {m.get('samples_lost')} (with those sent until the new learner "
+              f"heard the babbler again: at most {k['learner']['sent_until_heard']}) |",
               f"| babbler | {k['babbler']['down_s']} | the learner kept its model (samples applied "
               f"{k['babbler']['learner_applied_before']:.0f} before, at least "
-              f"{k['babbler']['learner_applied_min_after']:.0f} after); the new babbler started at seq "
-              f"{k['babbler']['new_babbler_first_seq']} with the rest of the budget |",
+              f"{k['babbler']['learner_applied_min_after']:.0f} after); the learner saw the source start again "
+              f"at seq 1 ({k['babbler']['source_restarts']} restart) |",
               f"| arm | {k['arm']['down_s']} | the babbler waited: \"{k['arm']['babbler_message']}\"; went on with the "
               f"new arm (its sim time from 0) |", '',
               'Samples lost per learner crash = the samples learned after the last checkpoint (at most one '
-              'checkpoint interval of them) plus those the babbler sent while no learner ran (it does not wait '
-              'for a learner that died).  The learner shows them in its diagnostics (`samples_lost`, '
+              'checkpoint interval of them) plus those the babbler sent until the new learner\'s reader was '
+              'matched (the babbler does not wait for a learner that died).  The learner shows them in its diagnostics (`samples_lost`, '
               '`resumed_samples`) and metrics.json (`run.learner_status`).', '']
 
 

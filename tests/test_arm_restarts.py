@@ -56,6 +56,21 @@ def test_standard_request_waits_for_a_killed_arm_and_completes_on_the_restarted_
     gt.close()
 
 
+def test_an_idle_client_notices_a_killed_arm_too(ros_graph):
+    """No request out when the arm dies (a node between requests, or waiting for something else): the
+    client still says it waits for the arm, and stops saying so once a new arm publishes."""
+    arm = ros_graph.add(ArmNode, parameters={'robot': '2r'})
+    c = ArmClient(ros_graph.node('idle_client'))
+    assert ros_graph.spin_until(c.ready, 10)
+    assert c.waiting == '' and not c.busy
+    _kill(ros_graph, arm)
+    assert ros_graph.spin_until(lambda: c.waiting.startswith('waiting for the arm'), 3.0), c.waiting
+    assert c.counters['arm_silences'] == 1
+    ros_graph.add(ArmNode, parameters={'robot': '2r'})
+    assert ros_graph.spin_until(lambda: c.waiting == '', 10.0)
+    assert c.counters['arm_silences'] == 1
+
+
 def test_discovery_waits_for_a_killed_arm_says_so_and_finishes_with_the_new_one(ros_graph):
     from diagnostic_msgs.msg import DiagnosticArray
 

@@ -300,14 +300,16 @@ def test_standard_arm_topic_list_info_echo_right_after_start():
     """issue 12 §3: an arm with ``sim_services`` false (what a ros2_control arm has) read through the
     shim the moment it says it is up: ``topic list`` shows its four topics and no ``arm/*``, ``topic
     info`` of ``effort_controller/commands`` already counts the arm's subscription, ``topic echo``
-    gets a joint state (each waits for discovery, as ros2cli's daemon would know the graph)."""
+    gets a joint state (each waits for discovery, as ros2cli's daemon would know the graph; 8 s: a
+    loaded machine announces a new node's endpoints seconds apart)."""
     env = private_env()
     proc = Proc([os.path.join(BIN, 'arm'), '--ros-args', '-p', 'sim_services:=false',
                  '-p', 'real_time_factor:=0.0'], env)
     try:
         proc.wait_for(r'arm 2r: 2 joints', timeout=30)
         (rc_l, listed, err_l), (rc_i, info, err_i), (rc_e, shown, err_e) = ros2_parallel(
-            env, ['topic', 'list'], ['topic', 'info', '/effort_controller/commands'],
+            env, ['topic', 'list', '--spin-time', '8'],
+            ['topic', 'info', '--spin-time', '8', '/effort_controller/commands'],
             ['topic', 'echo', '--once', '--spin-time', '15', '/joint_states'], timeout=40)
         assert rc_l == 0 and rc_i == 0 and rc_e == 0, (err_l, err_i, err_e)
         topics = listed.split()

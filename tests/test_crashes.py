@@ -24,13 +24,14 @@ def test_learn_survives_its_learner_babbler_and_arm_killed_mid_run(tmp_path):
     lk = f['kills']['learner']
     assert lk['resumed_samples'] > 0
     assert 0 <= lk['lost_at_crash'] <= lk['sent_in_checkpoint_window'], lk
-    # and the samples sent while no learner ran; it counted them all, and shows them
-    assert lk['lost_at_crash'] <= m['samples_lost'] <= lk['lost_at_crash'] + lk['sent_while_down'] + 1, (lk, m)
+    # and the samples sent until the new learner heard the babbler again; it counted them all, and shows them
+    assert lk['lost_at_crash'] <= m['samples_lost'] <= lk['lost_at_crash'] + lk['sent_until_heard'] + 1, (lk, m)
     assert int(float(f['learner_final']['samples_lost'])) == m['samples_lost']
     # the babbler killed: the learner kept its model, a new babbler went on with the rest of the budget
     bk = f['kills']['babbler']
     assert bk['learner_applied_min_after'] >= bk['learner_applied_before'], bk
-    assert bk['new_babbler_first_seq'] == 1 and bk['same_source']
+    assert bk['source_restarts'] == 1 and bk['same_source'], bk      # the learner saw seq 1 again, once
+    assert bk['new_babbler_first_seq_seen'] < bk['old_babbler_last_seq'], bk
     assert crashes.model_samples(tmp_path / 'run' / 'model.npz') >= bk['learner_applied_before']
     assert m['samples'] >= f['budget'], 'the run stopped short of its budget'
     # the arm killed: the babbler waited, said so, and went on with the new arm

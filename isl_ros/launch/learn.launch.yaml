@@ -12,14 +12,15 @@ launch:
 - arg: {name: max_samples, default: '0', description: samples the babbler sends before it stops (0 = never)}
 - arg: {name: tau_home, default: '[0.0]', description: 'torque that holds the home posture (Alg. 1 input), for the learner and the babbler: 2r [0.0], 3r and 4r [0.0, 0.0, 0.6] and [0.0, 0.0, 0.0, 0.6] (with [0.0] their elbows fold into a limit)'}
 - arg: {name: namespace, default: '', description: namespace of the whole graph (empty = the root namespace)}
-- arg: {name: respawn, default: 'true', description: 'start a node process again when it dies (at most 3 times each, after 0.5 s); the learner resumes from its model file'}
+- arg: {name: respawn, default: 'true', description: 'start a node process again when it dies (at most 3 times each, after respawn_delay); the learner resumes from its model file'}
+- arg: {name: respawn_delay, default: '0.5', description: seconds between a node process dying and its respawn}
 - node:
     pkg: isl_ros
     exec: arm
     name: arm
     namespace: $(var namespace)
     respawn: $(var respawn)
-    respawn_delay: 0.5
+    respawn_delay: $(var respawn_delay)
     respawn_max_retries: 3
     param:
     - {name: robot, value: $(var robot)}
@@ -30,7 +31,7 @@ launch:
     name: learner
     namespace: $(var namespace)
     respawn: $(var respawn)
-    respawn_delay: 0.5
+    respawn_delay: $(var respawn_delay)
     respawn_max_retries: 3
     param:
     - {name: robot, value: $(var robot)}
@@ -44,7 +45,7 @@ launch:
     name: babbler
     namespace: $(var namespace)
     respawn: $(var respawn)
-    respawn_delay: 0.5
+    respawn_delay: $(var respawn_delay)
     respawn_max_retries: 3
     param:
     - {name: mode, value: $(var mode)}

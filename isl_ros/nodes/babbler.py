@@ -146,6 +146,7 @@ class BabblerNode(Node):
         self.arm = ArmClient(self, p.interface, ids=wire.BABBLER_IDS, n=p.n_joints or None, arm_node=p.arm_node,
                              reply_timeout=p.reply_timeout, max_resends=p.max_resends, on_give_up=self._fail,
                              on_reject=self.rejects.reject, on_joints=self._on_joints,
+                             on_waiting=self._publish_diagnostics,
                              standard=StandardOptions.from_config(p) if p.interface == 'standard' else None)
         self._create_topics()
         self.state, self.reason = 'wait_graph', ''
@@ -291,13 +292,14 @@ class BabblerNode(Node):
             return
         readers = [self.p.learner_node] + list(self.p.sample_subscribers)
         # the graph shows a subscription before its reader is matched to our writer (across
-        # processes, up to seconds): wait for both, or the first samples are lost to that reader
+        # processes, up to seconds): wait for both, or the first samples are lost to that reader;
+        # the matched count includes our own replica's subscription to isl/samples (+ 1)
         if self.replica.ready and self.replica.core.n != self.n:
             self._fail(f'the learner has a model for {self.replica.core.n} joints, the arm has {self.n}')
             return
         if self.arm.ready() and self.replica.ready \
                 and all(subscribed_by(self, wire.SAMPLES, name) for name in readers) \
-                and self.pub_samples.get_subscription_count() >= len(readers):
+                and self.pub_samples.get_subscription_count() >= len(readers) + 1:
             self.state = 'home'
             self.tau_home = self.joints.tau_home
             self._go_home(self._after_first_home)

@@ -97,6 +97,7 @@ class SymmetryDiscoveryNode(Node):
         self.arm = ArmClient(self, p.interface, ids=wire.DISCOVERY_IDS, arm_node=p.arm_node,
                              reply_timeout=p.reply_timeout, max_resends=p.max_resends, on_give_up=self._give_up,
                              on_reject=self.rejects.reject, on_joints=self._on_joints,
+                             on_waiting=self._publish_diagnostics,
                              standard=StandardOptions.from_config(p) if p.interface == 'standard' else None)
         self.pub_rel = self.create_publisher(Float64MultiArray, wire.PRIMARY_RELATIONS, wire.LATCHED)
         self.pub_sst = self.create_publisher(Float64MultiArray, wire.SST, wire.LATCHED)

@@ -200,18 +200,21 @@ class ArmClient:
     (None: from the first joint_states); ``arm_node``: name of the arm node that must subscribe
     the requests before :meth:`ready` (None: any); ``reply_timeout`` (+ ``row_timeout`` per row
     of a request) before a resend; ``max_resends`` before giving up.  ``on_joints(n)`` is called
-    once the first joint state tells n (when it was not given).  ``standard``: the
+    once the first joint state tells n (when it was not given); ``on_waiting()`` when the arm falls
+    silent and when it is back (:attr:`waiting` changed: publish diagnostics now).  ``standard``: the
     :class:`StandardOptions` of ``interface='standard'`` (joint names, limits, gains, tolerances).
     """
 
     def __init__(self, node, interface='sim', *, ids=wire.CLIENT_IDS, n=None, arm_node='arm', reply_timeout=2.0,
-                 row_timeout=0.0, max_resends=3, on_give_up=None, on_reject=None, on_joints=None, standard=None):
+                 row_timeout=0.0, max_resends=3, on_give_up=None, on_reject=None, on_joints=None, on_waiting=None,
+                 standard=None):
         if interface not in BACKENDS:
             raise ParameterError(f"parameter 'interface': must be one of {', '.join(INTERFACES)} (got {interface!r})")
         self.node, self.interface, self.n, self.arm_node = node, interface, n, arm_node
         self.next_id = int(ids)
         self.reply_timeout, self.row_timeout, self.max_resends = reply_timeout, row_timeout, max_resends
         self.on_give_up, self.on_reject, self.on_joints = on_give_up, on_reject, on_joints
+        self.on_waiting = on_waiting   # called when the arm falls silent and when it is back (diagnostics now)
         # rows per kind: what the arm was asked (settles, holds, profile steps, resets)
         self.counters = {'requests': 0, 'rows': 0, 'resends': 0, 'robot_time_s': 0.0, 'rejected': 0,
                          'arm_silences': 0, 'settle_rows': 0, 'hold_rows': 0, 'step_rows': 0, 'reset_rows': 0,
@@ -233,7 +236,14 @@ class ArmClient:
         if interface == 'standard' and self.backend.opt.joint_names:    # the joints it drives, by name
             self.joint_names = list(self.backend.opt.joint_names)
         node.create_subscription(JointState, wire.JOINT_STATES, self._on_joint_state, wire.STATE)
-        node.create_timer(0.05, lambda: self.backend.tick(time.monotonic()))
+        node.create_timer(0.05, self._tick)
+
+    def _tick(self):
+        """Every 50 ms: notice a silent arm whether or not a request is out (a node between requests,
+        or waiting for something else, must still say it waits for the arm), then the backend's timeouts."""
+        now = time.monotonic()
+        self.arm_silent(now)
+        self.backend.tick(now)
 
     # ------------------------------------------------------------ state
     @property
@@ -267,6 +277,8 @@ class ArmClient:
             self.node.get_logger().info(f'the arm is back after {now - self.waiting_since:.1f} s without joint '
                                         'states: going on')
             self.waiting_since = None
+            if self.on_waiting is not None:
+                self.on_waiting()
         self.last_state_wall = now
         if self.n is None:
             self._set_n(checked.n)
@@ -286,6 +298,8 @@ class ArmClient:
             self.counters['arm_silences'] += 1
             self.node.get_logger().warning(f'no joint states from the arm for {now - self.last_state_wall:.1f} s: '
                                            'waiting for it (requests are resent when it is back)')
+            if self.on_waiting is not None:
+                self.on_waiting()
         return True
 
     @property

@@ -96,6 +96,9 @@ def parse_args(argv=None):
                     help='valid torques for the SST estimate (default: isl_ros/defaults.py per robot and learner)')
     ap.add_argument('--param', action='append', default=[], metavar='NODE.NAME:=VALUE',
                     help='extra node parameter, e.g. learner.radius:=0.2 (YAML value)')
+    ap.add_argument('--respawn-delay', type=float, default=0.5, metavar='S',
+                    help='seconds before a node process that died is started again (default 0.5; '
+                         "learn.launch.yaml's respawn_delay)")
     ap.add_argument('--quiet', action='store_true', help='no progress lines')
     ap.add_argument('--symmetries', action='store_true',
                     help='symmetry discovery (Alg. 3) first, then learning with the discovered primary relations')
@@ -127,6 +130,8 @@ def parse_args(argv=None):
         ap.error('--external: no analytic relations of an unknown arm (--relations discovered)')
     if not args.real_time_factor > 0:
         ap.error('--real-time-factor must be > 0')
+    if not args.respawn_delay >= 0:
+        ap.error('--respawn-delay must be >= 0')
     return args
 
 
@@ -254,7 +259,7 @@ def plan_run(args):
 def learn_graph(args, params):
     """The node entries of learn.launch.yaml (+ symmetry_discovery.launch.yaml), this run's parameters added."""
     run_args = {'robot': args.robot, 'learner': args.learner, 'mode': args.mode, 'seed': str(args.seed),
-                'max_samples': str(args.max_samples)}
+                'max_samples': str(args.max_samples), 'respawn_delay': str(args.respawn_delay)}
     desc = launch_file.load(find_launch_file('isl_ros', 'learn.launch.yaml'), run_args)
     specs = list(desc.nodes)
     if 'symmetry_discovery' in params:

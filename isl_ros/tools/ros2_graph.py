@@ -258,7 +258,9 @@ def topic_info(argv):
     with GraphNode(args.use_sim_time) as g:
         start = time.monotonic()
         topic = _expand(g.node, args.topic_name)
-        types = _wait_for_topic(g, topic, args.spin_time, need_publisher=False)
+        # a node that has just started announces its endpoints one by one, seconds apart under load:
+        # wait for the topic at least as long as `echo` does, then for the rest of --spin-time
+        types = _wait_for_topic(g, topic, max(args.spin_time, DEFAULT_TOPIC_WAIT), need_publisher=False)
         if not types:
             raise CliError(f"Unknown topic '{topic}'")
         g.discover(max(0.0, args.spin_time - (time.monotonic() - start)))  # all endpoints

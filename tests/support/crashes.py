@@ -110,76 +110,42 @@ def _kill(proc, name):
     return pid, time.monotonic()
 
 
-def crash_run(out, domain, interface='sim', budget=10000, checkpoint_period=1.0, timeout=240.0):
-    """Run learn with three SIGKILLs (module docstring); -> figures (dict) for the asserts and the bench."""
+def crash_run(out, domain, interface='sim', budget=10000, checkpoint_period=1.0, timeout=240.0, respawn_delay=2.0):
+    """Run learn with three SIGKILLs (module docstring); -> figures (dict) for the asserts and the bench.
+
+    ``respawn_delay`` (learn --respawn-delay): 2 s keeps the killed arm away longer than the clients'
+    silence threshold (arm_client.ARM_SILENT, 1 s), so that they have something to wait for; with 0.5 s
+    a new arm process on an idle machine can be up before anyone notices it was gone."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                PYTHONUNBUFFERED='1')
     argv = [sys.executable, '-m', 'isl_ros.tools.learn', '--robot', '2r', '--learner', 'trig', '--quiet',
             '--max-samples', str(budget), '--interface', interface, '--out', str(out),
-            '--param', f'learner.checkpoint_period:={checkpoint_period}']
+            '--param', f'learner.checkpoint_period:={checkpoint_period}', '--respawn-delay', str(respawn_delay)]
     if interface == 'standard':
         argv += ['--real-time-factor', '20', '--sst-samples', '12']
     watch = Watch(domain)
-    proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    fig = {'interface': interface, 'budget': budget, 'checkpoint_period_s': checkpoint_period, 'kills': {}}
+    os.makedirs(str(out), exist_ok=True)
+    log_path = os.path.join(str(out), 'learn_output.txt')     # read back on failure: what learn said
+    log = open(log_path, 'w')
+    proc = subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT, text=True)
+    fig = {'interface': interface, 'budget': budget, 'checkpoint_period_s': checkpoint_period,
+           'respawn_delay_s': respawn_delay}
     t0 = time.monotonic()
     try:
-        w = watch
-        # 1. the learner, after a checkpoint of some samples (a checkpoint is at most checkpoint_period old)
-        w.spin_until(lambda: w.num('learner', 'samples_applied', 0) >= 20 and len(w.samples) >= 20, 150, proc,
-                     'the first samples learned')
-        w.graph.spin_for(checkpoint_period + 0.3)
-        seq_at_kill = max(q for _, _, q in w.samples)
-        pid, t_kill = _kill(proc, 'learner')
-        w.diag.pop('learner', None)
-        w.spin_until(lambda: w.num('learner', 'resumed_samples', 0) > 0, 60, proc, 'the learner resumed')
-        t_back = time.monotonic()
-        w.spin_until(lambda: w.num('learner', 'samples_lost', -1) > 0 or
-                     w.num('learner', 'samples_applied', 0) > w.num('learner', 'resumed_samples', 0), 60, proc,
-                     'the resumed learner learning')
-        resumed = int(w.num('learner', 'resumed_samples'))
-        window = [s for s in w.samples if t_kill - checkpoint_period - 0.5 <= s[0] <= t_kill]
-        fig['kills']['learner'] = {'pid': pid, 'seq_at_kill': seq_at_kill, 'resumed_samples': resumed,
-                                   'lost_at_crash': seq_at_kill - resumed,
-                                   'sent_in_checkpoint_window': len(window),
-                                   'down_s': round(t_back - t_kill, 2),
-                                   'sent_while_down': len([s for s in w.samples if t_kill < s[0] <= t_back])}
-        # 2. the babbler, once the resumed learner learns: the learner keeps its model
-        applied_before = w.num('learner', 'samples_applied')
-        source = w.samples[-1][1]
-        pid, t_kill2 = _kill(proc, 'babbler')
-        k = len(w.samples)
-        w.spin_until(lambda: any(q == 1 for _, _, q in w.samples[k:]), 60, proc, 'samples of a new babbler (seq 1 again)')
-        applied = [float(kv['samples_applied']) for t, who, kv in w.history if who == 'learner' and t >= t_kill2]
-        fig['kills']['babbler'] = {'pid': pid, 'learner_applied_before': applied_before,
-                                   'learner_applied_min_after': min(applied) if applied else None,
-                                   'new_babbler_first_seq': min(q for _, _, q in w.samples[k:]),
-                                   'same_source': all(s == source for _, s, _ in w.samples[k:]),
-                                   'down_s': round(time.monotonic() - t_kill2, 2)}
-        # 3. the arm: the babbler waits (says so), goes on when a new arm is up
-        k = len(w.samples)
-        pid, t_kill3 = _kill(proc, 'arm')
-        w.spin_until(lambda: 'waiting for the arm' in w.diag.get('babbler', {}).get('waiting', ''), 30, proc,
-                     'the babbler saying it waits for the arm')
-        k = len(w.samples)
-        w.spin_until(lambda: len(w.samples) > k + 5, 60, proc, 'samples after the arm came back')
-        waited = [kv for t, who, kv in w.history if who == 'babbler' and t >= t_kill3 and kv.get('waiting')]
-        fig['kills']['arm'] = {'pid': pid, 'babbler_waiting': waited[0]['waiting'] if waited else '',
-                               'babbler_message': waited[0]['_message'] if waited else '',
-                               'arm_silences': int(w.num('babbler', 'arm_silences', 0)),
-                               'down_s': round(time.monotonic() - t_kill3, 2)}
-        # the run completes
-        end = time.monotonic() + timeout
-        while proc.poll() is None and time.monotonic() < end:
-            w.graph.spin_for(0.1)
-        fig['learner_final'] = dict(w.diag.get('learner', {}))
-        fig['violations'] = w.witness.violations()
-        fig['torques_checked'] = {'commands': len(w.witness.commands), 'requests': len(w.witness.requests)}
+        try:
+            fig.update(_kill_and_watch(watch, proc, checkpoint_period, timeout))
+        except AssertionError as exc:
+            log.flush()
+            with open(log_path) as f:
+                raise AssertionError(f'{exc}\n--- learn said (last 4000 characters):\n{f.read()[-4000:]}') from None
     finally:
         if proc.poll() is None:
             proc.kill()
-        output = proc.communicate()[0]
+        proc.wait()
+        log.close()
         watch.close()
+    with open(log_path) as f:
+        output = f.read()
     fig['exit_code'] = proc.returncode
     fig['output_tail'] = output[-3000:]
     fig['wall_s'] = round(time.monotonic() - t0, 1)
@@ -192,6 +158,77 @@ def crash_run(out, domain, interface='sim', budget=10000, checkpoint_period=1.0,
                           'samples_lost': int(float(m['run']['learner_status'].get('samples_lost', -1))),
                           'final_rmse': m.get('targets', {}).get('test', {})}
     fig['samples_seen'] = len(watch.samples)
+    return fig
+
+
+def _kill_and_watch(w, proc, checkpoint_period, timeout):
+    """The three kills and what the watch saw of each, then the run to its end (-> figures)."""
+    fig = {'kills': {}}
+    # 1. the learner, after a checkpoint of some samples (a checkpoint is at most checkpoint_period old)
+    w.spin_until(lambda: w.num('learner', 'samples_applied', 0) >= 20 and len(w.samples) >= 20, 150, proc,
+                 'the first samples learned')
+    w.graph.spin_for(checkpoint_period + 0.3)
+    seq_at_kill = max(q for _, _, q in w.samples)
+    pid, t_kill = _kill(proc, 'learner')
+    w.diag.pop('learner', None)
+    w.spin_until(lambda: w.num('learner', 'resumed_samples', 0) > 0, 60, proc, 'the learner resumed')
+    t_back = time.monotonic()
+    w.spin_until(lambda: w.num('learner', 'samples_lost', -1) > 0 or
+                 w.num('learner', 'samples_applied', 0) > w.num('learner', 'resumed_samples', 0), 60, proc,
+                 'the resumed learner learning')
+    t_hears = time.monotonic()   # the new learner hears samples (its reader matched) by now, at most 1 s ago
+    resumed = int(w.num('learner', 'resumed_samples'))
+    window = [s for s in w.samples if t_kill - checkpoint_period - 0.5 <= s[0] <= t_kill]
+    fig['kills']['learner'] = {'pid': pid, 'seq_at_kill': seq_at_kill, 'resumed_samples': resumed,
+                               'lost_at_crash': seq_at_kill - resumed,
+                               'sent_in_checkpoint_window': len(window),
+                               'down_s': round(t_back - t_kill, 2),
+                               'sent_while_down': len([s for s in w.samples if t_kill < s[0] <= t_back]),
+                               # up to the first sample it learned: a respawned reader is matched to the
+                               # babbler's writer only after discovery (seconds under load); unheard, counted
+                               'sent_until_heard': len([s for s in w.samples if t_kill < s[0] <= t_hears])}
+    # 2. the babbler, once the resumed learner learns: the learner keeps its model
+    applied_before = w.num('learner', 'samples_applied')
+    restarts_before = w.num('learner', 'source_restarts', 0)
+    source, last_seq = w.samples[-1][1], max(q for _, _, q in w.samples)
+    pid, t_kill2 = _kill(proc, 'babbler')
+    k = len(w.samples)
+    # the learner (a reader the new babbler waits for) saw the source start again at seq 1; this
+    # watch is not waited for, so it may miss the first samples of the new babbler's writer
+    w.spin_until(lambda: w.num('learner', 'source_restarts', 0) > restarts_before and len(w.samples) > k, 60, proc,
+                 'samples of a new babbler (the learner seeing seq 1 again)')
+    applied = [float(kv['samples_applied']) for t, who, kv in w.history if who == 'learner' and t >= t_kill2]
+    fig['kills']['babbler'] = {'pid': pid, 'learner_applied_before': applied_before,
+                               'learner_applied_min_after': min(applied) if applied else None,
+                               'source_restarts': int(w.num('learner', 'source_restarts', 0) - restarts_before),
+                               'old_babbler_last_seq': last_seq,
+                               'new_babbler_first_seq_seen': min(q for _, _, q in w.samples[k:]),
+                               'same_source': all(s == source for _, s, _ in w.samples[k:]),
+                               'down_s': round(time.monotonic() - t_kill2, 2)}
+    # 3. the arm: the babbler waits (says so), goes on when a new arm is up
+    k = len(w.samples)
+    pid, t_kill3 = _kill(proc, 'arm')
+    said = lambda: [(round(t - t_kill3, 2), kv.get('state'), kv.get('waiting'), kv.get('arm_silences'))  # noqa: E731
+                    for t, who, kv in w.history if who == 'babbler' and t >= t_kill3]
+    try:
+        w.spin_until(lambda: any('waiting for the arm' in (x[2] or '') for x in said()), 30, proc,
+                     'the babbler saying it waits for the arm')
+    except AssertionError as exc:
+        raise AssertionError(f'{exc}; the babbler said since the kill (s, state, waiting, silences): {said()}')
+    k = len(w.samples)
+    w.spin_until(lambda: len(w.samples) > k + 5, 60, proc, 'samples after the arm came back')
+    waited = [kv for t, who, kv in w.history if who == 'babbler' and t >= t_kill3 and kv.get('waiting')]
+    fig['kills']['arm'] = {'pid': pid, 'babbler_waiting': waited[0]['waiting'] if waited else '',
+                           'babbler_message': waited[0]['_message'] if waited else '',
+                           'arm_silences': int(w.num('babbler', 'arm_silences', 0)),
+                           'down_s': round(time.monotonic() - t_kill3, 2)}
+    # the run completes
+    end = time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < end:
+        w.graph.spin_for(0.1)
+    fig['learner_final'] = dict(w.diag.get('learner', {}))
+    fig['violations'] = w.witness.violations()
+    fig['torques_checked'] = {'commands': len(w.witness.commands), 'requests': len(w.witness.requests)}
     return fig
 
 
