@@ -63,7 +63,7 @@ def crash_figures(tmp):
     from conftest import fresh_domain_id
     from support import crashes
     try:
-        f = crashes.crash_run(os.path.join(tmp, 'crash_run'), fresh_domain_id(), budget=4000)   # as published
+        f = crashes.crash_run(os.path.join(tmp, 'crash_run'), fresh_domain_id())   # as the test runs it
     except AssertionError as exc:              # a failed crash run is a result too (shown as such)
         print(f'[reliability] crash run FAILED: {exc}', flush=True)
         return {'error': str(exc)}

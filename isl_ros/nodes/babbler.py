@@ -102,7 +102,7 @@ PARAMS = (
           'isl/samples (so no sample is lost at start) and its model has arrived on isl/model (the replica '
           'starts from it)'),
     Param('sample_subscribers', [''], "further nodes that must subscribe isl/samples before babbling starts (e.g. a "
-          "recorder); [''] = none", kind='strs'),
+          "recorder; a name, or fully qualified as /arm2/babbler); [''] = none", kind='strs'),
     Param('bcts', False, 'restrict exploration to the BCTS (Sec. V-B-1) of the primary relations received on '
           'isl/primary_relations: direction_sampling keeps its targets inside it, goal_babbling replaces each goal '
           'by its representative inside it'),

@@ -86,7 +86,12 @@ def fleet_graph(args, params):
         for spec in desc.nodes:
             spec.params.update(params.get(spec.name, {}))
             if spec.name == 'babbler':
-                spec.params.update(seed=args.seed + i, max_samples=budget)
+                # every other arm's babbler must hear this one's samples from the first (its replica
+                # learns them): wait for their readers too, as for the learner's
+                others = [f'/{o}/babbler' for o in namespaces(args.arms) if o != ns]
+                readers = list(spec.params.get('sample_subscribers') or []) + others
+                spec.params.update(seed=args.seed + i, max_samples=budget,
+                                   sample_subscribers=[r for r in readers if r])
             graph[f'{ns}/{spec.name}'] = spec
     return graph
 
