@@ -59,6 +59,12 @@ def fuzz_campaign(examples, burst, tmp):
     return out
 
 
+def _git_rev():
+    import subprocess
+    r = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, capture_output=True, text=True)
+    return r.stdout.strip() or 'unknown'
+
+
 def crash_figures(tmp):
     from conftest import fresh_domain_id
     from support import crashes
@@ -68,6 +74,8 @@ def crash_figures(tmp):
         print(f'[reliability] crash run FAILED: {exc}', flush=True)
         return {'error': str(exc)}
     f.pop('output_tail', None)
+    f['measured'] = {'utc': time.strftime('%Y-%m-%d %H:%M', time.gmtime()), 'git': _git_rev(),
+                     'load_average_1min_at_end': round(os.getloadavg()[0], 2)}
     print(f"[reliability] crash run: exit {f['exit_code']}, respawns {f.get('metrics', {}).get('respawns')}",
           flush=True)
     return f
@@ -149,6 +157,9 @@ def crash_lines(c):
               f"at seq 1 ({k['babbler']['source_restarts']} restart) |",
               f"| arm | {k['arm']['down_s']} | the babbler waited: \"{k['arm']['babbler_message']}\"; went on with the "
               f"new arm (its sim time from 0) |", '',
+              *([f"Measured {c['measured']['utc']} UTC at revision {c['measured']['git']}, load average "
+                 f"{c['measured']['load_average_1min_at_end']} at the end (other jobs shared the 2 cores).", '']
+                if 'measured' in c else []),
               'Samples lost per learner crash = the samples learned after the last checkpoint (at most one '
               'checkpoint interval of them) plus those the babbler sent until the new learner\'s reader was '
               'matched (the babbler does not wait for a learner that died).  The learner shows them in its diagnostics (`samples_lost`, '
