@@ -283,8 +283,10 @@ def test_stale_states_command_nothing_and_recover_after_an_arm_restart(ros_graph
     q = np.array(arm2.sim.state()[0])
     assert np.abs(q - [-1.0, -0.2]).max() < 2e-3                                 # held where it came back
     assert rig.diag()[2]['stale_periods'] == '1'
-    # both read the commands best-effort (STATE QoS): on a loaded machine either may miss a few
-    assert witness.violations() == [] and len(witness.commands) >= 0.9 * len(rig.cmds), witness.summary()
+    # both read the commands best-effort (STATE QoS), and the witness subscribes once it discovers the
+    # command topic (its first commands may come before that, on a loaded machine): it must have seen
+    # at least as many as were sent after the restart, less a few
+    assert witness.violations() == [] and len(witness.commands) >= 0.9 * (len(rig.cmds) - k), witness.summary()
 
 
 @pytest.mark.parametrize('what', ['missing', 'garbage', 'truncated', 'foreign', 'future', 'other_joints'])
