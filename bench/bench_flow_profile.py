@@ -2,7 +2,8 @@
 across processes (CPU time per sample of the babbling phase, by step, callback or process).
 
 * plain: ``isl_ros.reference_loop`` with its steps timed (settle, the learner's update and
-  prediction, the babbling scheme);
+  prediction, the babbling scheme), learning with the learner node's learner
+  (``bench_learning.node_hyper``: change detection on);
 * in-process: arm, learner and babbler nodes on one EventsExecutor (as ``learn --in-process``,
   without learn's monitor), each node callback timed; "executor" is the rest of the process's
   CPU time (rclpy taking messages, timers);
@@ -68,7 +69,7 @@ def _task(task):
 
 def plain(task, learner, samples):
     """CPU ms per babbling sample of the plain loop, by step."""
-    from isl_ros import defaults, goal_babbling, reference_loop
+    from isl_ros import goal_babbling, reference_loop
     from isl_ros.sim.arm_sim import ArmSim
     spec, ts = _task(task)
     t = Timer()
@@ -90,7 +91,8 @@ def plain(task, learner, samples):
         if k == 201:                            # the first babbling sample (200 from the SST phase)
             t.on, mark['cpu'] = True, time.process_time()
     try:
-        hyper = defaults.llm_hyper(spec.name) if learner == 'llm' else None
+        from bench_learning import node_hyper
+        hyper = node_hyper(spec.name, learner)       # the learner node's learner (change detection on)
         reference_loop.run(spec, sim, ts.train_q, learner=learner, max_samples=samples, sst_samples=200, seed=0,
                            hyper=hyper, callback=at, every=1)
     finally:

@@ -15,7 +15,10 @@ samples/s counts the babbling phase (after SST exploration, which is the same
 in all three), measured in a live run that evaluates only at the end (as the
 plain loop does); the LLM's hyper-parameters are the published runs' in all
 of them (``isl_ros.defaults.llm_hyper``).  The ROS overhead is the plain loop's
-rate divided by the live graph's.  Also: wall-clock time until the training
+rate divided by the live graph's.  The plain loop learns with the learner the
+learner node builds from its defaults (change detection on, as in the graph:
+``node_hyper``); a second plain run without change detection is the yardstick
+the tables before 2026-12-16 used (its column: "vs. plain without change detection").  Also: wall-clock time until the training
 error over all targets reaches the paper's Table 1 figure and stays there (a
 second live run, with a learning curve every samples/20).  Writes
 bench/results/learning.{json,md}.
@@ -47,7 +50,20 @@ def machine():
     return machine_text()
 
 
-def plain(task_name, learner, samples, seed):
+def node_hyper(robot, learner, change_detection=True):
+    """The learner the learner node builds from its parameter defaults (``nodes/learner.py``'s PARAMS
+    and ``core_config``) plus the published runs' LLM parameters: the plain loop learns with exactly
+    the learner the live graph runs (change detection included, the node's default).  With
+    ``change_detection`` false: the same without it (the yardstick before 2026-12-16)."""
+    from isl_ros import defaults
+    from isl_ros.nodes.learner import PARAMS, core_config
+    from isl_ros.ros.params import Config
+    cfg = Config({p.name: p.default for p in PARAMS})
+    cfg.update(learner=learner, change_detection=change_detection, **defaults.learner_params(robot, learner))
+    return core_config(cfg).hyper
+
+
+def plain(task_name, learner, samples, seed, change_detection=True):
     from isl_ros import reference_loop as plain_loop
     from isl_ros.evaluation import Evaluator
     from isl_ros.sim.arm_sim import ArmSim
@@ -57,8 +73,7 @@ def plain(task_name, learner, samples, seed):
     spec = load_spec(task.robot)
     ev = Evaluator(spec)
     ts = task_targets(task, spec)
-    from isl_ros import defaults
-    hyper = defaults.llm_hyper(spec.name) if learner == 'llm' else None      # the published runs' parameters
+    hyper = node_hyper(spec.name, learner, change_detection)      # the learner node's learner
     model, S, st = plain_loop.run(spec, ArmSim(spec), ts.train_q, learner=learner, max_samples=samples,
                                   sst_samples=200, seed=seed, hyper=hyper)
     n_babble = len(S) - 200          # the first 200 samples come from the SST exploration
@@ -69,6 +84,7 @@ def plain(task_name, learner, samples, seed):
 
 
 WAYS = ('in-process', 'arm process', 'processes')
+PLAIN0 = 'plain, no change detection'
 
 
 def _learn(task_name, learner, samples, seed, way, out, eval_every, code=None):
@@ -137,13 +153,17 @@ def measure(args, learner, versions):
     out = {('plain', 'plain'): []}
     for rep in range(args.repeat):
         p = plain(args.task, learner, args.samples, 0)
-        out[('plain', 'plain')].append(dict(p, plain_rate=p['samples_per_s']))
-        print(f'[bench] {learner} plain #{rep + 1}: {p["samples_per_s"]:.0f}/s', flush=True)
+        p0 = plain(args.task, learner, args.samples, 0, change_detection=False)
+        out[('plain', 'plain')].append(dict(p, plain_rate=p['samples_per_s'], plain0_rate=p0['samples_per_s']))
+        out.setdefault(('plain', PLAIN0), []).append(dict(p0, plain_rate=p['samples_per_s'],
+                                                          plain0_rate=p0['samples_per_s']))
+        print(f'[bench] {learner} plain #{rep + 1}: {p["samples_per_s"]:.0f}/s '
+              f'(without change detection {p0["samples_per_s"]:.0f}/s)', flush=True)
         for version, code in versions:
             for way in args.ways:
                 run_dir = os.path.join('runs', 'bench', f"{args.task}-{learner}-{version}-{way.replace(' ', '_')}")
                 r = live(args.task, learner, args.samples, 0, way, run_dir, curve=not args.no_curve, code=code)
-                r['plain_rate'] = p['samples_per_s']
+                r['plain_rate'], r['plain0_rate'] = p['samples_per_s'], p0['samples_per_s']
                 out.setdefault((version, way), []).append(r)
                 print(f'[bench] {learner} {version} {way} #{rep + 1}: {r["samples_per_s"]:.0f}/s '
                       f'({p["samples_per_s"] / r["samples_per_s"]:.2f}x the plain loop)', flush=True)
@@ -154,21 +174,22 @@ def table(args, results, versions):
     import numpy as np
     v_col = len(versions) > 1
     head = '| learner | way |' + (' code |' if v_col else '') + (
-        ' babbling samples/s | ROS overhead (plain ÷ live) | wall [s] | training error, all targets [m] |'
-        ' time to paper error, reached and kept [s] |')
+        ' babbling samples/s | ROS overhead (plain ÷ live) | vs. plain without change detection |'
+        ' wall [s] | training error, all targets [m] | time to paper error, reached and kept [s] |')
     lines = [head, '|' + '---|' * (head.count('|') - 1)]
     rows = []
     for learner, res in results.items():
         for (version, way), runs in res.items():
             rates = [r['samples_per_s'] for r in runs]
             ratios = [r['plain_rate'] / r['samples_per_s'] for r in runs]
+            ratios0 = [r['plain0_rate'] / r['samples_per_s'] for r in runs]
             reach = [r['reach_paper_s'] for r in runs if r.get('reach_paper_s') is not None]
             rows.append({'learner': learner, 'way': way, 'code': version, 'samples_per_s': rates,
-                         'overhead': ratios, 'wall_s': [r['wall_s'] for r in runs],
+                         'overhead': ratios, 'overhead_vs_plain_without_detection': ratios0, 'wall_s': [r['wall_s'] for r in runs],
                          'train_m': [r['train_m'] for r in runs], 'reach_paper_s': reach or None,
                          'median_samples_per_s': float(np.median(rates)), 'median_overhead': float(np.median(ratios))})
             cells = [learner, way] + ([version] if v_col else []) + [
-                _spread(rates, '{:.0f}'), '1' if way == 'plain' else _spread(ratios, '{:.2f}'),
+                _spread(rates, '{:.0f}'), _spread(ratios, '{:.2f}'), _spread(ratios0, '{:.2f}'),
                 _spread([r['wall_s'] for r in runs], '{:.1f}'), f"{runs[0]['train_m']:.2e}",
                 '-' if not reach else _spread(reach, '{:.1f}')]
             lines.append('| ' + ' | '.join(cells) + ' |')
