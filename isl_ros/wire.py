@@ -178,6 +178,7 @@ FIELD_BOUNDS = {
 
 # ---------------------------------------------------------------------------- row tables
 _WIDTHS = {}                       # (fields, n) -> the column widths of a row
+_LIMITS = {}                       # (name, fields, bounds, n) -> Table._limits
 
 
 @dataclass(frozen=True)
@@ -207,11 +208,40 @@ class Table:
             raise BadMessage(f"'{self.name}' has {len(rows)} rows (at most {MAX_ROWS})")
         if not len(rows):
             return
+        lo, hi, integer, sets = self._limits(n)
+        rows = np.asarray(rows, dtype=float)
+        bad = (rows < lo) | (rows > hi)
+        if integer is not None:
+            cols = rows[:, integer]
+            bad[:, integer] |= cols != np.round(cols)
+        if not bad.any() and all((rows[:, c, None] == allowed).any(axis=1).all() for c, allowed in sets):
+            return                       # the common case, in one pass; else say which field and value
         for field, values in self.unpack(rows, n).items():
             b = self.bound(field)
             why = None if b is None else b.violation(values)
             if why is not None:
                 raise BadMessage(f"'{self.name}' field '{field}': {why} (plausibility bound, msgs_doc/learning.md)")
+
+    def _limits(self, n):
+        """Per column for n joints: lo, hi, the integer columns (or None) and (column, allowed values)
+        pairs: every field's :class:`Bound` at once (:meth:`check`'s fast pass; cached)."""
+        key = (self.name, self.fields, self.bounds, n)
+        out = _LIMITS.get(key)
+        if out is None:
+            lo, hi, integer, sets, c = [], [], [], [], 0
+            for (field, _), w in zip(self.fields, self._widths(n)):
+                b = self.bound(field)
+                for col in range(c, c + w):
+                    if b is not None and b.values:
+                        sets.append((col, np.asarray(b.values, dtype=float)))
+                    lo.append(-np.inf if b is None or b.values else b.lo)
+                    hi.append(np.inf if b is None or b.values else b.hi)
+                    if b is not None and b.integer and not b.values:
+                        integer.append(col)
+                c += w
+            out = _LIMITS[key] = (np.asarray(lo, dtype=float), np.asarray(hi, dtype=float),
+                                  np.asarray(integer, dtype=int) if integer else None, tuple(sets))
+        return out
 
     def _widths(self, n):
         key = (self.fields, n)
