@@ -66,6 +66,12 @@ class Replica:
     def samples_applied(self):
         return 0 if self.core is None else self.core.samples_applied
 
+    @property
+    def learner_samples(self):
+        """The samples the learner has as far as this replica knows: its own count (the learner's last
+        model plus every sample since), or the learner's count in that model if higher."""
+        return max(self.samples_applied, self._last_applied)
+
     # ------------------------------------------------------------ samples
     def learn(self, rows):
         """Sample rows (2-D, ``wire.SAMPLE`` columns): learned now if a model is there, kept until confirmed."""

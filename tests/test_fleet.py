@@ -28,8 +28,9 @@ def _listen(node, topic, into):
 
 
 def test_two_arms_one_learner_per_arm_learned_torque_and_a_compensator_in_a_namespace(ros_graph, tmp_path):
-    """learn --arms 2 (every node its own process): 30 samples from each arm's babbler reach the one
-    learner, each replica learns the other arm's; armK/learned_torque carries Ĝ at armK's own joint
+    """learn --arms 2 (every node its own process): the fleet's 60 samples (a shared total: each arm's
+    babbler stops when the learner has them) reach the one learner, each replica learns the other
+    arm's; armK/learned_torque carries Ĝ at armK's own joint
     states (stamp and position of that arm, not of the other); a compensator in /arm2 with
     isl/model remapped to /isl/model follows the shared model."""
     node = ros_graph.node('fleet_probe')
@@ -53,10 +54,16 @@ def test_two_arms_one_learner_per_arm_learned_torque_and_a_compensator_in_a_name
     assert p.returncode == 0, log[-3000:]
     m = json.loads((out / 'metrics.json').read_text())
     f, status = m['run']['fleet'], m['run']['learner_status']
-    assert [f['per_arm'][ns]['samples'] for ns in ARMS] == [30, 30], f
+    # the budget is the fleet's: each arm babbles until the learner has the 60 (at most K - 1 = 1 more
+    # when the two arms' last samples cross on the wire), each sends what its rate gives (with the
+    # simulator's fast interface an arm that is matched first may send all 60 before the other starts)
+    per_arm = [f['per_arm'][ns]['samples'] for ns in ARMS]
+    assert 60 <= sum(per_arm) <= 61, f
+    assert [f['per_arm'][ns]['state'] for ns in ARMS] == ['done', 'done'], f
     assert f['samples_other_sources'] == 0
-    assert int(status['sources']) == 2 and int(status['samples_applied']) == 60, status
-    assert [f['per_arm'][ns]['replica_others'] for ns in ARMS] == [30, 30], f
+    assert int(status['sources']) == sum(c > 0 for c in per_arm), status
+    assert int(status['samples_applied']) == sum(per_arm), status
+    assert [f['per_arm'][ns]['replica_others'] for ns in ARMS] == per_arm[::-1], f
     assert sorted(os.path.basename(x) for x in out.glob('arm*_*.log')) == [
         'arm1_arm.log', 'arm1_babbler.log', 'arm2_arm.log', 'arm2_babbler.log']
     # learned_torque per arm: the stamp and position of one of that arm's own joint states
@@ -101,7 +108,12 @@ def test_fleet_graph_and_what_a_fleet_refuses(tmp_path):
     assert sorted(g) == ['arm1/arm', 'arm1/babbler', 'arm2/arm', 'arm2/babbler', 'arm3/arm', 'arm3/babbler',
                          'learner']
     assert g['learner'].namespace in (None, '') and g['learner'].params['arm_namespaces'] == ['arm1', 'arm2', 'arm3']
-    assert [g[f'arm{i}/babbler'].params['max_samples'] for i in (1, 2, 3)] == [4, 3, 3]
+    babblers = [g[f'arm{i}/babbler'].params for i in (1, 2, 3)]
+    assert [(b['max_samples'], b['max_samples_scope']) for b in babblers] == [(10, 'all')] * 3   # the fleet's total
+    split = fleet.fleet_graph(parse_args(['--out', str(tmp_path), '--arms', '3', '--max-samples', '10',
+                                          '--fleet-budget', 'per-arm']), params)
+    assert [(split[f'arm{i}/babbler'].params['max_samples'], split[f'arm{i}/babbler'].params['max_samples_scope'])
+            for i in (1, 2, 3)] == [(4, 'own'), (3, 'own'), (3, 'own')]
     assert [g[f'arm{i}/babbler'].params['seed'] for i in (1, 2, 3)] == [4, 5, 6]
     ros = g['arm2/babbler'].ros_args()
     assert '__ns:=/arm2' in ros and 'isl/samples:=/isl/samples' in ros and 'isl/model:=/isl/model' in ros

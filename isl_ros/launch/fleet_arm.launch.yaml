@@ -14,6 +14,7 @@ launch:
 - arg: {name: mode, default: direction_sampling, description: 'babbling scheme: direction_sampling (no goals needed) or goal_babbling'}
 - arg: {name: seed, default: '1', description: 'random seed of the babbler (give each arm its own: they explore differently)'}
 - arg: {name: max_samples, default: '0', description: samples this arm's babbler sends before it stops (0 = never)}
+- arg: {name: max_samples_scope, default: all, description: "what max_samples counts: all = the fleet's samples on the shared isl/samples (a total: every arm babbles until the learner has it), own = this arm's"}
 - arg: {name: tau_home, default: '[0.0]', description: 'torque that holds the home posture (see learn.launch.yaml)'}
 - arg: {name: shared, default: '', description: 'namespace of the shared learning topics (empty = the root: /isl/samples, /isl/model)'}
 - node:
@@ -33,6 +34,7 @@ launch:
     - {name: mode, value: $(var mode)}
     - {name: seed, value: $(var seed)}
     - {name: max_samples, value: $(var max_samples)}
+    - {name: max_samples_scope, value: $(var max_samples_scope)}
     - {name: tau_home, value: $(var tau_home)}
     remap:
     - {from: isl/samples, to: $(var shared)/isl/samples}

@@ -79,6 +79,9 @@ PARAMS = (
     Param('upper', [], 'Direction Sampling: upper joint limits for targets [rad]; [] = +pi', kind='floats',
           per_joint=True),
     Param('max_samples', 0, 'stop after this many samples sent to the learner; 0 = never', range=(0, None)),
+    Param('max_samples_scope', 'own', "what max_samples counts: 'own' = this babbler's samples; 'all' = the "
+          "learner's (every source's on isl/samples, as the replica knows them, a resumed model's included): a "
+          "fleet's shared total, the babbler stops as soon as the learner has it", choices=('own', 'all')),
     Param('sst_samples', 300, 'valid torques to collect while exploring the SST', range=(0, None)),
     Param('sst_torque_box', [10.0], 'exploration box |τ_j| <= box_j [Nm] of the SST random walk', per_joint=True,
           positive=True),
@@ -217,6 +220,7 @@ class BabblerNode(Node):
         others = rows[rows[:, 0] != self.source]
         if len(others):
             self.replica.learn(others)
+            self._check_shared_budget()
 
     def _on_sst(self, msg):
         try:                          # checked even when it is not needed: a bad message is always counted
@@ -262,6 +266,7 @@ class BabblerNode(Node):
         return done
 
     def _tick(self):
+        self._check_shared_budget()
         self._step()
         self._flush_samples()
 
@@ -376,6 +381,8 @@ class BabblerNode(Node):
 
         def done(out):
             self.counts['settles'] += 1
+            if self.state == 'done':        # the fleet's total came in while this settle was out
+                return
             if out.settled:
                 self.counts['sst_valid'] += 1
                 if self.p.learn_from_sst:
@@ -442,14 +449,32 @@ class BabblerNode(Node):
         self._samples_at_babble = self.counts['samples']
         self.get_logger().info(f'babbling ({p.mode})')
 
-    def _babble_step(self):
-        if self.p.max_samples and self.counts['samples'] >= self.p.max_samples:
-            self.state = 'done'
-            self._t_done = time.monotonic()
+    def _budget_reached(self):
+        """max_samples reached: this babbler's samples, or (scope 'all') the learner's as the replica knows."""
+        done = self.counts['samples']
+        if self.p.max_samples_scope == 'all':
+            done = max(done + self.replica.others, self.replica.learner_samples)
+        return bool(self.p.max_samples) and done >= self.p.max_samples
+
+    def _check_shared_budget(self):
+        """Scope 'all': done the moment the fleet's total is in, in the SST exploration too and with a
+        settle still out (its outcome is then dropped: the learner has the total, the run ends now)."""
+        if self.p.max_samples_scope == 'all' and self.state in ('sst', 'babble') and self._budget_reached():
+            self._done()
+
+    def _done(self):
+        self.state = 'done'
+        self._t_done = time.monotonic()
+        if self.scheme is not None:
             self._publish_grown_sst(force=True)
-            self.get_logger().info(f"done: {self.counts['samples']} samples")
-            self._flush_samples()          # the last sample before the 'done' that ends a run (learn stops then)
-            self._publish_diagnostics()
+        self.get_logger().info(f"done: {self.counts['samples']} samples"
+                               + (f' ({self.replica.others} of other sources)' if self.replica.others else ''))
+        self._flush_samples()          # the last sample before the 'done' that ends a run (learn stops then)
+        self._publish_diagnostics()
+
+    def _babble_step(self):
+        if self._budget_reached():
+            self._done()
             return
         q_star = self.scheme.next_target()
         self._on_estimate(self.replica.predict(q_star))      # Ĝ updated with every sample so far (l. 13)
@@ -460,6 +485,8 @@ class BabblerNode(Node):
         self._settle(tau_plus, self._on_outcome)
 
     def _on_outcome(self, out):
+        if self.state == 'done':            # the fleet's total came in while this settle was out
+            return
         sample = self.scheme.observe(out.q, out.status)
         self._publish_grown_sst()
         if out.status == 'joint_limit':
@@ -518,6 +545,7 @@ class BabblerNode(Node):
         arm = self.arm.counters
         kv = dict(self.counts)
         kv.update({'state': self.state, 'reason': self.reason, 'mode': self.p.mode, 'max_samples': self.p.max_samples,
+                   'max_samples_scope': self.p.max_samples_scope,
                    'samples_per_s': round(done / max(elapsed, 1e-9), 1),
                    'resent': arm['resends'], 'arm_requests': arm['requests'],
                    'robot_time_s': round(arm['robot_time_s'], 3), 'arm_clock': self.arm.clock,

@@ -18,7 +18,13 @@ the learner, and each babbler's replica learns the other arms' samples from it) 
 learning (its settled pairs are samples, ``learn_from_sst``), so K arms explore K times as fast,
 none of them waits for another, and real arms of one type still differ (payload, friction,
 limits): an SST is a property of one arm, the model of the type.  Each arm's babbler gets its
-own seed (``--seed`` + k - 1) and ``max_samples`` its share of the budget.
+own seed (``--seed`` + k - 1).  **The budget is the fleet's** (``--fleet-budget shared``, the default):
+every babbler has ``max_samples`` = ``--max-samples`` with ``max_samples_scope:=all``, so it counts
+every arm's samples (its own plus those its replica learned from ``/isl/samples``) and keeps babbling
+until the learner has the total; then all stop at once (a settle still out is dropped).  The arms'
+rates add up: a fast arm sends more, none waits for the slowest to finish a fixed share.  The
+total can be exceeded by at most K - 1 samples that cross on the wire.  ``--fleet-budget per-arm``
+gives each its fixed share instead (the run then ends with the slowest arm).
 
 Not with ``--arms``: ``--symmetries``, ``--external``, ``--payload-change`` (one arm each).
 """
@@ -50,6 +56,10 @@ def add_argument(ap):
     ap.add_argument('--arms', type=int, default=1, metavar='K',
                     help='a fleet: K simulated arms, each with its own babbler, in namespaces arm1 ... armK, one '
                          'learner for all (isl_ros/tools/fleet.py, docs/fleet.md); default 1 = one arm, as ever')
+    ap.add_argument('--fleet-budget', choices=('shared', 'per-arm'), default='shared',
+                    help="with --arms K: 'shared' (default) = --max-samples is the fleet's total, every arm babbles "
+                         "until the learner has it; 'per-arm' = each arm sends its share (--max-samples / K), the run "
+                         'ends with the slowest arm')
 
 
 def check_args(ap, args):
@@ -79,14 +89,22 @@ def fleet_graph(args, params):
     learner.params['arm_namespaces'] = namespaces(args.arms)
     graph = {'learner': learner}
     path = find_launch_file('isl_ros', ARM_LAUNCH)
-    for i, (ns, budget) in enumerate(zip(namespaces(args.arms), shares(args.max_samples, args.arms))):
+    shared = getattr(args, 'fleet_budget', 'shared') == 'shared'
+    budgets = [args.max_samples] * args.arms if shared else shares(args.max_samples, args.arms)
+    scope = 'all' if shared else 'own'
+    for i, (ns, budget) in enumerate(zip(namespaces(args.arms), budgets)):
         desc = launch_file.load(path, {'namespace': ns, 'robot': args.robot, 'mode': args.mode,
                                        'seed': str(args.seed + i), 'max_samples': str(budget),
+                                       'max_samples_scope': scope,
                                        'real_time_factor': str(float(args.real_time_factor))})
         for spec in desc.nodes:
             spec.params.update(params.get(spec.name, {}))
             if spec.name == 'babbler':
-                spec.params.update(seed=args.seed + i, max_samples=budget)
+                # every other arm's replica must hear this arm's samples from the first (as the learner
+                # must): a replica that missed some would count the fleet's total short and differ
+                others = [f'/{o}/babbler' for o in namespaces(args.arms) if o != ns]
+                spec.params.update(seed=args.seed + i, max_samples=budget, max_samples_scope=scope,
+                                   sample_subscribers=list(spec.params.get('sample_subscribers', [])) + others)
             graph[f'{ns}/{spec.name}'] = spec
     return graph
 
