@@ -86,7 +86,13 @@ def run(spec, sim, goals, *, learner='llm', hyper=None, tau_home=None, max_sampl
                                    epsilon=epsilon, p_home=p_home, noise=noise, sst=sst, rng=rng,
                                    sst_margin=sst_margin)
     t_babble = time.perf_counter()
+    changes_seen = getattr(model, 'changes_detected', 0)
     while len(samples) < max_samples:
+        if getattr(model, 'restarts_on_change', False) and model.changes_detected > changes_seen:
+            changes_seen = model.changes_detected        # the learner started over: so does babbling, from home
+            stats['change_homes'] = stats.get('change_homes', 0) + 1
+            sim.reset(q_home)
+            scheme.reset(q_home)
         q_star = scheme.next_target()
         tau_plus, _ = scheme.command(model.predict(q_star))
         status, q_plus, tau_applied = settle(tau_plus)

@@ -189,6 +189,7 @@ def test_trig_forgetting_with_floor_tracks_and_restricted_basis_detects():
 
 
 def test_llm_rls_detects_a_change_and_bounds_its_covariance():
+    """A change in the region learned before: detected once, the new G learned there."""
     rng = np.random.default_rng(0)
     X = _cluster(rng, 3000, spread=0.2)
     m = LocalLinearMap(2, radius=0.1, local_fit='rls', change_detection=True).partial_fit(X, G2R(X))
@@ -199,6 +200,7 @@ def test_llm_rls_detects_a_change_and_bounds_its_covariance():
     m.partial_fit(Y, G2R(Y, 0.5))
     assert m.changes_detected == 1
     assert np.abs(m.predict(Xt) - G2R(Xt, 0.5)).max() < 0.05 * before
+    assert m.restarts_on_change
     with pytest.raises(ValueError, match='rls'):
         LocalLinearMap(2, change_detection=True)           # the gradient step forgets by its rate
     # forgetting: a prototype brushed by many weakly active samples keeps P within its prior
@@ -206,6 +208,57 @@ def test_llm_rls_detects_a_change_and_bounds_its_covariance():
     f.partial_fit([[0.0]], [[1.0]])
     f.partial_fit(np.full((2000, 1), 0.2), np.ones((2000, 1)))       # phi(0.2) = exp(-8): brushed
     assert np.all(np.linalg.eigvalsh(f.precisions_[0]) <= f.rls_prior * (1 + 1e-9))
+
+
+def test_llm_relearns_from_scratch_after_a_change():
+    """After a payload change the arm settles far from its targets (bench/llm_payload_change.py: a median
+    0.5 rad, 20 sigma), so new samples land away from the region learned before.  Resetting only the
+    covariances left the stale local models there for good; the LLM now drops every prototype on a
+    detected change (the babbler restarts from home and learns it again): where the new samples came it
+    answers the new G, and nothing of the old model is left anywhere."""
+    rng = np.random.default_rng(1)
+    A, B = (-1.0, 0.5), (-1.25, 0.25)                     # the old region, and the corner the heavier arm settles in
+    X = _cluster(rng, 3000, centre=A, spread=0.4)
+    m = LocalLinearMap(2, radius=0.1, local_fit='rls', change_detection=True, tau_home=[0.5, 0.1])
+    m.partial_fit(X, G2R(X))
+    before = m.n_prototypes
+    Y = _cluster(rng, 400, centre=B, spread=0.1)
+    m.partial_fit(Y, G2R(Y, 0.5))
+    assert m.changes_detected == 1
+    assert m.n_prototypes < before and np.all(np.linalg.norm(m.centers_ - B, axis=1) < 0.2)   # only new ones
+    Yt = _cluster(rng, 100, centre=B, spread=0.05)
+    assert np.abs(m.predict(Yt) - G2R(Yt, 0.5)).max() < 0.05
+    # nothing of the old model is left: the same as a fresh LLM that learned only the samples from the
+    # first suspicious one on (they are learned again after the reset)
+    j = m.detector_.last_change - len(X) - 1          # index in Y of the sample that confirmed the change
+    fresh = LocalLinearMap(2, radius=0.1, local_fit='rls', tau_home=[0.5, 0.1])
+    fresh.partial_fit(Y[j + 1 - m.detector_.confirm:], G2R(Y[j + 1 - m.detector_.confirm:], 0.5))
+    grid = _cluster(rng, 200, centre=A, spread=0.4)
+    np.testing.assert_allclose(m.predict(grid), fresh.predict(grid), rtol=1e-9, atol=1e-9)
+    assert np.abs(m.predict(grid) - G2R(grid)).max() > 1.0        # the old G is not what it answers far away
+
+
+def test_reference_loop_llm_recovers_after_a_payload_change():
+    """The plain loop (Goal Babbling, the live graph's steps): 2R with the LLM (published hyper-parameters),
+    2r_15x12's goals, 600 samples, then 0.5 kg (detected about 70 samples later): the LLM re-learns and
+    babbling restarts from home once."""
+    from isl_ros import defaults, reference_loop
+    from isl_ros.targets import TABLE1, task_targets
+    spec = load_spec('2r')
+    goals = task_targets(TABLE1['2r_15x12'], spec).train_q
+    sim = ArmSim(spec)
+
+    def cb(model, n):
+        if n == 600:
+            sim.set_payload(0.5)
+    try:
+        model, _, stats = reference_loop.run(spec, sim, goals, learner='llm',
+                                             hyper={**defaults.llm_hyper('2r'), 'change_detection': True},
+                                             max_samples=700, sst_samples=200, seed=0, callback=cb, every=1,
+                                             sst_margin=0.2)
+    finally:
+        sim.close()
+    assert model.changes_detected == 1 and stats['change_homes'] == 1, stats
 
 
 # --- learn --payload-change: its measures ----------------------------------------------------

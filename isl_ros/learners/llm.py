@@ -73,14 +73,15 @@ class LocalLinearMap(_persist.Persistent):
     prototype forgets in proportion to its activation, and never below its
     insertion prior); ``rls_cutoff``: prototypes with phi_k(q) below it are not
     updated by a sample (speed); ``change_detection`` (local_fit 'rls' only):
-    judge every sample's a priori residual, and on a change reset every
-    prototype's P to its insertion prior ``rls_prior`` I (keeping its local
-    model), with ``change_threshold`` [Nm], ``change_sigmas``, ``change_confirm``
+    judge every sample's a priori residual, and on a change learn again from
+    scratch (:meth:`_relearn`: every prototype dropped, then the suspicious
+    samples learned), with ``change_threshold`` [Nm], ``change_sigmas``, ``change_confirm``
     (:mod:`isl_ros.learners.change`).  The gradient step needs no detector: it
     forgets by its rate (constant, or with ``rate_decay`` floored at ``min_rate``).
     """
 
     kind = KIND
+    restarts_on_change = True       # a detected change re-learns from scratch: babbling starts from home again
 
     def __init__(self, n_joints, n_outputs=None, radius=0.3, sigma=None, learning_rate=0.5,
                  tau_home=None, max_prototypes=2000, matrix_rate=0.0, rate_decay=0.0, min_rate=0.0,
@@ -213,8 +214,10 @@ class LocalLinearMap(_persist.Persistent):
                     self._insert(q)
             if self.local_fit == 'rls':
                 if self.detector_ is not None and self._judge(q, tau, wi) == change.CHANGE:
-                    self._reset_precisions()
+                    self._relearn()
                     for qs, ts, ws in zip(*self.suspects_.take()):
+                        if not self.n_prototypes or np.min(np.linalg.norm(self.centers_ - qs, axis=1)) > self.radius:
+                            self._insert(qs)
                         self._rls_step(qs, ts, ws)
                     continue
                 self._rls_step(q, tau, wi)
@@ -282,9 +285,22 @@ class LocalLinearMap(_persist.Persistent):
             self.suspects_.add(q, tau, wi, self.detector_.confirm)
         return verdict
 
-    def _reset_precisions(self):
-        """Covariance resetting: every prototype's P back to its insertion prior (its local model stays)."""
-        self.precisions_[:] = self.rls_prior * np.eye(self.n_joints + 1)
+    def _relearn(self):
+        """A detected change: learn again from scratch (the map answers ``tau_home`` until new prototypes
+        come, Alg. 1 l. 2).
+
+        Resetting only each prototype's P to its prior (keeping its local model, as trig keeps its
+        estimate) does not recover: a local model changes only where new samples land, and after a
+        payload change the commanded Ĝ_old(q*) settles the arm far from q* (2R, 0.5 kg: a median 0.5 rad
+        = 20 sigma away, bench/payload_change.md), where the old prototypes are refitted while those at
+        the targets are never visited again.  Dropping them lets Goal Babbling bootstrap the new arm as
+        it did the old one: from home (``restarts_on_change``: the babbler and the reference loop send
+        the arm home when their copy of the learner has re-learned), its SST estimate and goals kept.
+        """
+        n, m = self.n_joints, self.n_outputs
+        self.centers_, self.offsets_ = np.empty((0, n)), np.empty((0, m))
+        self.matrices_, self.activity_ = np.empty((0, m, n)), np.empty(0)
+        self.precisions_ = np.empty((0, n + 1, n + 1))
 
     @property
     def changes_detected(self):

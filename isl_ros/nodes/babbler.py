@@ -157,7 +157,8 @@ class BabblerNode(Node):
         self.seq = 0                         # last sample sequence number sent
         self._unsent = []                    # sample messages to publish once the next request is out
         self.counts = {'samples': 0, 'settles': 0, 'joint_limit': 0, 'timeouts': 0, 'moved_to_sst': 0,
-                       'sst_valid': 0, 'sst_invalid': 0, 'homed': 0, 'goals_chosen': 0}
+                       'sst_valid': 0, 'sst_invalid': 0, 'homed': 0, 'goals_chosen': 0, 'change_homes': 0}
+        self._changes_seen = 0               # the replica learner's changes_detected, last seen
         self.sst = self.scheme = self.q_home = self.bcts = self._relations = None
         self.sst_target = p.sst_samples
         self.t_start, self.t_babble, self._t_done = time.monotonic(), None, None
@@ -445,6 +446,7 @@ class BabblerNode(Node):
                                             **common)
         self._update_bcts()
         self.state = 'babble'
+        self._learner_started_over()            # changes of a resumed model are not this run's
         self.t_babble = time.monotonic()
         self._samples_at_babble = self.counts['samples']
         self.get_logger().info(f'babbling ({p.mode})')
@@ -476,8 +478,19 @@ class BabblerNode(Node):
         if self._budget_reached():
             self._done()
             return
+        if self._learner_started_over():
+            self.counts['change_homes'] += 1    # Alg. 1 from home again, as the learner learns from scratch
+            self._reset_home(lambda back: self.scheme.reset(back.q))
+            return
         q_star = self.scheme.next_target()
         self._on_estimate(self.replica.predict(q_star))      # Ĝ updated with every sample so far (l. 13)
+
+    def _learner_started_over(self):
+        """The replica's learner detected a change and re-learns from scratch (``restarts_on_change``, the
+        LLM; the replica runs the learner's code on the same samples): once per change."""
+        model = self.replica.core.model if self.replica.ready else None
+        seen, self._changes_seen = self._changes_seen, getattr(model, 'changes_detected', 0)
+        return bool(getattr(model, 'restarts_on_change', False)) and self._changes_seen > seen
 
     def _on_estimate(self, tau_hat):
         tau_plus, moved = self.scheme.command(tau_hat)
