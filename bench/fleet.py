@@ -45,6 +45,10 @@ def parse_args(argv=None):
     ap.add_argument('--learner', default='trig')
     ap.add_argument('--rtf', type=float, default=5.0, help='real-time factor of every arm (default 5)')
     ap.add_argument('--per-arm', type=int, default=20, help='samples per arm (budget = K x this; default 20)')
+    ap.add_argument('--budgets', nargs='+', default=['shared'], choices=['shared', 'per-arm'],
+                    help="learn's --fleet-budget for K > 1, each side by side (default shared: every arm babbles until "
+                         "the learner has the K x --per-arm total; per-arm: each arm its share, the run ends with the "
+                         "slowest)")
     ap.add_argument('--sst-samples', type=int, default=10, help='valid torques of each arm\'s SST (default 10)')
     ap.add_argument('--eval-every', type=int, default=1)
     ap.add_argument('--timeout', type=float, default=400.0, help='seconds per run before it is stopped')
@@ -56,11 +60,11 @@ def parse_args(argv=None):
     return ap.parse_args(argv)
 
 
-def learn_argv(args, k, seed, out):
+def learn_argv(args, k, seed, out, budget='shared'):
     return ['--robot', args.robot, '--task', args.task, '--learner', args.learner, '--interface', 'standard',
             '--arms', str(k), '--real-time-factor', f'{args.rtf:g}', '--max-samples', str(args.per_arm * k),
             '--sst-samples', str(args.sst_samples), '--eval-every', str(args.eval_every), '--seed', str(seed),
-            '--quiet', '--out', out]
+            '--quiet', '--out', out] + (['--fleet-budget', budget] if k > 1 else [])
 
 
 def cpu_seconds():
@@ -76,12 +80,12 @@ def reached(curve, task):
     return None
 
 
-def one(args, k, seed):
+def one(args, k, seed, budget='shared'):
     """Run ``learn --arms k`` and derive its row."""
-    out = os.path.join(args.work, f'{args.name}_k{k}_seed{seed}')
-    argv = learn_argv(args, k, seed, out)
+    out = os.path.join(args.work, f"{args.name}_k{k}_seed{seed}{'' if budget == 'shared' else '_per_arm'}")
+    argv = learn_argv(args, k, seed, out, budget)
     t0, cpu0, load0 = time.monotonic(), cpu_seconds(), os.getloadavg()[0]
-    base = {'arms': k, 'seed': seed, 'out': out,
+    base = {'arms': k, 'seed': seed, 'out': out, 'budget': budget if k > 1 else '-',
             'command': 'ros2 run isl_ros learn ' + ' '.join(a if a != out else os.path.relpath(out, ROOT) for a in argv)}
     try:
         r = subprocess.run([sys.executable, '-m', 'isl_ros.tools.learn', *argv], cwd=ROOT, capture_output=True,
@@ -152,20 +156,22 @@ def fmt(v, spec='.2f'):
 
 
 def table(rows):
-    lines = ['| K | seed | samples | samples per robot-s | fleet samples per wall s, all (speed-up) | ... first half '
+    lines = ['| K | budget | seed | samples (per arm) | samples per robot-s | fleet samples per wall s, all (speed-up) | ... first half '
              '(speed-up) | to the Table 1 error: samples, wall s from the first sample (speed-up), from the start '
              '(speed-up) | arms\' rtf (median / min) | CPU cores busy | load avg | final train / test [m] |',
-             '|---|---|---|---|---|---|---|---|---|---|---|']
+             '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         if 'failed' in r:
-            lines.append(f"| {r['arms']} | {r['seed']} | failed: {r['failed'].strip().splitlines()[-1][:200]} | | | | | | | | |")
+            lines.append(f"| {r['arms']} | {r.get('budget', '-')} | {r['seed']} | failed: "
+                         f"{r['failed'].strip().splitlines()[-1][:200]} | | | | | | | | |")
             continue
         rtf = r['rtf_achieved'] or {}
         err = ('not reached' if r['error_samples'] is None else
                f"{r['error_samples']}, {r['error_wall_from_first_sample_s']:.1f} s "
                f"({fmt(r.get('speedup_error_from_first_sample'))}x), {r['error_wall_from_start_s']:.1f} s "
                f"({fmt(r.get('speedup_error_from_start'))}x)")
-        lines.append(f"| {r['arms']} | {r['seed']} | {r['samples']} | {fmt(r['samples_per_robot_s'], '.3f')} | "
+        lines.append(f"| {r['arms']} | {r.get('budget', '-')} | {r['seed']} | {r['samples']} "
+                     f"({', '.join(map(str, r['per_arm_samples']))}) | {fmt(r['samples_per_robot_s'], '.3f')} | "
                      f"{fmt(r['samples_per_wall_s'])} ({fmt(r.get('speedup_samples_per_wall_s'))}x) | "
                      f"{fmt(r['samples_per_wall_s_first_half'])} "
                      f"({fmt(r.get('speedup_samples_per_wall_s_first_half'))}x) | {err} | "
@@ -179,11 +185,12 @@ def summary(rows, ks):
     """Median over seeds per K of each speed-up, and whether it meets 0.9 K."""
     import statistics
     out = {}
-    for k in ks:
-        sel = [r for r in rows if r['arms'] == k and 'failed' not in r]
+    groups = sorted({(r['arms'], r.get('budget', '-')) for r in rows} | {(k, '-' if k == 1 else 'shared') for k in ks})
+    for k, budget in groups:
+        sel = [r for r in rows if (r['arms'], r.get('budget', '-')) == (k, budget) and 'failed' not in r]
         med = lambda key: (statistics.median([r[key] for r in sel if r.get(key) is not None])      # noqa: E731
                            if any(r.get(key) is not None for r in sel) else None)
-        out[f'K{k}'] = {'runs': len(sel), 'samples_per_robot_s': med('samples_per_robot_s'),
+        out[f"K{k}{'_per_arm' if budget == 'per-arm' else ''}"] = {'runs': len(sel), 'samples_per_robot_s': med('samples_per_robot_s'),
                         'samples_per_wall_s': med('samples_per_wall_s'),
                         'speedup_samples_per_wall_s': med('speedup_samples_per_wall_s'),
                         'samples_per_wall_s_first_half': med('samples_per_wall_s_first_half'),
@@ -205,7 +212,8 @@ def plot(rows, path, task):
         t = [max(c[3], 1e-2) for c in r['curve']]
         err = [max(c[1], c[2]) for c in r['curve']]
         a.semilogy(t, err, marker='.', lw=1, color=f"C{[1, 2, 4, 8].index(r['arms']) if r['arms'] in (1, 2, 4, 8) else 5}",
-                   ls='-' if r['seed'] == rows[0]['seed'] else ':', label=f"K={r['arms']} seed {r['seed']}")
+                   ls=('-' if r['seed'] == rows[0]['seed'] else ':') if r.get('budget') != 'per-arm' else '--',
+                   label=f"K={r['arms']}{' per-arm' if r.get('budget') == 'per-arm' else ''} seed {r['seed']}")
     a.axhline(max(task.paper_train_m, task.paper_test_m), color='k', ls='--', lw=0.8, label='paper (Table 1)')
     a.set_xlabel('wall time from the first sample [s]')
     a.set_ylabel('task RMSE, all targets (max of train, test) [m]')
@@ -215,8 +223,14 @@ def plot(rows, path, task):
     for key, label, off in (('speedup_samples_per_wall_s', 'samples per wall s, all', -0.2),
                             ('speedup_samples_per_wall_s_first_half', 'samples per wall s, first half', 0.0),
                             ('speedup_error_from_first_sample', 'time to the error', 0.2)):
-        vals = [[r[key] for r in rows if r['arms'] == k and r.get(key) is not None] for k in ks]
-        b.scatter([k + off for k, v in zip(ks, vals) for _ in v], [x for v in vals for x in v], label=label)
+        for budget, marker in (('shared', 'o'), ('per-arm', 'x')):
+            vals = [[r[key] for r in rows if r['arms'] == k and r.get(key) is not None
+                     and r.get('budget', 'shared') in (budget, '-')] for k in ks]
+            if budget == 'per-arm' and not any(v for v in vals[1:]):
+                continue
+            b.scatter([k + off for k, v in zip(ks, vals) for _ in v], [x for v in vals for x in v], marker=marker,
+                      color={'samples per wall s, all': 'C0', 'samples per wall s, first half': 'C1'}.get(label, 'C2'),
+                      label=f'{label} ({budget})')
     b.plot(ks, ks, 'k--', lw=0.8, label='K (ideal)')
     b.plot(ks, [0.9 * k for k in ks], 'k:', lw=0.8, label='0.9 K (goal)')
     b.set_xlabel('arms K')
@@ -228,38 +242,16 @@ def plot(rows, path, task):
     plt.close(fig)
 
 
-def main(argv=None):
-    args = parse_args(argv)
-    os.makedirs(args.work, exist_ok=True)
-    t0, rows = time.monotonic(), []
-    if args.recompute:                         # the rows of the last run again, from its run directories
-        from isl_ros.results import read_result
-        old = read_result(os.path.join(args.out, args.name + '.json'))
-        args.rtf, args.per_arm, args.sst_samples = (old['metrics'][k] for k in ('real_time_factor', 'per_arm_samples',
-                                                                                'sst_samples_per_arm'))
-        keep = ('arms', 'seed', 'command', 'cpu_s', 'wall_s', 'loadavg_before', 'loadavg_after', 'cpu_cores_busy',
-                'failed')
-        for r in old['rows']:
-            base = {k: r[k] for k in keep if k in r}
-            if 'command' in r:
-                base['out'] = os.path.join(ROOT, r['command'].split('--out ')[1].split()[0])
-            rows.append(base if 'failed' in r else derive(base, TABLE1[args.task]))
-        args.command = old['command']
-    for seed in ([] if args.recompute else args.seeds):
-        for k in args.arms:
-            rows.append(one(args, k, seed))
-            r = rows[-1]
-            print(f"[bench] K={k} seed {seed}: " + (f"failed {r['failed'][-300:]}" if 'failed' in r else
-                  f"{r['samples']} samples, {fmt(r['samples_per_wall_s'])}/s wall, error after {r['error_samples']} "
-                  f"samples {fmt(r['error_wall_from_first_sample_s'], '.1f')} s, cpu {r['cpu_cores_busy']:.2f} cores, "
-                  f"{r['wall_s']:.0f} s"), flush=True)
+def report(args, rows, t0, old=None):
+    """Speed-ups, NAME.json/.md and the plot from the rows so far (after every run: a run cut short keeps them)."""
     speedups(rows)
     task = TABLE1[args.task]
     metrics = {'task': args.task, 'learner': args.learner, 'real_time_factor': args.rtf, 'interface': 'standard',
+               'budgets': getattr(args, 'budgets', ['per-arm']),
                'per_arm_samples': args.per_arm, 'sst_samples_per_arm': args.sst_samples,
                'paper_train_m': task.paper_train_m, 'paper_test_m': task.paper_test_m,
                'by_K': summary(rows, args.arms), 'wall_s': time.monotonic() - t0}
-    if args.recompute:
+    if old is not None:
         metrics.update(wall_s=old['metrics']['wall_s'], recomputed_by=command_line())
     out = os.path.join(args.out, args.name)
     write_result(out, metrics, rows=[{k: v for k, v in r.items() if k != 'out'} for r in rows],
@@ -272,11 +264,43 @@ def main(argv=None):
                         'error": the first learning-curve point (every '
                         f'{args.eval_every} samples) with the task RMSE over all training and all testing targets at '
                         'or under the paper\'s figures.  Speed-ups against K = 1 of the same seed, measured one after '
-                        'the other in this run.  CPU cores busy: CPU seconds of all the run\'s processes per wall '
+                        'the other in this run.  Budget (K > 1, `--fleet-budget`): shared = `--max-samples` K x '
+                        f'{args.per_arm} is the fleet\'s total, every arm babbles until the learner has it; per-arm = '
+                        f'each arm sends {args.per_arm}, the run ends with the slowest.  CPU cores busy: CPU seconds '
+                        'of all the run\'s processes per wall '
                         'second (the machine has 2, shared with other users: see the load average).  Plot: '
                         f'{args.name}.png.'))
     plot(rows, out + '.png', task)
-    print(f'[bench] wrote {out}.{{json,md,png}} in {time.monotonic() - t0:.0f} s')
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    os.makedirs(args.work, exist_ok=True)
+    t0, rows, old = time.monotonic(), [], None
+    if args.recompute:                         # the rows of the last run again, from its run directories
+        from isl_ros.results import read_result
+        old = read_result(os.path.join(args.out, args.name + '.json'))
+        args.rtf, args.per_arm, args.sst_samples = (old['metrics'][k] for k in ('real_time_factor', 'per_arm_samples',
+                                                                                'sst_samples_per_arm'))
+        keep = ('arms', 'seed', 'budget', 'command', 'cpu_s', 'wall_s', 'loadavg_before', 'loadavg_after', 'cpu_cores_busy',
+                'failed')
+        for r in old['rows']:
+            base = {k: r[k] for k in keep if k in r}
+            if 'command' in r:
+                base['out'] = os.path.join(ROOT, r['command'].split('--out ')[1].split()[0])
+            rows.append(base if 'failed' in r else derive(base, TABLE1[args.task]))
+        args.command = old['command']
+    for seed in ([] if args.recompute else args.seeds):
+        for k, budget in [(k, b) for k in args.arms for b in (args.budgets if k > 1 else ['shared'])]:
+            rows.append(one(args, k, seed, budget))
+            r = rows[-1]
+            print(f"[bench] K={k} {budget if k > 1 else ''} seed {seed}: " + (f"failed {r['failed'][-300:]}" if 'failed' in r else
+                  f"{r['samples']} samples, {fmt(r['samples_per_wall_s'])}/s wall, error after {r['error_samples']} "
+                  f"samples {fmt(r['error_wall_from_first_sample_s'], '.1f')} s, cpu {r['cpu_cores_busy']:.2f} cores, "
+                  f"{r['wall_s']:.0f} s"), flush=True)
+            report(args, rows, t0)
+    report(args, rows, t0, old)
+    print(f'[bench] wrote {os.path.join(args.out, args.name)}.{{json,md,png}} in {time.monotonic() - t0:.0f} s')
     return 0
 
 
