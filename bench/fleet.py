@@ -228,7 +228,8 @@ def plot(rows, path, task):
                      and r.get('budget', 'shared') in (budget, '-')] for k in ks]
             if budget == 'per-arm' and not any(v for v in vals[1:]):
                 continue
-            b.scatter([k + off for k, v in zip(ks, vals) for _ in v], [x for v in vals for x in v], marker=marker,
+            shift = off + (0.08 if budget == 'per-arm' else 0.0)
+            b.scatter([k + shift for k, v in zip(ks, vals) for _ in v], [x for v in vals for x in v], marker=marker,
                       color={'samples per wall s, all': 'C0', 'samples per wall s, first half': 'C1'}.get(label, 'C2'),
                       label=f'{label} ({budget})')
     b.plot(ks, ks, 'k--', lw=0.8, label='K (ideal)')
