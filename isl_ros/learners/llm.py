@@ -292,7 +292,7 @@ class LocalLinearMap(_persist.Persistent):
         Resetting only each prototype's P to its prior (keeping its local model, as trig keeps its
         estimate) does not recover: a local model changes only where new samples land, and after a
         payload change the commanded Ĝ_old(q*) settles the arm far from q* (2R, 0.5 kg: a median 0.5 rad
-        = 20 sigma away, bench/payload_change.md), where the old prototypes are refitted while those at
+        = 20 sigma away, bench/results/llm_payload_change.md), where the old prototypes are refitted while those at
         the targets are never visited again.  Dropping them lets Goal Babbling bootstrap the new arm as
         it did the old one: from home (``restarts_on_change``: the babbler and the reference loop send
         the arm home when their copy of the learner has re-learned), its SST estimate and goals kept.

@@ -26,7 +26,7 @@ simulator's accelerator topics (``interface:=sim``) or the two standard topics
 alone (``interface:=standard``: homing is then physical, a PD hold plus τ_home).
 Topic contracts: ``msgs_doc/learning.md``.
 
-At about 540 lines this is the one node over the 500-line guide: a single state machine
+At about 590 lines this is the one node over the 500-line guide: a single state machine
 (wait for the graph, home, explore the SST, choose goals, babble) whose steps share the
 arm client, the replica and the counters; the algorithms themselves live in the modules
 named above.
