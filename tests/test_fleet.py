@@ -73,8 +73,10 @@ def test_two_arms_one_learner_per_arm_learned_torque_and_a_compensator_in_a_name
         learned = seen[f'{ns}/{wire.LEARNED_TORQUE}']
         assert len(learned) > 10, (ns, len(learned))
         # the test's own joint-state reader is best effort and may miss a state the learner answered; a
-        # learned_torque of the other arm's state (and none of ours) would be cross-talk
-        assert not any((s, q) in theirs and (s, q) not in own for s, q, _ in learned), f'{ns}: cross-talk'
+        # learned_torque at a position only the other arm was ever in would be cross-talk (two arms
+        # resting at the same home publish equal states at equal sim times: those tell nothing)
+        own_q = {q for _, q in own}
+        assert not any((s, q) in theirs and q not in own_q for s, q, _ in learned), f'{ns}: cross-talk'
         assert sum((s, q) in own for s, q, _ in learned) >= 0.9 * len(learned), ns
         assert any((s, q) not in theirs for s, q, _ in learned), f'{ns}: nothing told the arms apart'
         assert all(len(e) == 2 and np.all(np.isfinite(e)) for _, _, e in learned)
