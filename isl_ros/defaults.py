@@ -57,6 +57,20 @@ def llm_hyper(robot):
     return {**ONLINE_DEFAULTS, **LLM.get(robot, LLM_ANY)}
 
 
+AUTO = 'auto'          # a node parameter left to the published runs' value
+DEFAULT_ROBOT = '2r'   # the arm node's default robot: the one a node without ``robot`` is for
+
+
+def node_llm(robot, radius=0.0, sigma=0.0, local_fit=AUTO):
+    """The learner node's radius, sigma and local_fit: radius 0 and local_fit 'auto' are the published
+    runs' values for ``robot`` ('' = DEFAULT_ROBOT; :func:`llm_hyper`), sigma 0 is radius/2 (every
+    published row has it so); explicit values are kept."""
+    hyper = llm_hyper(robot or DEFAULT_ROBOT)
+    radius = radius or hyper['radius']
+    return {'radius': radius, 'sigma': sigma or radius / 2,
+            'local_fit': hyper['local_fit'] if local_fit == AUTO else local_fit}
+
+
 def sst_samples(robot, learner='llm'):
     """Valid torques of the SST exploration a published run uses."""
     return SST_SAMPLES_TRIG if learner == 'trig' else SST_SAMPLES.get(robot, 1000)

@@ -186,9 +186,12 @@ def _tick(value, paper):
 
 
 def _totals_rows(t):
-    """What the arm was asked for: learning samples and discovery probes apart, and their sum."""
+    """What the arm was asked for: learning samples and discovery probes apart, and their sum;
+    a run without symmetry discovery (no probes) says so instead of a row of zeros."""
     if not t:
         return []
+    if not t['discovery_probes']:
+        return ['| arm probes of symmetry discovery | none, no discovery | - |']
     d = t.get('discovery', {})
     return [f"| arm probes of symmetry discovery (settles / holds / steps) | {t['discovery_probes']} "
             f"({d.get('settles', 0)} / {d.get('holds', 0)} / {d.get('steps', 0)}) | - |",

@@ -507,7 +507,7 @@ def test_shipped_launch_files():
     assert r.returncode == 0, r.stderr
     labels = [line.split(':')[0] for line in r.stdout.splitlines()]
     assert labels == ['arm-1', 'learner-1', 'babbler-1']
-    assert r.stdout.count('-p robot:=3r') == 2          # arm and learner; the babbler has no robot
+    assert r.stdout.count('-p robot:=3r') == 3          # arm, learner and babbler (their per-robot defaults)
     assert '-p mode:=direction_sampling' in r.stdout      # the graph babbles without predefined goals
     r = ros2(env, 'launch', 'isl_ros', 'learn', 'namespace:=arm1', '--print')
     assert r.returncode == 0 and r.stdout.count('-r __ns:=/arm1') == 3, r.stdout + r.stderr

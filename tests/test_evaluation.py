@@ -74,6 +74,10 @@ def test_meets_paper_only_if_the_rmse_over_all_targets_does(ev2, targets2):
     bad['totals'] = {'learning_samples': 40, 'discovery_probes': 57, 'samples_and_probes': 97,
                      'discovery': {'settles': 30, 'holds': 27, 'steps': 0}}
     assert '| 57 (30 / 27 / 0) |' in format_table(bad) and '| 97 |' in format_table(bad)
+    bad['totals'] = {'learning_samples': 40, 'discovery_probes': 0, 'samples_and_probes': 40,
+                     'discovery': {'settles': 0, 'holds': 0, 'steps': 0}}    # a run without discovery
+    rows = [line for line in format_table(bad).splitlines() if 'discovery' in line]
+    assert rows == ['| arm probes of symmetry discovery | none, no discovery | - |'], rows
 
 
 def test_a_creeping_target_counts_where_it_was_at_the_time_limit(targets2):

@@ -297,10 +297,32 @@ def test_per_joint_size_found_wrong_at_run_time_idles_the_learner_in_error(ros_g
 def test_parameter_descriptors_show_ranges_and_choices(ros_graph):
     learner = trig_learner(ros_graph)
     d = {x.name: x for x in learner.describe_parameters(['radius', 'forgetting', 'learner', 'tau_home'])}
-    assert d['radius'].floating_point_range[0].from_value == 0.0 and '> 0' in d['radius'].additional_constraints
+    assert d['radius'].floating_point_range[0].from_value == 0.0 and '0 = the published' in d['radius'].description
     assert d['forgetting'].floating_point_range[0].to_value == 1.0
     assert 'one of: llm, trig' in d['learner'].additional_constraints
     assert 'one per joint' in d['tau_home'].additional_constraints
+
+
+def test_nodes_started_by_hand_use_the_published_runs_defaults_of_their_robot(ros_graph):
+    """Issue 11: the parameters the published runs need are the defaults for that robot.  A learner
+    and a babbler started without them (robot given, or '' = 2r) learn as ``learn --robot R`` does
+    (isl_ros/defaults.py: the exact local fit, the robot's radius; the SST exploration's size);
+    explicit values are kept.  Before, a hand-started learner took the gradient step (Eq. 4) and
+    radius 0.05 on every robot, and the babbler explored 300 torques."""
+    from isl_ros import defaults
+    from isl_ros.nodes.babbler import BabblerNode
+    for i, (robot, n) in enumerate((('', 2), ('3r', 3), ('4r', 4))):
+        m = ros_graph.add(LearnerNode, name=f'learner{i}', parameters={'robot': robot, 'n_joints': n,
+                                                                      'checkpoint_period': 0.0}).model
+        want = defaults.llm_hyper(robot or '2r')
+        assert (m.local_fit, m.radius, m.sigma) == ('rls', want['radius'], want['sigma']), robot
+        b = ros_graph.add(BabblerNode, name=f'babbler{i}', parameters={'robot': robot, 'n_joints': n})
+        b.tau_home = np.zeros(n)
+        b._start_sst()                       # the learner's kind unknown yet: the LLM's number
+        assert b.sst_target == defaults.sst_samples(robot or '2r') == {'': 200, '3r': 1000, '4r': 1000}[robot]
+    m = ros_graph.add(LearnerNode, name='learner_x', parameters={
+        'robot': '3r', 'n_joints': 3, 'radius': 0.2, 'local_fit': 'gradient', 'checkpoint_period': 0.0}).model
+    assert (m.local_fit, m.radius, m.sigma) == ('gradient', 0.2, 0.1)
 
 
 def test_live_graph_learns_the_2r_with_trig(ros_graph):

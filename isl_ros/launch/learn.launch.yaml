@@ -4,7 +4,7 @@
 #   launch_graph learn.launch.yaml --in-process
 # The subset of the ROS 2 YAML launch format that isl_ros runs: msgs_doc/cli.md.
 launch:
-- arg: {name: robot, default: 2r, description: 'robot model: 2r, 3r or 4r, passed to the arm and the learner'}
+- arg: {name: robot, default: 2r, description: 'robot model: 2r, 3r or 4r, passed to the arm, the learner and the babbler (their per-robot defaults: isl_ros/defaults.py)'}
 - arg: {name: real_time_factor, default: '1.0', description: simulation speed relative to wall time (0.0 = as fast as possible)}
 - arg: {name: learner, default: llm, description: regressor of the learner node (llm or trig)}
 - arg: {name: mode, default: direction_sampling, description: 'babbling scheme: direction_sampling (no goals needed) or goal_babbling'}
@@ -48,6 +48,7 @@ launch:
     respawn_delay: $(var respawn_delay)
     respawn_max_retries: 3
     param:
+    - {name: robot, value: $(var robot)}
     - {name: mode, value: $(var mode)}
     - {name: seed, value: $(var seed)}
     - {name: max_samples, value: $(var max_samples)}

@@ -41,8 +41,8 @@ KIND = 'llm'
 LOCAL_FITS = ('gradient', 'rls')
 
 
-# The hyper-parameters the learner node uses by default for online Goal Babbling,
-# with the paper's gradient step (Eq. 4).  The published Table 1 runs add the
+# The hyper-parameters for online Goal Babbling (the class's own default fit is the
+# paper's gradient step, Eq. 4).  The learner node and the published runs add the
 # per-robot rows of ``isl_ros.defaults`` on top (radius, sigma and
 # local_fit='rls': the gradient step's late error keeps fluctuating around the
 # paper's figures, the exact local fit settles; bench/results/llm_schedule/).

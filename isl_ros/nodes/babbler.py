@@ -38,7 +38,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from isl_ros import wire
+from isl_ros import defaults, wire
 from isl_ros.direction_sampling import DirectionSampling
 from isl_ros.goal_babbling import ExploratoryNoise, GoalBabbling
 from isl_ros.replica import Replica
@@ -79,7 +79,11 @@ PARAMS = (
     Param('upper', [], 'Direction Sampling: upper joint limits for targets [rad]; [] = +pi', kind='floats',
           per_joint=True),
     Param('max_samples', 0, 'stop after this many samples sent to the learner; 0 = never', range=(0, None)),
-    Param('sst_samples', 300, 'valid torques to collect while exploring the SST', range=(0, None)),
+    Param('robot', '', "robot whose published defaults (isl_ros/defaults.py) apply to sst_samples 0; '' = 2r, the "
+          "arm node's default robot"),
+    Param('sst_samples', 0, "valid torques to collect while exploring the SST; 0 = the published runs' number for "
+          "robot and the learner's kind (isl_ros/defaults.py: 2r 200, 3r and 4r 1000 (llm), trig 200, other arms "
+          '1000)', range=(0, None)),
     Param('sst_torque_box', [10.0], 'exploration box |τ_j| <= box_j [Nm] of the SST random walk', per_joint=True,
           positive=True),
     Param('sst_margin', 0.0, 'apply a noisy torque up to this far outside the SST estimate (in spans of the '
@@ -365,6 +369,8 @@ class BabblerNode(Node):
 
     # SST exploration ---------------------------------------------------------
     def _start_sst(self):
+        self.sst_target = self.sst_target or defaults.sst_samples(
+            self.p.robot or defaults.DEFAULT_ROBOT, self.replica.core.config.kind if self.replica.ready else 'llm')
         self.explorer = SSTExploration(self.tau_home, self.joints.sst_torque_box, step=self.p.sst_step, rng=self.rng)
         self.state = 'sst'
         self.get_logger().info(f'exploring the SST ({self.sst_target} valid torques)')

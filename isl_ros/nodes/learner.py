@@ -17,19 +17,19 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from isl_ros import wire
+from isl_ros import defaults, wire
 from isl_ros.learners import change, load_learner
 from isl_ros.learners.model_file import remove_stale_temporaries
 from isl_ros.learners.llm import LOCAL_FITS, ONLINE_DEFAULTS as LLM
 from isl_ros.learning_core import RELATION_MODES, CoreConfig, LearningCore
 from isl_ros.ros.diagnostics import ERROR, OK, WARN, RejectCounter, status_array
 from isl_ros.ros.model_stream import ModelPublisher
-from isl_ros.ros.params import Param, ParameterError, declare_params, per_joint
+from isl_ros.ros.params import Config, Param, ParameterError, declare_params, per_joint
 from isl_ros.ros.runtime import run_node
 from isl_ros.symmetry import relations_from_rows
 from isl_ros.wire import BadMessage
 
-LLM_HYPER = ('radius', 'learning_rate', 'max_prototypes', 'matrix_rate', 'rate_decay', 'local_fit', 'rls_prior',
+LLM_HYPER = ('radius', 'sigma', 'learning_rate', 'max_prototypes', 'matrix_rate', 'rate_decay', 'local_fit', 'rls_prior',
              'forgetting')
 PARAMS = (
     Param('learner', 'llm', "regressor: 'llm' (Local Linear Map, online Goal Babbling) or 'trig' (recursive "
@@ -37,11 +37,16 @@ PARAMS = (
     Param('n_joints', 0, 'number of joints; 0 = from the first sample or joint_states', range=(0, 64)),
     Param('joint_names', [''], "joint names the model is for (checked against a loaded model); [''] = from "
           'joint_states', kind='strs'),
-    Param('robot', '', 'robot name stored with the model (checked on load)'),
+    Param('robot', '', "robot name stored with the model (checked on load); it also picks the published runs' "
+          "defaults of radius, sigma and local_fit (isl_ros/defaults.py) when those are left at 0 / 'auto'; "
+          "'' = 2r, the arm node's default robot"),
     Param('task', '', 'task (Table 1 row) stored with the model, for evaluate'),
     Param('tau_home', [0.0], 'initial estimate Ĝ(q) = tau_home for every q (Alg. 1 l. 2)', per_joint=True),
-    Param('radius', LLM['radius'], 'LLM: insert a prototype when an input is farther than this [rad]', positive=True),
-    Param('sigma', 0.0, 'LLM: Gaussian activation width [rad]; 0 = radius/2', range=(0, None)),
+    Param('radius', 0.0, 'LLM: insert a prototype when an input is farther than this [rad]; 0 = the published '
+          "runs' value for robot (isl_ros/defaults.py: 2r 0.05, 3r 0.08, 4r 0.1, any other arm 0.05)",
+          range=(0, None)),
+    Param('sigma', 0.0, 'LLM: Gaussian activation width [rad]; 0 = radius/2 (as in every published run)',
+          range=(0, None)),
     Param('learning_rate', LLM['learning_rate'], 'LLM: gradient step size of the weighted update (Eq. 4)',
           range=(0, 1), positive=True),
     Param('matrix_rate', LLM['matrix_rate'], 'LLM: step of the local linear maps relative to the offsets, in '
@@ -49,8 +54,9 @@ PARAMS = (
     Param('rate_decay', LLM['rate_decay'], 'LLM: per-prototype rate eta/(1 + activity/rate_decay); 0 = constant',
           range=(0, None)),
     Param('max_prototypes', LLM['max_prototypes'], 'LLM: maximum number of prototypes', positive=True),
-    Param('local_fit', 'gradient', "LLM: 'gradient' (the paper's Eq. 4 step) or 'rls' (exact weighted "
-          'least-squares fit of each local linear model, by recursive least squares)', choices=LOCAL_FITS),
+    Param('local_fit', defaults.AUTO, "LLM: 'gradient' (the paper's Eq. 4 step) or 'rls' (exact weighted least-squares fit "
+          "of each local linear model, by recursive least squares); 'auto' = the published runs' fit for robot "
+          "(isl_ros/defaults.py: 'rls' for every robot)", choices=(defaults.AUTO,) + LOCAL_FITS),
     Param('rls_prior', 100.0, "LLM with local_fit 'rls': initial P of each prototype (larger = weaker pull "
           'towards its value at insertion)', positive=True),
     Param('trig_prior', 1e-12, 'trig: ridge towards Ĝ = tau_home (the information every coefficient starts with). '
@@ -99,11 +105,17 @@ PARAMS = (
 )
 
 
+def published_defaults(cfg):
+    """``cfg`` with radius 0, sigma 0, local_fit 'auto' set as the published runs have them for its robot
+    (:func:`isl_ros.defaults.node_llm`): a learner started by hand learns as ``learn --robot R`` does."""
+    return Config({**cfg, **defaults.node_llm(cfg['robot'], cfg['radius'], cfg['sigma'], cfg['local_fit'])})
+
+
 def core_config(cfg):
     """The :class:`~isl_ros.learning_core.CoreConfig` of these parameters."""
+    cfg = published_defaults(cfg)
     if cfg.learner == 'llm':
         hyper = {k: cfg[k] for k in LLM_HYPER}
-        hyper['sigma'] = cfg.sigma or cfg.radius / 2
     else:
         hyper = {'prior': cfg.trig_prior}
     hyper.update(change.adaptation_hyper(cfg.learner, cfg))      # forgetting and change detection
@@ -142,7 +154,7 @@ class LearnerNode(Node):
     def __init__(self, **kwargs):
         kwargs.setdefault('node_name', 'learner')
         super().__init__(**kwargs)
-        self.p = cfg = declare_params(self, PARAMS)
+        self.p = cfg = published_defaults(declare_params(self, PARAMS))
         if cfg.relation_mode == 'basis' and cfg.learner != 'trig':
             raise ParameterError("parameter 'relation_mode': 'basis' needs learner 'trig' (the LLM has no fixed "
                                  'basis to shrink)')

@@ -150,7 +150,7 @@ def build_params(args, spec, targets):
                     'joint_names': list(spec.joint_names), 'tau_home': list(map(float, tau_home)),
                     'model_path': os.path.join(os.path.abspath(args.out), 'model.npz'),
                     'checkpoint_period': 5.0},
-        'babbler': {'mode': args.mode, 'goals': goals, 'n_joints': spec.n,
+        'babbler': {'robot': spec.name, 'mode': args.mode, 'goals': goals, 'n_joints': spec.n,
                     'tau_home': list(map(float, tau_home)), 'max_samples': args.max_samples,
                     'sst_samples': args.sst_samples, 'sst_torque_box': box, 'seed': args.seed,
                     'lower': spec.lower.tolist(), 'upper': spec.upper.tolist(),
