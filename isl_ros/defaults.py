@@ -1,8 +1,10 @@
 """The parameters the published runs use, per robot and Table 1 row: one table.
 
-``learn`` and the learner node read their defaults from here, the benchmarks
-too, so a published figure is what ``ros2 run isl_ros learn --robot R --task
-T --max-samples N`` gives without extra ``--param`` flags.
+``learn``, the learner node (radius, sigma, local_fit: ``node_llm``) and the
+babbler (sst_samples) read their defaults from here, the benchmarks too, so a
+published figure is what ``ros2 run isl_ros learn --robot R --task T
+--max-samples N`` gives without extra ``--param`` flags, and a graph started
+by hand (``ros2 run isl_ros learner --ros-args -p robot:=R``) learns the same way.
 
 * ``SST_SAMPLES``: valid torques of the SST exploration per robot.  The SST is
   explored before bootstrapping and a torque outside it goes to its nearest
