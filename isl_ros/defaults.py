@@ -1,8 +1,10 @@
 """The parameters the published runs use, per robot and Table 1 row: one table.
 
-``learn`` and the learner node read their defaults from here, the benchmarks
-too, so a published figure is what ``ros2 run isl_ros learn --robot R --task
-T --max-samples N`` gives without extra ``--param`` flags.
+``learn``, the learner node (radius, sigma, local_fit: ``node_llm``) and the
+babbler (sst_samples) read their defaults from here, the benchmarks too, so a
+published figure is what ``ros2 run isl_ros learn --robot R --task T
+--max-samples N`` gives without extra ``--param`` flags, and a graph started
+by hand (``ros2 run isl_ros learner --ros-args -p robot:=R``) learns the same way.
 
 * ``SST_SAMPLES``: valid torques of the SST exploration per robot.  The SST is
   explored before bootstrapping and a torque outside it goes to its nearest
@@ -55,6 +57,20 @@ LLM_ANY = {'local_fit': 'rls'}
 def llm_hyper(robot):
     """The LLM's constructor arguments for ``robot`` (ONLINE_DEFAULTS with the robot's row, or LLM_ANY)."""
     return {**ONLINE_DEFAULTS, **LLM.get(robot, LLM_ANY)}
+
+
+AUTO = 'auto'          # a node parameter left to the published runs' value
+DEFAULT_ROBOT = '2r'   # the arm node's default robot: the one a node without ``robot`` is for
+
+
+def node_llm(robot, radius=0.0, sigma=0.0, local_fit=AUTO):
+    """The learner node's radius, sigma and local_fit: radius 0 and local_fit 'auto' are the published
+    runs' values for ``robot`` ('' = DEFAULT_ROBOT; :func:`llm_hyper`), sigma 0 is radius/2 (every
+    published row has it so); explicit values are kept."""
+    hyper = llm_hyper(robot or DEFAULT_ROBOT)
+    radius = radius or hyper['radius']
+    return {'radius': radius, 'sigma': sigma or radius / 2,
+            'local_fit': hyper['local_fit'] if local_fit == AUTO else local_fit}
 
 
 def sst_samples(robot, learner='llm'):
