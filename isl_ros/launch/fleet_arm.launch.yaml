@@ -31,6 +31,7 @@ launch:
     name: babbler
     namespace: $(var namespace)
     param:
+    - {name: robot, value: $(var robot)}
     - {name: mode, value: $(var mode)}
     - {name: seed, value: $(var seed)}
     - {name: max_samples, value: $(var max_samples)}
