@@ -77,7 +77,9 @@ def test_two_arms_one_learner_per_arm_learned_torque_and_a_compensator_in_a_name
         # resting at the same home publish equal states at equal sim times: those tell nothing)
         own_q = {q for _, q in own}
         assert not any((s, q) in theirs and q not in own_q for s, q, _ in learned), f'{ns}: cross-talk'
-        assert sum((s, q) in own for s, q, _ in learned) >= 0.9 * len(learned), ns
+        # from the first state this test heard of the arm on (its reader may match after the learner's)
+        heard = [x for x in learned if x[0] >= min(st for st, _ in own)]
+        assert len(heard) > 10 and sum((s, q) in own for s, q, _ in heard) >= 0.9 * len(heard), ns
         assert any((s, q) not in theirs for s, q, _ in learned), f'{ns}: nothing told the arms apart'
         assert all(len(e) == 2 and np.all(np.isfinite(e)) for _, _, e in learned)
     assert comp.loaded is not None and comp.loaded.source.endswith('/isl/model'), comp.loaded

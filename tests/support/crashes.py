@@ -195,14 +195,15 @@ def _kill_and_watch(w, proc, checkpoint_period, timeout):
     k = len(w.samples)
     # the learner (a reader the new babbler waits for) saw the source start again at seq 1; this
     # watch is not waited for, so it may miss the first samples of the new babbler's writer
-    w.spin_until(lambda: w.num('learner', 'source_restarts', 0) > restarts_before and len(w.samples) > k, 60, proc,
-                 'samples of a new babbler (the learner seeing seq 1 again)')
+    w.spin_until(lambda: w.num('learner', 'source_restarts', 0) > restarts_before
+                 and any(q < last_seq for _, _, q in w.samples[k:]), 60, proc,
+                 'samples of a new babbler (the learner seeing seq 1 again, this watch a lower seq)')
     applied = [float(kv['samples_applied']) for t, who, kv in w.history if who == 'learner' and t >= t_kill2]
     fig['kills']['babbler'] = {'pid': pid, 'learner_applied_before': applied_before,
                                'learner_applied_min_after': min(applied) if applied else None,
                                'source_restarts': int(w.num('learner', 'source_restarts', 0) - restarts_before),
                                'old_babbler_last_seq': last_seq,
-                               'new_babbler_first_seq_seen': min(q for _, _, q in w.samples[k:]),
+                               'new_babbler_first_seq_seen': min(q for _, _, q in w.samples[k:]),  # late old ones too
                                'same_source': all(s == source for _, s, _ in w.samples[k:]),
                                'down_s': round(time.monotonic() - t_kill2, 2)}
     # 3. the arm: the babbler waits (says so), goes on when a new arm is up
