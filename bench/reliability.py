@@ -60,9 +60,12 @@ def fuzz_campaign(examples, burst, tmp):
 
 
 def _git_rev():
-    import subprocess
-    r = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, capture_output=True, text=True)
-    return r.stdout.strip() or 'unknown'
+    """The short revision of the tree that runs (results.git_state), marked when it has uncommitted changes."""
+    from isl_ros.results import git_state
+    st = git_state(ROOT)
+    if st['revision'] is None:
+        return 'unknown'
+    return st['revision'][:7] + (' (with uncommitted changes)' if st['dirty'] else '')
 
 
 def crash_figures(tmp):
