@@ -300,8 +300,7 @@ class StandardBackend:
         self._run(lambda: ec.ResetTask(q, ff, self.opt.tuning, *self._limits(), tau_release=tau_ff))
 
     def tick(self, now):
-        if self.task is not None and self._t_state is not None:
-            self.client.arm_silent(now)             # logged once, the client's diagnostics say 'waiting'
+        # (a silent arm is noticed by ArmClient._tick, just before this, with or without a task)
         if self.task is not None and self._t_state is not None and now - self._t_state > self.opt.state_timeout:
             self.task = None
             self.client._give_up(f'no joint state for {now - self._t_state:.1f} s (is the arm running?)')
