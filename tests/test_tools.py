@@ -70,6 +70,11 @@ def test_learn_rejects_a_task_of_another_robot(tmp_path):
     assert r.returncode != 0 and "is for robot '3r'" in r.stderr
 
 
+def test_learn_rejects_a_negative_respawn_delay(tmp_path):
+    r = _run(['isl_ros.tools.learn', '--robot', '2r', '--respawn-delay', '-1', '--out', str(tmp_path)])
+    assert r.returncode == 2 and '--respawn-delay must be >= 0' in r.stderr, r.stderr[-500:]
+
+
 def test_learn_rejects_in_process_together_with_arm_process(tmp_path):
     r = _run(['isl_ros.tools.learn', '--robot', '2r', '--in-process', '--arm-process', '--out', str(tmp_path)])
     assert r.returncode != 0 and '--in-process and --arm-process exclude each other' in r.stderr
