@@ -224,16 +224,30 @@ def main(argv=None):
         with open(args.from_json) as f:
             saved = json.load(f)
         cmd, hyper, src, runs = saved['command'], saved['hyper'], saved['relations'], saved['runs']
+        provenance = {k: saved.get(k) for k in ('git', 'settle_max_time_s', 'started_utc', 'wall_s')}
         args.sst_margin, args.noise, args.seed = saved['sst_margin'], saved['noise'], saved['seed']
         args.fit, args.without = hyper['local_fit'], max([r['n'] for r in runs[1][1]], default=0) if len(runs) > 1 else 0
     else:
+        from isl_ros.evaluation import SETTLE_MAX_TIME
+        from isl_ros.results import git_state
+        started, t0 = time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()), time.perf_counter()
+        git = git_state()
         cmd, hyper, src, runs = execute(args, argv)
-    lines = [f'# The DS row with the LLM (`{cmd}`)', '', f'Machine: {machine()}.', '',
+        provenance = {'git': git, 'settle_max_time_s': SETTLE_MAX_TIME, 'started_utc': started,
+                      'wall_s': round(time.perf_counter() - t0, 1)}
+    git = provenance.get('git') or {}
+    revision = (f"revision `{git['revision'][:7]}`{' (with uncommitted changes)' if git.get('dirty') else ''}"
+                if git.get('revision') else 'revision not recorded')
+    settle = provenance.get('settle_max_time_s')
+    lines = [f'# The DS row with the LLM (`{cmd}`)', '',
+             f"Machine: {machine()}; {revision}; started {provenance.get('started_utc') or 'not recorded'}, "
+             f"{provenance.get('wall_s') or '?'} s; open-loop settle time limit "
+             f"{f'{settle:g} s' if settle else 'not recorded (20 s before 2026-12-16)'}.", '',
              f"LLM {hyper}; babbling sst_margin {args.sst_margin}, noise {args.noise} spans; relations: {src}; seed {args.seed}.  "
              f"Paper: {PAPER['inside_m'] * 1e3} mm inside / {PAPER['outside_m'] * 1e3} mm outside after "
              f"{PAPER['samples']} samples, {PAPER['bcts_discovered']} % of the BCTS discovered.", '',
              'Open loop: the arm starts at the target q* and gets the constant torque G_hat(q*); the error is the '
-             'tip distance where it ends (settled, crept on until the 20 s timeout, or at a joint limit), over the '
+             f'tip distance where it ends (settled, crept on until the settle time limit, or at a joint limit), over the '
              'targets that are stable under a constant torque (ground truth, evaluation only).  "stable (settled)": '
              'how many of the 15 / 13 targets are stable, and how many of those settled.', '',
              f'"stiff": the RMSE over the stable targets whose smallest eigenvalue of dG/dq is at least '
@@ -283,7 +297,7 @@ def main(argv=None):
         f.write('\n'.join(lines))
     with open(os.path.splitext(args.out)[0] + '.json', 'w') as f:
         json.dump({'command': cmd, 'hyper': hyper, 'sst_margin': args.sst_margin, 'noise': args.noise,
-                   'seed': args.seed, 'relations': src, 'runs': runs}, f)
+                   'seed': args.seed, 'relations': src, 'runs': runs, **provenance}, f)
     print('\n'.join(lines))
     return 0
 

@@ -34,6 +34,7 @@ from isl_ros.symmetry import analytic
 from isl_ros.sim.arm_sim import ArmSim
 from isl_ros.sim.ground_truth import GroundTruth
 from isl_ros.sim.robots import load_spec
+from isl_ros.evaluation import SETTLE_MAX_TIME
 from isl_ros.tools.batch import domain_for
 from isl_ros.tools.symmetry_runs import ANALYTIC, TAU_HOME, discover, discover_feedback, error_grid, learn_ds
 from isl_ros.tools.symmetry_plots import (plot_bcts, plot_curves, plot_discovery, plot_ds_targets,
@@ -151,7 +152,7 @@ def ds_row(model, bcts, visited, rng_seed=3):
         for q, t, s in zip(Q, P, stable):
             if s:
                 sim.reset(q)
-                r = sim.settle(t, vel_tol=1e-6, max_time=20.0)
+                r = sim.settle(t, vel_tol=1e-6, max_time=SETTLE_MAX_TIME)
                 ol.append(np.linalg.norm(gt.ee_position(r.q[None]) - gt.ee_position(q[None])))
                 status.append(r.status)
             sim.reset(q)
@@ -311,7 +312,7 @@ def section_ds_row(runs, table, bcts):
              f'{np.round(BCTS_REFERENCE_2R, 3).tolist()} '
              '(-pi <= q1 <= 0, -pi <= q1+q2 <= -pi/2: the paper\'s parallelogram moved into the region that is '
              'stable under constant torque). Targets: 15 random configurations inside the BCTS, 13 outside. '
-             'Open loop = place at q*, apply Ĝ(q*), tip error where the arm ends (settled, crept until the 20 s '
+             f'Open loop = place at q*, apply Ĝ(q*), tip error where the arm ends (settled, crept until the {SETTLE_MAX_TIME:g} s '
              'timeout, or at a joint limit: every outcome counts), over the targets that are stable under a '
              'constant torque (only those can be held that way; ground-truth stiffness, evaluation only). '
              'PD + Ĝ feed-forward = ArmSim.hold (kp 100 Nm/rad, kd 5 Nm s/rad), steady-state tip error.', '',
