@@ -6,7 +6,8 @@ for it (a round trip per sample), the babbler keeps a :class:`Replica`: a
 :class:`~isl_ros.learning_core.LearningCore` that starts from the learner's published
 model (``isl/model``: its hyper-parameters, a resumed state, the relations) and learns
 the samples after it with the same code as the learner -- its own at once, other
-sources' (a fleet) as they arrive on ``isl/samples``.  Samples flow one way:
+sources' (a fleet) as they arrive on ``isl/samples`` (or, with ``peers`` false, by taking over
+the learner's model whenever it holds samples of another source the replica lacks).  Samples flow one way:
 arm → babbler → learner → model → consumers.
 
 How it stays equal to the learner:
@@ -45,8 +46,9 @@ class Replica:
     ``predict`` needs :attr:`ready` (a model has arrived).
     """
 
-    def __init__(self, own, log=None, keep=200_000):
+    def __init__(self, own, log=None, keep=200_000, peers=True):
         self.own = int(own)
+        self.peers = bool(peers)       # other sources' rows arrive (learn); False: they come with models only
         self.log = log
         self.core = None
         self.keep = int(keep)
@@ -127,7 +129,23 @@ class Replica:
                 or [list(r) for r in meta.get('basis') or []] != core.basis_rows \
                 or CoreConfig.from_meta(meta).relation_settings() != core.config.relation_settings():
             return "the learner's relations changed"
+        if not self.peers and self._other_rows(meta.get('sources') or {}):
+            return "the learner has other sources' samples"
         return None
+
+    def _other_rows(self, sources):
+        """Rows of another source that the model has and this replica does not (without ``peers``
+        the replica learns only its own samples; another source's come with the learner's model)."""
+        mine = self.core.sources
+        for key, st in sources.items():
+            source = int(key)
+            if source == self.own:
+                continue
+            have = mine.get(source, {})
+            if (int(st.get('restarts', 0)), int(st.get('last_seq', 0))) \
+                    != (int(have.get('restarts', 0)), int(have.get('last_seq', 0))):
+                return True
+        return False
 
     def _sync(self, model, meta, why):
         core = LearningCore(CoreConfig.from_meta(meta), log=self.log)

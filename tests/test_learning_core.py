@@ -251,3 +251,25 @@ def test_fleet_two_sources_one_learner_each_replica_learns_the_others(kind):
         assert diff < 1e-9, diff
     else:
         assert diff > 0 and ra.core.model.n_prototypes > 0     # an order effect, not equality
+
+
+@pytest.mark.parametrize('kind', ['trig', 'llm_rls'])
+def test_replica_without_peer_samples_takes_another_sources_rows_from_the_learners_model(kind):
+    """``peers`` false (the babbler's ``peer_samples:=false``: no subscription to isl/samples):
+    the replica learns only its own rows; when the learner's model holds rows of another source
+    it lacks, the replica takes that model over and replays its own unconfirmed rows."""
+    learner = make_core(kind)
+    replica = Replica(A, peers=False)
+    replica.on_model(published(learner))
+    stream(learner, replica, rows_for(A, range(1, 31), 15), delay=2)
+    assert replica.syncs == 1                           # one source: the first model only
+    learn(learner, rows_for(B, range(1, 6), 16))         # another source the replica never hears
+    own = rows_for(A, range(31, 36), 17)
+    replica.learn(own)
+    replica.on_model(published(learner))                 # holds B's rows, not yet A's 31..35
+    assert replica.syncs == 2
+    assert replica.core.sources[B] == learner.sources[B] and len(replica.buffer) == 5
+    learn(learner, own)
+    replica.on_model(published(learner))
+    assert replica.syncs == 2 and len(replica.buffer) == 0
+    same_model(replica.core.model, learner.model)

@@ -123,3 +123,29 @@ def test_fleet_two_arms_one_learner_each_replica_learns_the_other_arms_samples(r
         assert r.others == other.counts['samples'] == 60 and r.core.sources == learner.sources
         diff = np.abs(r.core.model.predict(Q_CHECK) - learner.model.predict(Q_CHECK)).max()
         assert diff < 1e-9, diff
+
+
+def test_a_babbler_without_peer_samples_takes_another_sources_samples_from_the_model(ros_graph):
+    """peer_samples:=false (what learn sets for one arm): the babbler does not subscribe
+    isl/samples; samples of another source (here a second publisher) reach its replica with the
+    learner's next model, and the two end with the same model."""
+    ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    learner = ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0,
+                                                     'model_period': 0.2})
+    babbler = ros_graph.add(BabblerNode, parameters=babbler_params(max_samples=120, peer_samples=False))
+    other = ros_graph.node('other_source')
+    pub = other.create_publisher(Float64MultiArray, wire.SAMPLES, wire.RELIABLE)
+    assert ros_graph.spin_until(lambda: babbler.counts['samples'] >= 40, 120), babbler.state
+    assert not any(babbler.get_fully_qualified_name() == i.node_namespace.rstrip('/') + '/' + i.node_name
+                   for i in babbler.get_subscriptions_info_by_topic('/' + wire.SAMPLES))
+    rng = np.random.default_rng(2)
+    q = rng.uniform(-2.5, -0.5, (5, 2))
+    rows = wire.SAMPLE.pack(2, source=wire.source_id('/other_source'), seq=np.arange(1, 6), w=1.0,
+                            tau=rng.uniform(-5, 5, (5, 2)), q=q)
+    pub.publish(wire.SAMPLE.encode(rows, 2))
+    assert ros_graph.spin_until(lambda: babbler.state == 'done', 120), (babbler.state, babbler.counts)
+    assert ros_graph.spin_until(lambda: learner.samples_applied == 125, 10), learner.samples_applied
+    assert ros_graph.spin_until(lambda: babbler.replica.samples_applied == 125 and not babbler.replica.buffer, 10), \
+        (babbler.replica.samples_applied, len(babbler.replica.buffer))
+    assert babbler.replica.syncs >= 2 and babbler.replica.others == 0
+    assert_same_model(babbler.replica, learner)

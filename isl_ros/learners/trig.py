@@ -9,22 +9,28 @@ minimising  sum_t lambda^(T-t) w_t |tau_t - Theta^T phi(q_t)|^2
 ``tau_home`` (Alg. 1 line 2: the initial prediction is tau_home everywhere).
 
 Implementation: square-root (QR) RLS -- the upper-triangular factor R of the
-information matrix and Z = R Theta are updated with Givens rotations, O(p^2)
-per sample, numerically stable even for a tiny ``prior``.
+information matrix and Z = R Theta are updated by one Householder fold per sample
+(LAPACK ``dtpqrt``), O(p^2), numerically stable even for a tiny ``prior``.
 """
 import itertools
 
 import numpy as np
+from scipy.linalg import lapack
 
 from . import change, model_file
 
 KIND = 'trig'
 
 
-def _back_substitute(R, Z):
-    """Solve R C = Z for upper-triangular R.  (numpy's LU solve: on this machine's
-    OpenBLAS, scipy.linalg.solve_triangular costs ~8 ms for a 9x9 system.)"""
-    return np.linalg.solve(R, Z)
+def _back_substitute(R, Z, trans=0):
+    """Solve R C = Z (``trans`` 1: R^T C = Z) for upper-triangular R: LAPACK's triangular solve
+    (``dtrtrs``), O(p^2).  Raises numpy's LinAlgError for a singular R, as ``np.linalg.solve`` did.
+    (With more than one BLAS thread it is slow on this machine's OpenBLAS, ~1 ms for 9x9 under
+    load: isl_ros runs BLAS on one thread, see ``isl_ros/__init__.py``.)"""
+    C, info = lapack.dtrtrs(R, Z, lower=0, trans=trans)
+    if info != 0:
+        raise np.linalg.LinAlgError(f'singular square-root information (dtrtrs info {info})')
+    return C
 
 
 def full_basis(n_joints):
@@ -41,21 +47,25 @@ def trig_features(X, features):
     return np.prod(B[:, np.arange(n)[None, :], idx], axis=2)             # (N, p)
 
 
-def _givens_fold(R, Z, v, r):
-    """Fold one row (v, r) into the square-root information pair (R, Z) in place (Givens rotations)."""
-    p = R.shape[0]
-    for i in range(p):
-        if v[i] == 0.0:
-            continue
-        a = R[i, i]
-        h = np.hypot(a, v[i])
-        c, s = a / h, v[i] / h
-        Ri = R[i, i:].copy()
-        R[i, i:] = c * Ri + s * v[i:]
-        v[i:] = c * v[i:] - s * Ri
-        Zi = Z[i].copy()
-        Z[i] = c * Zi + s * r
-        r = c * r - s * Zi
+def _fold_row(R, Z, v, r):
+    """Fold one row (v, r) into the square-root information pair (R, Z) in place: the QR of
+    [[R, Z], [v, r]] by one LAPACK call (``dtpqrt``: Householder, triangular-pentagonal), O(p^2).
+
+    [R Z] is padded with zero rows to a square upper-triangular matrix; the reflections of
+    the padding columns touch only the padding rows, so the top p rows are R' and Z' of the
+    fold.  Rows are signed so that R keeps a positive diagonal (the unique QR, as the Givens
+    rotations this replaces kept it; same R and Z to rounding, about 5x faster for p = 81)."""
+    p, k = R.shape[0], Z.shape[1]
+    A = np.zeros((p + k, p + k), order='F')
+    A[:p, :p], A[:p, p:] = R, Z
+    B = np.empty((1, p + k), order='F')
+    B[0, :p], B[0, p:] = v, r
+    A, _, _, info = lapack.dtpqrt(0, 1, A, B, overwrite_a=1, overwrite_b=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f'dtpqrt info {info}')
+    sign = np.where(np.diagonal(A)[:p] < 0, -1.0, 1.0)[:, None]
+    R[:] = A[:p, :p] * sign
+    Z[:] = A[:p, p:] * sign
 
 
 def _forget(R, Z, lam, floor):
@@ -74,7 +84,7 @@ def _forget(R, Z, lam, floor):
     theta = _back_substitute(R, Z)
     p = R.shape[0]
     Rn = np.linalg.qr(np.vstack([np.sqrt(lam) * R, np.sqrt((1.0 - lam) * floor) * np.eye(p)]), mode='r')
-    Rn *= np.where(np.diag(Rn) < 0, -1.0, 1.0)[:, None]      # positive diagonal, as Givens keeps it
+    Rn *= np.where(np.diag(Rn) < 0, -1.0, 1.0)[:, None]      # positive diagonal, as the row fold keeps it
     R[:] = Rn
     Z[:] = Rn @ theta
 
@@ -242,20 +252,20 @@ class TrigRLS(model_file.Persistent):
             self.Rs_, self.Zs_ = [b[0] for b in blocks], [b[1] for b in blocks]
 
     def _fold(self, blocks, t, tau, wi):
-        """One sample into every block: forgetting (with its floor), then the Givens fold."""
+        """One sample into every block: forgetting (with its floor), then the row fold."""
         self.w_sum_ = self.forgetting * self.w_sum_ + wi
         sw = np.sqrt(wi)
         for R, Z, Phi, cols in blocks:
             if self.forgetting != 1.0:
                 _forget(R, Z, self.forgetting, self.forgetting_floor)
-            _givens_fold(R, Z, sw * Phi[t], sw * np.atleast_1d(tau[cols]))
+            _fold_row(R, Z, sw * Phi[t], sw * np.atleast_1d(tau[cols]))
 
     def _judge(self, blocks, t, x, tau, wi):
         """The detector's verdict on one sample from its a priori residual and leverage (per block)."""
         num = 0.0
         for R, Z, Phi, cols in blocks:
             e = np.atleast_1d(tau[cols]) - Phi[t] @ _back_substitute(R, Z)
-            u = np.linalg.solve(R.T, Phi[t])
+            u = _back_substitute(R, Phi[t], trans=1)
             num += float(e @ e) / (1.0 / wi + float(u @ u))
         verdict = self.detector_.update(np.sqrt(num / self.n_outputs))
         if verdict == change.NORMAL:
@@ -335,7 +345,7 @@ class TrigRLS(model_file.Persistent):
             loss = max(0.0, float(np.sum(prev_Z[i] ** 2) - np.sum(Zn ** 2)))
             info.append({'k': int(B.shape[0]),
                          'rms_increase': float(np.sqrt(loss / self.w_sum_)) if self.w_sum_ > 0 else 0.0})
-            sign = np.where(np.diag(Rn) < 0, -1.0, 1.0)     # positive diagonal, as Givens keeps it
+            sign = np.where(np.diag(Rn) < 0, -1.0, 1.0)     # positive diagonal, as the row fold keeps it
             new_B.append(B)
             new_R.append(sign[:, None] * Rn)
             new_Z.append(sign[:, None] * Zn)

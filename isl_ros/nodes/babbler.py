@@ -110,6 +110,10 @@ PARAMS = (
           'starts from it)'),
     Param('sample_subscribers', [''], "further nodes that must subscribe isl/samples before babbling starts (e.g. a "
           "recorder; a name, or fully qualified as /arm2/babbler); [''] = none", kind='strs'),
+    Param('peer_samples', True, "learn the samples other sources publish on isl/samples (a fleet's other babblers, "
+          "a compensator learning while working) into the replica as they arrive; false = do not subscribe "
+          "isl/samples (one message less per sample, for a babbler that is the only source): another "
+          "source's samples then reach the replica with the learner's next model on isl/model", read_only=True),
     Param('bcts', False, 'restrict exploration to the BCTS (Sec. V-B-1) of the primary relations received on '
           'isl/primary_relations: direction_sampling keeps its targets inside it, goal_babbling replaces each goal '
           'by its representative inside it'),
@@ -157,7 +161,7 @@ class BabblerNode(Node):
                              standard=StandardOptions.from_config(p) if p.interface == 'standard' else None)
         self._create_topics()
         self.state, self.reason = 'wait_graph', ''
-        self.replica = Replica(self.source, log=self._log)
+        self.replica = Replica(self.source, log=self._log, peers=p.peer_samples)
         self.seq = 0                         # last sample sequence number sent
         self._unsent = []                    # sample messages to publish once the next request is out
         self.counts = {'samples': 0, 'settles': 0, 'joint_limit': 0, 'timeouts': 0, 'moved_to_sst': 0,
@@ -178,7 +182,8 @@ class BabblerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, wire.STATE)
         self.model_follower = ModelFollower(self, lambda loaded: self.replica.on_model(loaded.model),
                                             accept=self._accept_model)
-        self.create_subscription(Float64MultiArray, wire.SAMPLES, self._on_samples, wire.RELIABLE)
+        if self.p.peer_samples:
+            self.create_subscription(Float64MultiArray, wire.SAMPLES, self._on_samples, wire.RELIABLE)
         self.create_subscription(Float64MultiArray, wire.SST, self._on_sst, wire.LATCHED)
         if self.p.bcts:
             self.create_subscription(Float64MultiArray, wire.PRIMARY_RELATIONS, self._on_relations, wire.LATCHED)
@@ -303,13 +308,13 @@ class BabblerNode(Node):
         readers = [self.p.learner_node] + list(self.p.sample_subscribers)
         # the graph shows a subscription before its reader is matched to our writer (across
         # processes, up to seconds): wait for both, or the first samples are lost to that reader;
-        # the matched count includes our own replica's subscription to isl/samples (+ 1)
+        # the matched count includes our own replica's subscription to isl/samples (+ 1 with peer_samples)
         if self.replica.ready and self.replica.core.n != self.n:
             self._fail(f'the learner has a model for {self.replica.core.n} joints, the arm has {self.n}')
             return
         if self.arm.ready() and self.replica.ready \
                 and all(subscribed_by(self, wire.SAMPLES, name) for name in readers) \
-                and self.pub_samples.get_subscription_count() >= len(readers) + 1:
+                and self.pub_samples.get_subscription_count() >= len(readers) + int(self.p.peer_samples):
             self.state = 'home'
             self.tau_home = self.joints.tau_home
             self._go_home(self._after_first_home)
