@@ -25,7 +25,16 @@ trailing ``x`` or ``×`` is allowed (``4.7x``).  Signs are not compared
 (a hyphen in prose is no minus).  Not checked:
 headings, code spans and blocks (commands, identifiers), links and image
 paths, HTML comments, numbers glued to letters (``2R``, ``1a``, ``v2``) and
-references (``Alg. 3``, ``Eq. 4``, ``Sec. V``, ``section 2.5``, ``Table 1``).
+references (``Alg. 3``, ``Eq. 4``, ``Sec. V``, ``section 2.5``, ``Table 1``),
+dates and times of day (``2026-12-16``, ``2026-12-16T16:50:54+00:00``,
+``16:44-17:10 UTC``: when a run happened is provenance, and the result file
+records its own date), and a goal's figure (``goal 1.3x``, ``goal: 0
+crashes``, ``goal < 2 s``: a target set in an issue, not a measurement; the
+measured figure beside it is checked).
+
+**Strict pages** (``check_page(..., require_declarations=True)``, applied to
+README and BENCHMARKS): a section that quotes a number but declares no result
+file is a problem too, so every figure on the page is backed by a file.
 """
 import datetime
 import json
@@ -188,15 +197,22 @@ DECLARATION = re.compile(r'<!--\s*results:\s*(.*?)-->', re.S)
 _NUMBER = re.compile(
     r'(?<![\w.])(?P<num>\d{1,3}(?:,\d{3})+(?:\.\d+)?|\d+(?:\.\d+)?|\.\d+)'
     r'(?:[eE](?P<exp>[+-]?\d+)|·10\^(?P<pow>[+-]?\d+))?(?P<pct>\s?%)?(?:x(?!\w))?(?!\.?\w)')
-_REFERENCE = re.compile(r'(?:\b(?:Alg|Eq|Sec|Fig|Table|Tables|section|sections|Section|issue|Issue|l|line|lines|'
+_REFERENCE = re.compile(r'(?:\b(?:Alg|Eq|Sec|Fig|Table|Tables|section|sections|Section|issue|issues|Issue|l|line|lines|'
                         r'step|steps|Python|py)\.?|§)\s*$')
 
 
+_DATE_TIME = re.compile(
+    r'(?<![\w.])\d{4}-\d{2}-\d{2}(?:T\d{2}:\d{2}(?::\d{2})?(?:Z|[+-]\d{2}:\d{2})?)?(?![\w.])'   # ISO 8601 date
+    r'|(?<![\w.:])\d{1,2}:\d{2}(?::\d{2})?(?:\s*[-–]\s*\d{1,2}:\d{2}(?::\d{2})?)?\s*UTC\b')  # time of day, UTC
+_GOAL = re.compile(r'\bgoals?\b:?\s*(?:[<>≤≥]=?\s*)?$', re.I)
+
+
 def _strip(text):
-    """Prose without code, comments, links' targets, image paths and headings."""
+    """Prose without code, comments, links' targets, image paths, headings, dates and times."""
     text = re.sub(r'```.*?```', ' ', text, flags=re.S)
     text = re.sub(r'<!--.*?-->', ' ', text, flags=re.S)
     text = re.sub(r'`[^`]*`', ' ', text)
+    text = _DATE_TIME.sub(' ', text)
     text = re.sub(r'!\[[^\]]*\]\([^)]*\)', ' ', text)
     text = re.sub(r'\]\([^)]*\)', '] ', text)
     return '\n'.join(line for line in text.splitlines() if not line.lstrip().startswith('#'))
@@ -222,7 +238,8 @@ def quoted_numbers(text):
     body = _strip(text)
     out = []
     for m in _NUMBER.finditer(body):
-        if _REFERENCE.search(body[max(0, m.start() - 12):m.start()]):
+        before = body[max(0, m.start() - 12):m.start()]
+        if _REFERENCE.search(before) or _GOAL.search(before):
             continue
         digits = m.group('num').replace(',', '')
         decimals = len(digits.split('.')[1]) if '.' in digits else 0
@@ -285,14 +302,22 @@ def _declared(body):
     return [p for m in DECLARATION.finditer(body) for p in m.group(1).split()]
 
 
-def check_page(path, root=None):
-    """Check a page under the convention: returns (sections checked, problems); problems are strings."""
+def check_page(path, root=None, require_declarations=False):
+    """Check a page under the convention: returns (sections checked, problems); problems are strings.
+
+    ``require_declarations``: a section that quotes numbers without declaring a result file is a
+    problem (a strict page: every figure backed by a file); otherwise such a section is skipped.
+    """
     root = root or os.path.dirname(os.path.abspath(path))
     with open(path) as f:
         page = f.read()
     checked, problems = 0, []
     for heading, body, files in sections(page):
         if not files:
+            quoted = quoted_numbers(body) if require_declarations else []
+            if quoted:
+                shown = ', '.join(q.text for q in quoted[:5]) + (', ...' if len(quoted) > 5 else '')
+                problems.append(f'{heading}: quotes {len(quoted)} numbers ({shown}) but declares no result file')
             continue
         checked += 1
         values = []
