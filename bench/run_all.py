@@ -4,6 +4,7 @@
     python bench/run_all.py --collect     # only rebuild BENCHMARKS.md from bench/results/
 """
 import os
+import re
 import subprocess
 import sys
 
@@ -25,13 +26,92 @@ BENCHES = [
     ('reliability.py', 'reliability.md', []),          # a few minutes (issue 15)
 ]
 
-INTRO = """# Benchmarks
+NOTES = os.path.join(HERE, 'notes')
 
-Every figure below comes from `make bench` (`python bench/run_all.py`), which
-runs the scripts in `bench/` and collects their result files from
-`bench/results/`.  Each table names the machine it ran on.  Ratios are measured
-side by side in one run; absolute rates on this shared 2-core machine are noisy.
-"""
+
+class Result:
+    """A generated section: ``bench/results/NAME`` nested so its title is a heading of ``level``.
+
+    ``preface``: a notes file (no heading of its own) printed under the title, before the
+    result's own text.  The collector writes a ``<!-- results: ... -->`` declaration under
+    every heading of the result (its .md, and its .json where there is one).
+    """
+
+    def __init__(self, name, level=2, preface=None):
+        self.name, self.level, self.preface = name, level, preface
+
+
+class Notes:
+    """A hand-written section: ``bench/notes/NAME``, copied as it is (its own headings and declarations)."""
+
+    def __init__(self, name):
+        self.name = name
+
+
+# The page, in order: what BENCHMARKS.md is built from, and nothing else.
+PAGE = [
+    Notes('intro.md'),
+    Result('arm.md'),
+    Result('transport.md'),
+    Result('learning.md', preface='learning_2r_6x3.md'),
+    Result('learning_3r_17x11.md', preface='learning_3r_17x11.md'),
+    Result('learning_4r_16x16x2.5.md', preface='learning_4r_16x16x2.5.md'),
+    Notes('oneway.md'),
+    Result('learning_oneway_2r_6x3.md', level=3),
+    Result('learning_oneway_3r_17x11.md', level=3),
+    Result('learning_oneway_4r_16x16x2.5.md', level=3),
+    Result('flow_profile.md', level=3, preface='flow_profile.md'),
+    Notes('oneway_analysis.md'),
+    Notes('payload.md'),
+    Result('data.md'),
+    Result('compensator.md'),
+    Result('standard_robot_time.md'),
+    Notes('fleet.md'),
+    Notes('fleet_quiet.md'),
+    Result('fleet_quiet.md', level=4),
+    Notes('fleet_shared.md'),
+    Result('fleet_shared.md', level=4),
+    Notes('fleet_before.md'),
+    Result('fleet.md', level=4),
+    Result('fleet_rtf2.md', level=4),
+    Result('reliability.md'),
+]
+
+
+def _read(path):
+    with open(path) as f:
+        return f.read().strip()
+
+
+def _declaration(name, results=RESULTS):
+    """``<!-- results: bench/results/X.md bench/results/X.json -->`` (the .json only if committed)."""
+    stem = name[:-len('.md')]
+    files = [f'bench/results/{name}'] + ([f'bench/results/{stem}.json']
+                                         if os.path.isfile(os.path.join(results, stem + '.json')) else [])
+    return f'<!-- results: {" ".join(files)} -->'
+
+
+def result_section(part, results=RESULTS, notes=NOTES):
+    """A result file as a section of the page: headings nested to ``part.level``, each declared."""
+    lines = _read(os.path.join(results, part.name)).splitlines()
+    declaration, out, first = _declaration(part.name, results), [], True
+    for line in lines:
+        if line.startswith('#'):
+            out += ['#' * (part.level - 1) + line, '', declaration]
+            if first and part.preface:
+                out += ['', _read(os.path.join(notes, part.preface))]
+            first = False
+            continue
+        out.append(line)
+    return '\n'.join(out)
+
+
+def collect(page=PAGE, results=RESULTS, notes=NOTES):
+    """The text of BENCHMARKS.md, built from ``page``'s result and notes files (nothing written)."""
+    parts = [result_section(p, results, notes) if isinstance(p, Result) else _read(os.path.join(notes, p.name))
+             for p in page]
+    text = '\n\n'.join(p.strip() for p in parts) + '\n'
+    return re.sub(r'\n{3,}', '\n\n', text)
 
 
 def main():
@@ -41,14 +121,8 @@ def main():
         cmd = [sys.executable, os.path.join(HERE, script)] + args + (['--quick'] if quick and script == 'bench_arm.py' else [])
         print('[bench]', ' '.join(cmd), flush=True)
         subprocess.run(cmd, check=True, cwd=ROOT)
-    parts = [INTRO]
-    for _, result, _ in BENCHES:
-        with open(os.path.join(RESULTS, result)) as f:
-            text = f.read()
-        # each result file starts with a '# Title'; nest it and its sections under this page
-        parts.append('\n'.join('#' + line if line.startswith('#') else line for line in text.splitlines()))
     with open(os.path.join(ROOT, 'BENCHMARKS.md'), 'w') as f:
-        f.write('\n\n'.join(p.strip() for p in parts) + '\n')
+        f.write(collect())
     print('wrote BENCHMARKS.md')
 
 
