@@ -25,7 +25,8 @@ trailing ``x`` or ``×`` is allowed (``4.7x``).  Signs are not compared
 (a hyphen in prose is no minus).  Not checked:
 headings, code spans and blocks (commands, identifiers), links and image
 paths, HTML comments, numbers glued to letters (``2R``, ``1a``, ``v2``) and
-references (``Alg. 3``, ``Eq. 4``, ``Sec. V``, ``section 2.5``, ``Table 1``),
+references (``Alg. 3``, ``Eq. 4``, ``Sec. V``, ``section 2.5``, ``Table 1``,
+``EXPERIMENTS.md 4.3``: a section of a page) and versions (``Python 3.11``, ``ROS 2``),
 dates and times of day (``2026-12-16``, ``2026-12-16T16:50:54+00:00``,
 ``16:44-17:10 UTC``: when a run happened is provenance, and the result file
 records its own date), and a goal's figure (``goal 1.3x``, ``goal: 0
@@ -198,7 +199,7 @@ _NUMBER = re.compile(
     r'(?<![\w.])(?P<num>\d{1,3}(?:,\d{3})+(?:\.\d+)?|\d+(?:\.\d+)?|\.\d+)'
     r'(?:[eE](?P<exp>[+-]?\d+)|·10\^(?P<pow>[+-]?\d+))?(?P<pct>\s?%)?(?:x(?!\w))?(?!\.?\w)')
 _REFERENCE = re.compile(r'(?:\b(?:Alg|Eq|Sec|Fig|Table|Tables|section|sections|Section|issue|issues|Issue|l|line|lines|'
-                        r'step|steps|Python|py)\.?|§)\s*$')
+                        r'step|steps|Python|py|ROS)\.?|§|\.md)\s*$')
 
 
 _DATE_TIME = re.compile(
@@ -211,6 +212,7 @@ def _strip(text):
     """Prose without code, comments, links' targets, image paths, headings, dates and times."""
     text = re.sub(r'```.*?```', ' ', text, flags=re.S)
     text = re.sub(r'<!--.*?-->', ' ', text, flags=re.S)
+    text = re.sub(r'`([\w/.-]+\.md)`', r'\1', text)      # a page's name stays: `EXPERIMENTS.md` 4.3 is a reference
     text = re.sub(r'`[^`]*`', ' ', text)
     text = _DATE_TIME.sub(' ', text)
     text = re.sub(r'!\[[^\]]*\]\([^)]*\)', ' ', text)
