@@ -63,3 +63,55 @@ def test_numbers_quoted_in_experiments_md_are_in_their_result_files():
     (``<!-- results: ... -->``); phase 2 declares one in every section that quotes a number."""
     checked, problems = results.check_page(os.path.join(ROOT, 'EXPERIMENTS.md'), root=ROOT)
     assert not problems, '\n'.join(problems)
+
+
+def test_strict_page_check_fails_a_section_that_quotes_numbers_without_a_declaration(tmp_path):
+    page = tmp_path / 'P.md'
+    page.write_text('# P\n\nNo numbers here.\n\n## Measured\n\nThe rate is 1218 samples/s.\n\n## Words\n\n'
+                    'Run 2026-12-16T16:50:54+00:00 (2026-12-16, 16:44-17:10 UTC), goal 1.3x, goal < 2 s.\n')
+    assert results.check_page(str(page)) == (0, [])                  # the lenient check skips them
+    checked, problems = results.check_page(str(page), require_declarations=True)
+    assert checked == 0 and len(problems) == 1
+    assert problems[0].startswith('## Measured: quotes 1 numbers (1218)') and 'declares no result file' in problems[0]
+
+
+def test_dates_times_and_goals_are_not_results_but_the_figures_beside_them_are(tmp_path):
+    text = 'On 2026-12-16 at 16:44 UTC: goal 1.3x, measured 2.45; goal: 0 crashes, 3 crashes; 12:30 later.'
+    assert [q.text for q in results.quoted_numbers(text)] == ['2.45', '3', '12', '30']
+
+
+def _run_all():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location('run_all', os.path.join(ROOT, 'bench', 'run_all.py'))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_benchmarks_md_is_exactly_what_the_collector_writes():
+    """BENCHMARKS.md is regenerated, never hand-edited: `python bench/run_all.py --collect` rebuilds it
+    byte for byte from bench/results/ and bench/notes/ (edit those, then collect)."""
+    with open(os.path.join(ROOT, 'BENCHMARKS.md')) as f:
+        page = f.read()
+    assert page == _run_all().collect(), 'BENCHMARKS.md is stale: run python bench/run_all.py --collect'
+
+
+def test_collector_declares_every_heading_of_a_result_and_nests_it(tmp_path):
+    run_all = _run_all()
+    (tmp_path / 'r.md').write_text('# Title\n\nrate 12\n\n## Sub\n\n| a |\n|---|\n| 3 |\n')
+    (tmp_path / 'r.json').write_text('{}')
+    (tmp_path / 'pre.md').write_text('A preface.\n')
+    (tmp_path / 'n.md').write_text('## Notes\n\n<!-- results: x.json -->\nsee above\n')
+    text = run_all.collect([run_all.Notes('n.md'), run_all.Result('r.md', level=3, preface='pre.md')],
+                           results=str(tmp_path), notes=str(tmp_path))
+    decl = '<!-- results: bench/results/r.md bench/results/r.json -->'
+    assert text == ('## Notes\n\n<!-- results: x.json -->\nsee above\n\n### Title\n\n' + decl + '\n\nA preface.\n\n'
+                    'rate 12\n\n#### Sub\n\n' + decl + '\n\n| a |\n|---|\n| 3 |\n')
+
+
+@pytest.mark.parametrize('page', ['BENCHMARKS.md', 'README.md'])
+def test_every_number_quoted_in_a_strict_page_is_in_its_declared_result_files(page):
+    """Issue 11, "every figure backed by a file": every section of BENCHMARKS.md and README.md that
+    quotes a number declares its result files, and each number is in them."""
+    checked, problems = results.check_page(os.path.join(ROOT, page), root=ROOT, require_declarations=True)
+    assert checked > 0 and not problems, '\n'.join(problems)
