@@ -1,7 +1,14 @@
 """Run every benchmark and write BENCHMARKS.md from their result files.
 
     make bench            # or: python bench/run_all.py [--quick]
-    python bench/run_all.py --collect     # only rebuild BENCHMARKS.md from bench/results/
+    python bench/run_all.py --collect     # only rebuild BENCHMARKS.md from bench/results/ and bench/notes/
+
+BENCHMARKS.md is generated, never edited by hand: it is ``collect()``, the parts of ``PAGE`` in
+order, each a result file of ``bench/results/`` (a ``Result``, its headings nested and each
+declared with ``<!-- results: ... -->``, see ``isl_ros/results.py``) or a hand-written section
+of ``bench/notes/`` (a ``Notes`` file, with its own headings and declarations).  To change the
+page, change a notes file or rerun a benchmark, then ``--collect``; ``tests/test_results.py``
+checks that the page is exactly ``collect()`` and that each number it quotes is in its files.
 """
 import os
 import re

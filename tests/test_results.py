@@ -78,6 +78,8 @@ def test_strict_page_check_fails_a_section_that_quotes_numbers_without_a_declara
 def test_dates_times_and_goals_are_not_results_but_the_figures_beside_them_are(tmp_path):
     text = 'On 2026-12-16 at 16:44 UTC: goal 1.3x, measured 2.45; goal: 0 crashes, 3 crashes; 12:30 later.'
     assert [q.text for q in results.quoted_numbers(text)] == ['2.45', '3', '12', '30']
+    refs = 'ROS 2 and Python 3.11, see `EXPERIMENTS.md` 4.3 and BENCHMARKS.md 2.1, `bench/x.py` 7.5 ms.'
+    assert [q.text for q in results.quoted_numbers(refs)] == ['7.5']
 
 
 def _run_all():
