@@ -27,6 +27,7 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..'))
+import isl_ros  # noqa: E402,F401  one BLAS thread here as in the nodes (isl_ros/__init__.py), before numpy
 
 
 class Timer:

@@ -42,6 +42,10 @@ import tempfile
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, '..'))
+# one BLAS thread in the plain loop as in the nodes it is compared with (isl_ros/__init__.py sets it
+# before numpy loads; the live runs, this tree's and a --before tree's, inherit it)
+import isl_ros  # noqa: E402,F401
 
 
 def machine():
