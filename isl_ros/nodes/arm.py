@@ -298,12 +298,12 @@ class ArmNode(Node):
             code = wire.STATUS_CODES[r.status]
             out.append((code, self._last_clamped.any(), self.sim.time, r.q, r.qd, r.tau_applied))
         self.settle_rows += f['rows']
+        if out:                       # the reply first: the babbler's next request waits for it
+            self._reply(f['id'], out)
         # joint_states + clock for the settled state, at most publish_rate per wall second: a
         # skipped state goes out on the physics timer's next tick (its sim time is already due).
         if time.monotonic() - self._last_state_wall >= self.pub_period:
             self._publish_state()
-        if out:
-            self._reply(f['id'], out)
         self._rebase()
 
     def _inside_limits(self, f):

@@ -163,7 +163,7 @@ class BabblerNode(Node):
         self.state, self.reason = 'wait_graph', ''
         self.replica = Replica(self.source, log=self._log, peers=p.peer_samples)
         self.seq = 0                         # last sample sequence number sent
-        self._unsent = []                    # sample messages to publish once the next request is out
+        self._unsent = []                    # sample rows to publish once the next request is out
         self.counts = {'samples': 0, 'settles': 0, 'joint_limit': 0, 'timeouts': 0, 'moved_to_sst': 0,
                        'sst_valid': 0, 'sst_invalid': 0, 'homed': 0, 'goals_chosen': 0, 'change_homes': 0}
         self._changes_seen = 0               # the replica learner's changes_detected, last seen
@@ -541,11 +541,12 @@ class BabblerNode(Node):
         self.counts['samples'] += 1
         rows = wire.SAMPLE.pack(self.n, source=self.source, seq=self.seq, w=w, tau=tau, q=q)
         self.replica.learn(rows)
-        self._unsent.append(wire.SAMPLE.encode(rows, self.n))
+        self._unsent.append(rows)
 
     def _flush_samples(self):
+        """The samples learned since the last flush, encoded and sent once the next request is out."""
         while self._unsent:
-            self.pub_samples.publish(self._unsent.pop(0))
+            self.pub_samples.publish(wire.SAMPLE.encode(self._unsent.pop(0), self.n))
 
     # ------------------------------------------------------------ diagnostics
     def _replica_status(self):
