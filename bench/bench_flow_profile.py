@@ -225,7 +225,7 @@ def main(argv=None):
     ap.add_argument('--learners', nargs='*', default=['trig', 'llm'])
     ap.add_argument('--out', default=os.path.join(HERE, 'results'))
     args = ap.parse_args(argv)
-    rows, lines = [], []
+    rows, lines, ratios = [], [], []
     for task in args.tasks:
         for learner in args.learners:
             p_total, p_parts = plain(task, learner, args.samples)
@@ -235,21 +235,31 @@ def main(argv=None):
             row = {'task': task, 'learner': learner, 'plain_cpu_ms': p_total, 'plain': p_parts,
                    'in_process_cpu_ms': i_total, 'in_process': i_parts, 'processes_wall_ms': wall,
                    'processes_cpu_ms': x_parts, 'processes_samples_per_s': rate}
+            update = p_parts.get('learner update', 0.0)
+            row.update(in_process_over_plain=i_total / p_total, floor=(p_total + update) / p_total,
+                       ros_cpu_ms=i_total - p_total - update)
             rows.append(row)
             print(json.dumps(row), flush=True)
+            ratios.append(f"| {task} | {learner} | {p_total:.2f} | {i_total:.2f} | {row['in_process_over_plain']:.2f} | "
+                          f"{row['floor']:.2f} | {row['ros_cpu_ms']:.2f} |")
             fmt = lambda d: ', '.join(f'{k} {v:.2f}' for k, v in sorted(d.items(), key=lambda kv: -kv[1]))  # noqa: E731
             lines.append(f'| {task} | {learner} | {p_total:.2f}: {fmt(p_parts)} | {i_total:.2f}: {fmt(i_parts)} | '
                          f'{wall:.2f} wall; {fmt(x_parts)} |')
     head = ['| task | learner | plain loop: CPU ms per sample | in one process: CPU ms per sample | '
             'across processes: ms per sample (wall) and CPU ms per sample of each process |', '|---|---|---|---|---|']
+    head2 = ['', 'In one process, against the plain loop (CPU time; the floor: the learner node learns every sample '
+             'too, so (plain + the learner\'s update) ÷ plain is the ratio before any ROS cost; ROS = in one process '
+             '- plain - that update):', '',
+             '| task | learner | plain [CPU ms] | in one process [CPU ms] | ratio | floor | ROS [CPU ms] |',
+             '|---|---|---|---|---|---|---|']
     from bench_learning import machine
     from isl_ros.results import write_result
     write_result(os.path.join(args.out, 'flow_profile'), {'samples': args.samples}, rows,
                  command='python bench/bench_flow_profile.py ' + ' '.join(argv if argv is not None else sys.argv[1:]),
-                 title='Where the time of one babbling sample goes', table='\n'.join(head + lines),
+                 title='Where the time of one babbling sample goes', table='\n'.join(head + lines + head2 + ratios),
                  notes=f'Machine: {machine()}.  CPU time of the babbling phase per sample (the same Goal Babbling '
                  'run as bench_learning.py), one run each.')
-    print('\n'.join(head + lines))
+    print('\n'.join(head + lines + head2 + ratios))
 
 
 if __name__ == '__main__':

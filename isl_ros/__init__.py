@@ -8,7 +8,7 @@ import os as _os
 __version__ = '0.1.0'
 
 # One BLAS thread.  Every matrix here is small (at most 81 x 81: the 4R trig basis), and OpenBLAS's
-# threads cost more than they save on them: the 4R trig update per sample takes about 4x as long
+# threads cost more than they save on them: the 4R trig update per sample takes about twice as long
 # with OpenBLAS's default threads as with one (``python bench/bench_trig_update.py``).
 # It takes effect when isl_ros is imported before numpy (every node and tool is); a user's own
 # setting wins, and processes started from here inherit it.
