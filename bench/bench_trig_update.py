@@ -67,12 +67,15 @@ def kernels(repeat):
         hyper = node_hyper(robot, 'trig')
         X = rng.uniform(-np.pi, np.pi, size=(repeat, n))
         Y = rng.normal(size=(repeat, n))
-        model = make_learner('trig', n, **hyper)
-        model.partial_fit(X[:1], Y[:1])
-        t0 = timeit.default_timer()
-        for i in range(1, repeat):
-            model.partial_fit(X[i:i + 1], Y[i:i + 1])
-        fit = 1e6 * (timeit.default_timer() - t0) / (repeat - 1)
+        fits = []
+        for _ in range(3):                       # best of 3 passes over the same samples, a new model each
+            model = make_learner('trig', n, **hyper)
+            model.partial_fit(X[:1], Y[:1])
+            t0 = timeit.default_timer()
+            for i in range(1, repeat):
+                model.partial_fit(X[i:i + 1], Y[i:i + 1])
+            fits.append(1e6 * (timeit.default_timer() - t0) / (repeat - 1))
+        fit = min(fits)
         out[robot] = {
             'features': p,
             'fold_givens_us': us(lambda: givens_fold(R.copy(), Z.copy(), v.copy(), r.copy())),
@@ -123,7 +126,7 @@ def main(argv=None):
     metrics = {f'{r["robot"]}_{r["blas_threads"]}': {k: v for k, v in r.items() if k not in ('robot', 'blas_threads')}
                for r in rows}
     write_result(args.out, metrics, rows, title="The trig learner's update, kernel by kernel",
-                 notes=('Microseconds per call (best of 3 x `--repeat` calls); "one" = `OPENBLAS_NUM_THREADS=1` '
+                 notes=('Microseconds per call (best of 3 x `--repeat` calls; partial_fit: best of 3 passes of `--repeat` samples); "one" = `OPENBLAS_NUM_THREADS=1` '
                         '(isl_ros\'s default), "default" = OpenBLAS\'s own thread count.  The two folds give the '
                         'same R and Z to rounding (fold_max_diff).'),
                  table='\n'.join(lines) + '\n')
