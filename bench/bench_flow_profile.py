@@ -132,7 +132,7 @@ def in_process(task, learner, samples):
     lp.update(defaults.learner_params(spec.name, learner))
     bp = {'goals': ts.train_q.ravel().tolist(), 'n_joints': spec.n, 'max_samples': samples, 'sst_samples': 200,
           'sst_torque_box': np.minimum(spec.torque_limits, 50.0).tolist(), 'seed': 0, 'tau_home': tau_home,
-          'lower': spec.lower.tolist(), 'upper': spec.upper.tolist()}
+          'lower': spec.lower.tolist(), 'upper': spec.upper.tolist(), 'peer_samples': False}   # as learn sets it
     nodes = []
     for cls, params in ((arm.ArmNode, {'robot': spec.name, 'real_time_factor': 1.0}),
                         (learner_node.LearnerNode, lp), (babbler.BabblerNode, bp)):

@@ -73,14 +73,16 @@ def machine_text(m=None):
 
 
 def git_state(root=ROOT):
-    """{'revision': commit or None, 'dirty': True/False/None} of the work tree at ``root``."""
+    """{'revision': commit or None, 'dirty': True/False/None} of the work tree at ``root`` (dirty: tracked
+    files changed since that commit, other than result files under bench/results/)."""
     def git(*args):
         return subprocess.run(['git', '-C', root, *args], capture_output=True, text=True, timeout=20)
     try:
         rev = git('rev-parse', 'HEAD')
         if rev.returncode != 0:
             return {'revision': None, 'dirty': None}
-        status = git('status', '--porcelain', '--untracked-files=no')
+        # result files a run of the same sequence wrote before this one are not code changes
+        status = git('status', '--porcelain', '--untracked-files=no', '--', '.', ':(exclude)bench/results')
         return {'revision': rev.stdout.strip(), 'dirty': bool(status.stdout.strip())}
     except (OSError, subprocess.SubprocessError):
         return {'revision': None, 'dirty': None}
