@@ -25,6 +25,7 @@ BENCHES = [
     ('bench_learning.py', 'learning.md', []),
     ('bench_learning.py', 'learning_3r_17x11.md', ['--samples', '3000', '--task', '3r_17x11']),
     ('bench_learning.py', 'learning_4r_16x16x2.5.md', ['--samples', '2000', '--task', '4r_16x16x2.5']),
+    ('bench_trig_update.py', 'trig_update.md', []),   # seconds (issue 16: the trig update, kernel by kernel)
     ('bench_data.py', 'data.md', []),
     ('compensator.py', 'compensator.md', []),          # about 20 minutes of real time (issue 12)
     ('standard_robot_time.py', 'standard_robot_time.md', []),   # about 15-30 minutes (issue 12 §2, §2b)
@@ -68,6 +69,7 @@ PAGE = [
     Result('learning_oneway_3r_17x11.md', level=3),
     Result('learning_oneway_4r_16x16x2.5.md', level=3),
     Result('flow_profile.md', level=3, preface='flow_profile.md'),
+    Result('trig_update.md', level=3, preface='trig_update.md'),
     Notes('oneway_analysis.md'),
     Notes('payload.md'),
     Result('data.md'),
