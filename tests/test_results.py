@@ -58,13 +58,6 @@ def test_page_check_names_a_missing_result_file(tmp_path):
     assert checked == 1 and any('does not exist' in p for p in problems)
 
 
-def test_numbers_quoted_in_experiments_md_are_in_their_result_files():
-    """Phase 1 of issue 11: applies to the sections of EXPERIMENTS.md that declare result files
-    (``<!-- results: ... -->``); phase 2 declares one in every section that quotes a number."""
-    checked, problems = results.check_page(os.path.join(ROOT, 'EXPERIMENTS.md'), root=ROOT)
-    assert not problems, '\n'.join(problems)
-
-
 def test_strict_page_check_fails_a_section_that_quotes_numbers_without_a_declaration(tmp_path):
     page = tmp_path / 'P.md'
     page.write_text('# P\n\nNo numbers here.\n\n## Measured\n\nThe rate is 1218 samples/s.\n\n## Words\n\n'
@@ -111,9 +104,9 @@ def test_collector_declares_every_heading_of_a_result_and_nests_it(tmp_path):
                     'rate 12\n\n#### Sub\n\n' + decl + '\n\n| a |\n|---|\n| 3 |\n')
 
 
-@pytest.mark.parametrize('page', ['BENCHMARKS.md', 'README.md'])
+@pytest.mark.parametrize('page', ['BENCHMARKS.md', 'README.md', 'EXPERIMENTS.md'])
 def test_every_number_quoted_in_a_strict_page_is_in_its_declared_result_files(page):
-    """Issue 11, "every figure backed by a file": every section of BENCHMARKS.md and README.md that
-    quotes a number declares its result files, and each number is in them."""
+    """Issue 11, "every figure backed by a file": every section of BENCHMARKS.md, README.md and
+    EXPERIMENTS.md that quotes a number declares its result files, and each number is in them."""
     checked, problems = results.check_page(os.path.join(ROOT, page), root=ROOT, require_declarations=True)
     assert checked > 0 and not problems, '\n'.join(problems)
