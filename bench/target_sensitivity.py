@@ -22,6 +22,7 @@ MAGNITUDES = (0.002, 0.005, 0.01, 0.02, 0.035)
 def main():
     from isl_ros import symmetry as sym
     from isl_ros.tools import symmetry_experiment as se
+    from isl_ros.evaluation import SETTLE_MAX_TIME
     spec = se.load_spec('2r')
     sim, gt = se.ArmSim(spec), se.GroundTruth(spec)
     bcts = sym.BCTS(se.ANALYTIC['2r'](), reference=se.BCTS_REFERENCE_2R)
@@ -39,7 +40,7 @@ def main():
             cells = []
             for ang in np.linspace(0, 2 * np.pi, 8, endpoint=False):
                 sim.reset(q)
-                r = sim.settle(G + mag * np.array([np.cos(ang), np.sin(ang)]), vel_tol=1e-6, max_time=20.0)
+                r = sim.settle(G + mag * np.array([np.cos(ang), np.sin(ang)]), vel_tol=1e-6, max_time=SETTLE_MAX_TIME)
                 e = np.linalg.norm(gt.ee_position(r.q[None]) - gt.ee_position(q[None])) * 1e3
                 cells.append(f'{r.status}: {e:.1f}')
                 rows.append({'target': name, 'k_min': k_min, 'offset_nm': mag, 'direction_rad': float(ang),
@@ -51,7 +52,7 @@ def main():
     print('\n'.join(text))
     from isl_ros.results import write_result
     write_result(os.path.join(os.path.dirname(os.path.abspath(__file__)), 'results', 'target_sensitivity'),
-                 {'magnitudes_nm': list(MAGNITUDES), 'settle_max_time_s': 20.0}, rows,
+                 {'magnitudes_nm': list(MAGNITUDES), 'settle_max_time_s': SETTLE_MAX_TIME}, rows,
                  title='Torque error the DS row\'s least and most stiff stable targets tolerate open loop',
                  table='\n'.join(text))
     return 0
