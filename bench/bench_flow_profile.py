@@ -198,7 +198,9 @@ def processes(task, learner, samples, out):
     if learner == 'llm':
         h = defaults.llm_hyper(task.split('_')[0])
         cmd += [a for k in ('radius', 'sigma', 'local_fit') for a in ('--param', f'learner.{k}:={h[k]}')]
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # the nodes' logs unbuffered: the babbling phase is read off the babbler's log as it is written
+    env = dict(os.environ, RCUTILS_LOGGING_BUFFERED_STREAM='0', PYTHONUNBUFFERED='1')
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     log = os.path.join(out, 'babbler.log')
     marks = {}
     while p.poll() is None:                  # the babbler logs "babbling (...)" and "done: N samples"
@@ -210,6 +212,9 @@ def processes(task, learner, samples, out):
         time.sleep(0.05)
     if p.returncode or 'start' not in marks or 'end' not in marks:
         raise RuntimeError(f'learn failed or was not observed (exit {p.returncode}); see {out}')
+    if marks['end'][0] - marks['start'][0] < 0.2:
+        raise RuntimeError(f"the babbler's log showed the start and the end of babbling at once (buffered?); "
+                           f'no babbling phase to measure in {out}')
     with open(os.path.join(out, 'metrics.json')) as f:
         m = json.load(f)
     n = samples - 200
