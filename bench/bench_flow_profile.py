@@ -198,23 +198,30 @@ def processes(task, learner, samples, out):
     if learner == 'llm':
         h = defaults.llm_hyper(task.split('_')[0])
         cmd += [a for k in ('radius', 'sigma', 'local_fit') for a in ('--param', f'learner.{k}:={h[k]}')]
-    # the nodes' logs unbuffered: the babbling phase is read off the babbler's log as it is written
+    # the nodes' logs unbuffered (the babbler's log lines mark the babbling phase)
     env = dict(os.environ, RCUTILS_LOGGING_BUFFERED_STREAM='0', PYTHONUNBUFFERED='1')
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     log = os.path.join(out, 'babbler.log')
-    marks = {}
-    while p.poll() is None:                  # the babbler logs "babbling (...)" and "done: N samples"
-        text = open(log).read() if os.path.exists(log) else ''
-        if 'start' not in marks and 'babbling (' in text:
-            marks['start'] = (time.monotonic(), _cpu_by_role(p.pid))
-        if 'end' not in marks and 'done:' in text:
-            marks['end'] = (time.monotonic(), _cpu_by_role(p.pid))
+    # CPU snapshots (wall clock, per-role CPU) all along; the babbling phase's start and end are
+    # then read off the stamps of the babbler's log lines "babbling (...)" and "done: N samples",
+    # so a log that reaches its file late does not matter
+    snaps = []
+    while p.poll() is None:
+        snaps.append((time.time(), _cpu_by_role(p.pid)))
         time.sleep(0.05)
-    if p.returncode or 'start' not in marks or 'end' not in marks:
+    text = open(log).read() if os.path.exists(log) else ''
+    stamp = {}
+    for key, pattern in (('start', r'\[(\d+\.\d+)\] \[babbler\]: babbling \('), ('end', r'\[(\d+\.\d+)\] \[babbler\]: done:')):
+        m = re.search(pattern, text)
+        if m:
+            stamp[key] = float(m.group(1))
+    if p.returncode or len(stamp) < 2 or not snaps:
         raise RuntimeError(f'learn failed or was not observed (exit {p.returncode}); see {out}')
-    if marks['end'][0] - marks['start'][0] < 0.2:
-        raise RuntimeError(f"the babbler's log showed the start and the end of babbling at once (buffered?); "
-                           f'no babbling phase to measure in {out}')
+    before = [sn for sn in snaps if sn[0] <= stamp['start']]
+    after = [sn for sn in snaps if sn[0] >= stamp['end']]
+    if not before or not after:
+        raise RuntimeError(f'no CPU snapshot before the babbling phase or after it; see {out}')
+    marks = {'start': (stamp['start'], before[-1][1]), 'end': (stamp['end'], after[0][1])}
     with open(os.path.join(out, 'metrics.json')) as f:
         m = json.load(f)
     n = samples - 200
