@@ -205,7 +205,7 @@ _REFERENCE = re.compile(r'(?:\b(?:Alg|Eq|Sec|Fig|Table|Tables|section|sections|S
 
 
 _DATE_TIME = re.compile(
-    r'(?<![\w.])\d{4}-\d{2}-\d{2}(?:T\d{2}:\d{2}(?::\d{2})?(?:Z|[+-]\d{2}:\d{2})?)?(?![\w.])'   # ISO 8601 date
+    r'(?<![\w.])\d{4}-\d{2}-\d{2}(?:T\d{2}:\d{2}(?::\d{2})?(?:Z|[+-]\d{2}:\d{2})?)?(?!\w|\.\w)'   # ISO 8601 date
     r'|(?<![\w.:])\d{1,2}:\d{2}(?::\d{2})?(?:\s*[-–]\s*\d{1,2}:\d{2}(?::\d{2})?)?\s*UTC\b')  # time of day, UTC
 _GOAL = re.compile(r'\bgoals?\b:?\s*(?:[<>≤≥]=?\s*)?$', re.I)
 
@@ -282,7 +282,15 @@ def file_numbers(path):
     return values
 
 
+# provenance, not results: git commit hashes (hex with a letter) and ISO dates/times
+_PROVENANCE = re.compile(r'\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*[0-9])[0-9a-f]{7,40}\b'
+                         r'|\d{4}-\d{2}-\d{2}(?:[T ]\d{2}:\d{2}(?::\d{2})?(?:[+-]\d{2}:\d{2}|Z)?)?')
+
+
 def _text_numbers(text):
+    """The numbers in a text, without the digits of commit hashes and dates (a page quoting 63 must
+    not match a revision 9ee63fa)."""
+    text = _PROVENANCE.sub(' ', text)
     out = []
     for tok in _ANY_NUMBER.findall(text):
         try:

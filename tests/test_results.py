@@ -110,3 +110,15 @@ def test_every_number_quoted_in_a_strict_page_is_in_its_declared_result_files(pa
     EXPERIMENTS.md that quotes a number declares its result files, and each number is in them."""
     checked, problems = results.check_page(os.path.join(ROOT, page), root=ROOT, require_declarations=True)
     assert checked > 0 and not problems, '\n'.join(problems)
+
+
+def test_commit_hashes_and_dates_in_a_result_file_are_not_numbers_it_holds(tmp_path):
+    """A page's "63 %" must not match the digits of a revision 9ee63fa... or of a date; a page's
+    date at the end of a sentence is not a quoted number either."""
+    f = tmp_path / 'r.json'
+    f.write_text(json.dumps({'revision': '9ee63fa91f21966d9ffd9d7dd956e3a2733a5fc6',
+                             'date': '2026-12-16T20:27:05+00:00', 'metrics': {'coverage': 0.621, 'n': 1234567}}))
+    values = results.file_numbers(str(f))
+    assert 63.0 not in values and 2026.0 not in values and 27.0 not in values
+    assert 0.621 in values and 1234567.0 in values
+    assert [q.text for q in results.quoted_numbers('Rerun from 2026-12-13 to 2026-12-16.  It met 62 %.')] == ['62 %']
