@@ -139,6 +139,22 @@ def test_learn_discovery_feedback_configures_the_discovery_node():
         learn.parse_args(['--robot', '3r', '--symmetries', '--discovery', 'magic', '--out', 'x'])
 
 
+def test_learn_babblers_take_peer_samples_only_in_a_fleet():
+    """One arm: its babbler is the only sample source and does not subscribe isl/samples
+    (peer_samples false); a fleet's babblers learn each other's samples."""
+    from types import SimpleNamespace
+    from isl_ros.sim.robots import load_spec
+    from isl_ros.tools import learn
+    spec, targets = load_spec('2r'), SimpleNamespace(train_q=np.zeros((2, 2)))
+
+    def babbler(*extra):
+        args = learn.parse_args(['--robot', '2r', '--out', 'x', *extra])
+        args.task_name = '2r_6x3'
+        return learn.build_params(args, spec, targets)['babbler']
+    assert babbler()['peer_samples'] is False
+    assert babbler('--arms', '2')['peer_samples'] is True
+
+
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize('way', [['--in-process'], []], ids=['in-process', 'processes'])
 def test_learn_is_visible_to_other_ros_tools_and_ctrl_c_reports_the_model_so_far(tmp_path, way):

@@ -103,7 +103,7 @@ def fleet_graph(args, params):
                 # every other arm's replica must hear this arm's samples from the first (as the learner
                 # must): a replica that missed some would count the fleet's total short and differ
                 others = [f'/{o}/babbler' for o in namespaces(args.arms) if o != ns]
-                spec.params.update(seed=args.seed + i, max_samples=budget, max_samples_scope=scope, peer_samples=True,
+                spec.params.update(seed=args.seed + i, max_samples=budget, max_samples_scope=scope,
                                    sample_subscribers=list(spec.params.get('sample_subscribers', [])) + others)
             graph[f'{ns}/{spec.name}'] = spec
     return graph

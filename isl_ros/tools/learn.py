@@ -155,8 +155,8 @@ def build_params(args, spec, targets):
                     'sst_samples': args.sst_samples, 'sst_torque_box': box, 'seed': args.seed,
                     'lower': spec.lower.tolist(), 'upper': spec.upper.tolist(),
                     'sample_subscribers': ['learn_monitor'],
-                    # the only sample source of a one-arm run (a fleet turns it back on: tools/fleet.py)
-                    'peer_samples': False},
+                    # a fleet's babblers learn each other's samples; one arm's is the only source
+                    'peer_samples': args.arms > 1},
     }
     if getattr(args, 'symmetries', False):
         params['symmetry_discovery'] = {'tau_home': list(map(float, tau_home)), 'sst_torque_box': list(box),
