@@ -39,6 +39,11 @@ from isl_ros.learning_core import CoreConfig, LearningCore, sources_key
 CHECKS_KEPT = 4096          # recent predictions kept for the check
 
 
+def _tag(st):
+    """A source's bookkeeping as the tag its rows carry: (restarts, last_seq)."""
+    return int(st.get('restarts', 0)), int(st.get('last_seq', 0))
+
+
 class Replica:
     """The learner's state in another process: its last model plus the samples after it.
 
@@ -91,8 +96,7 @@ class Replica:
         n = self.core.n
         f = wire.SAMPLE.unpack(row[None, :], n)
         self.core.learn_rows(f)
-        st = self.core.sources[int(row[0])]
-        return st['restarts'], st['last_seq']
+        return _tag(self.core.sources[int(row[0])])
 
     def predict(self, q):
         """Ĝ(q) of the replica (recorded for the check)."""
@@ -137,15 +141,7 @@ class Replica:
         """Rows of another source that the model has and this replica does not (without ``peers``
         the replica learns only its own samples; another source's come with the learner's model)."""
         mine = self.core.sources
-        for key, st in sources.items():
-            source = int(key)
-            if source == self.own:
-                continue
-            have = mine.get(source, {})
-            if (int(st.get('restarts', 0)), int(st.get('last_seq', 0))) \
-                    != (int(have.get('restarts', 0)), int(have.get('last_seq', 0))):
-                return True
-        return False
+        return any(int(key) != self.own and _tag(st) != _tag(mine.get(int(key), {})) for key, st in sources.items())
 
     def _sync(self, model, meta, why):
         core = LearningCore(CoreConfig.from_meta(meta), log=self.log)
@@ -167,8 +163,7 @@ class Replica:
         """Per buffered row: does a model with this ``sources`` meta hold it?"""
         out = []
         for source, tag, row in self.buffer:
-            st = sources.get(str(source)) or sources.get(source) or {}
-            have = (int(st.get('restarts', 0)), int(st.get('last_seq', 0)))
+            have = _tag(sources.get(str(source)) or sources.get(source) or {})
             out.append(tag <= have if tag is not None else int(row[1]) <= have[1])
         return out
 
