@@ -198,9 +198,7 @@ def processes(task, learner, samples, out):
     if learner == 'llm':
         h = defaults.llm_hyper(task.split('_')[0])
         cmd += [a for k in ('radius', 'sigma', 'local_fit') for a in ('--param', f'learner.{k}:={h[k]}')]
-    # the nodes' logs unbuffered (the babbler's log lines mark the babbling phase)
-    env = dict(os.environ, RCUTILS_LOGGING_BUFFERED_STREAM='0', PYTHONUNBUFFERED='1')
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     log = os.path.join(out, 'babbler.log')
     # CPU snapshots (wall clock, per-role CPU) all along; the babbling phase's start and end are
     # then read off the stamps of the babbler's log lines "babbling (...)" and "done: N samples",

@@ -88,13 +88,13 @@ def kernels(repeat):
 
 
 def child(threads, repeat):
+    """``kernels`` in a process of its own: 'one' BLAS thread, or OpenBLAS's 'default' (one per core;
+    set explicitly, since isl_ros would otherwise set one when imported)."""
     env = dict(os.environ, PYTHONPATH=ROOT)
     for var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
-        env.pop(var, None)
-        if threads == 'one':
-            env[var] = '1'
+        env[var] = '1'
     if threads == 'default':
-        env['ISL_BLAS_THREADS_UNSET'] = '1'
+        env['OPENBLAS_NUM_THREADS'] = str(os.cpu_count() or 1)
     res = subprocess.run([sys.executable, __file__, '--child', str(repeat)], env=env, cwd=ROOT,
                          capture_output=True, text=True, check=True)
     return json.loads(res.stdout.strip().splitlines()[-1])
@@ -135,7 +135,4 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    if os.environ.pop('ISL_BLAS_THREADS_UNSET', None):
-        # isl_ros would set one thread when imported: keep OpenBLAS's default for this child
-        os.environ['OPENBLAS_NUM_THREADS'] = str(os.cpu_count() or 1)
     sys.exit(main())

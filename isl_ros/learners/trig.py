@@ -25,8 +25,8 @@ KIND = 'trig'
 def _back_substitute(R, Z, trans=0):
     """Solve R C = Z (``trans`` 1: R^T C = Z) for upper-triangular R: LAPACK's triangular solve
     (``dtrtrs``), O(p^2).  Raises numpy's LinAlgError for a singular R, as ``np.linalg.solve`` did.
-    (With more than one BLAS thread it is slow on this machine's OpenBLAS, ~1 ms for 9x9 under
-    load: isl_ros runs BLAS on one thread, see ``isl_ros/__init__.py``.)"""
+    (Slower with OpenBLAS's threads than with one, ``bench/bench_trig_update.py``: isl_ros runs
+    BLAS on one thread, see ``isl_ros/__init__.py``.)"""
     C, info = lapack.dtrtrs(R, Z, lower=0, trans=trans)
     if info != 0:
         raise np.linalg.LinAlgError(f'singular square-root information (dtrtrs info {info})')
