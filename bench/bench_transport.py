@@ -150,21 +150,21 @@ def main(argv=None):
         _echo(domain, 300, a.work[0])
         return 0
     lines = ['| way | work per side [ms] | round trip [ms] | overhead per round trip [ms] |', '|---|---|---|---|']
+    rows = []
     for work in a.work:
         for way, fn in (('ROS 2, one process', lambda: ros_ping(a.n, domain, True, work)),
                         ('ROS 2, two processes', lambda: ros_ping(a.n, domain, False, work)),
                         ('OS pipe, two processes (no ROS)', lambda: pipe_ping(a.n, work))):
             rt = fn()
+            rows.append({'way': way, 'work_ms': work * 1e3, 'round_trip_ms': rt * 1e3,
+                         'overhead_ms': (rt - 2 * work) * 1e3})
             lines.append(f'| {way} | {work * 1e3:.1f} | {rt * 1e3:.3f} | {(rt - 2 * work) * 1e3:.3f} |')
             print(lines[-1], flush=True)
-    from bench_learning import machine
-    text = '\n'.join(['# Message round trips (transport floor)', '',
-                      f'Machine: {machine()}.  Command: `python bench/bench_transport.py --n {a.n}`.  '
-                      f'QoS: reliable, keep-last {QOS_DEPTH}.', ''] + lines)
-    os.makedirs(os.path.join(HERE, 'results'), exist_ok=True)
-    with open(os.path.join(HERE, 'results', 'transport.md'), 'w') as f:
-        f.write(text + '\n')
-    print(text)
+    from isl_ros.results import write_result
+    write_result(os.path.join(HERE, 'results', 'transport'), {'n': a.n, 'qos_depth': QOS_DEPTH}, rows,
+                 title='Message round trips (transport floor)',
+                 notes=f'QoS: reliable, keep-last {QOS_DEPTH}.  Mean round trip of {a.n} pings per way.',
+                 table='\n'.join(lines) + '\n')
     return 0
 
 

@@ -149,3 +149,35 @@ def test_a_babbler_without_peer_samples_takes_another_sources_samples_from_the_m
         (babbler.replica.samples_applied, len(babbler.replica.buffer))
     assert babbler.replica.syncs >= 2 and babbler.replica.others == 0
     assert_same_model(babbler.replica, learner)
+
+
+def test_samples_go_out_several_to_a_message_each_ending_at_a_multiple_and_none_is_lost(ros_graph):
+    """samples_per_message 8: every message but a late one (samples_max_delay) or the last ends at a
+    seq that is a multiple of 8, the seqs run 1, 2, 3, ... without a gap, and the learner has them all."""
+    ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    learner = ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
+    spy = ros_graph.node('spy')
+    messages = []
+    spy.create_subscription(Float64MultiArray, wire.SAMPLES,
+                            lambda m: messages.append(wire.SAMPLE.decode(m, 2)[0][:, 1]), wire.RELIABLE)
+    babbler = ros_graph.add(BabblerNode, parameters=babbler_params(
+        max_samples=120, samples_per_message=8, samples_max_delay=10.0, sample_subscribers=['spy']))
+    run_to_the_end(ros_graph, learner, [babbler])
+    seqs = np.concatenate(messages)
+    assert np.array_equal(seqs, np.arange(1, 121)), seqs
+    ends = [int(m[-1]) for m in messages]
+    assert all(e % 8 == 0 for e in ends[:-1]) and ends[-1] == 120, ends
+    assert max(len(m) for m in messages) == 8 and len(messages) == 15
+    assert_same_model(babbler.replica, learner)
+
+
+def test_a_sample_waits_for_its_message_at_most_samples_max_delay(ros_graph):
+    """samples_per_message 1000 > the budget: samples still reach the learner while babbling, each
+    message once its oldest sample is samples_max_delay old (here 0.05 s), not only at the end."""
+    ros_graph.add(ArmNode, parameters={'robot': '2r', 'real_time_factor': 0.0})
+    learner = ros_graph.add(LearnerNode, parameters={'learner': 'trig', 'n_joints': 2, 'checkpoint_period': 0.0})
+    babbler = ros_graph.add(BabblerNode, parameters=babbler_params(
+        max_samples=100000, samples_per_message=1000, samples_max_delay=0.05))
+    assert ros_graph.spin_until(lambda: learner.samples_received > 0, 60)
+    assert babbler.state in ('sst', 'babble') and 0 < learner.samples_received < 1000
+    assert babbler.seq - learner.samples_received < 1000

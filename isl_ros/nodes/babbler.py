@@ -114,6 +114,11 @@ PARAMS = (
           "a compensator learning while working) into the replica as they arrive; false = do not subscribe "
           "isl/samples (one message less per sample, for a babbler that is the only source): another "
           "source's samples then reach the replica with the learner's next model on isl/model", read_only=True),
+    Param('samples_per_message', 16, 'samples per isl/samples message: a message goes out when seq reaches a multiple '
+          'of this (so a consumer counting rows meets every such multiple exactly), when its oldest sample is '
+          'samples_max_delay old, or when babbling ends; 1 = a message per sample', range=(1, 1000)),
+    Param('samples_max_delay', 0.05, 'wall seconds a sample may wait for its message to fill (on a slow arm each '
+          'sample goes out about this late)', range=(0, 10)),
     Param('bcts', False, 'restrict exploration to the BCTS (Sec. V-B-1) of the primary relations received on '
           'isl/primary_relations: direction_sampling keeps its targets inside it, goal_babbling replaces each goal '
           'by its representative inside it'),
@@ -164,6 +169,7 @@ class BabblerNode(Node):
         self.replica = Replica(self.source, log=self._log, peers=p.peer_samples)
         self.seq = 0                         # last sample sequence number sent
         self._unsent = []                    # sample rows to publish once the next request is out
+        self._t_unsent = 0.0                 # when the oldest of them was learned (wall, monotonic)
         self.counts = {'samples': 0, 'settles': 0, 'joint_limit': 0, 'timeouts': 0, 'moved_to_sst': 0,
                        'sst_valid': 0, 'sst_invalid': 0, 'homed': 0, 'goals_chosen': 0, 'change_homes': 0}
         self._changes_seen = 0               # the replica learner's changes_detected, last seen
@@ -482,7 +488,7 @@ class BabblerNode(Node):
             self._publish_grown_sst(force=True)
         self.get_logger().info(f"done: {self.counts['samples']} samples"
                                + (f' ({self.replica.others} of other sources)' if self.replica.others else ''))
-        self._flush_samples()          # the last sample before the 'done' that ends a run (learn stops then)
+        self._flush_samples(force=True)    # the last samples before the 'done' that ends a run (learn stops then)
         self._publish_diagnostics()
 
     def _babble_step(self):
@@ -541,12 +547,25 @@ class BabblerNode(Node):
         self.counts['samples'] += 1
         rows = wire.SAMPLE.pack(self.n, source=self.source, seq=self.seq, w=w, tau=tau, q=q)
         self.replica.learn(rows)
+        if not self._unsent:
+            self._t_unsent = time.monotonic()
         self._unsent.append(rows)
 
-    def _flush_samples(self):
-        """The samples learned since the last flush, encoded and sent once the next request is out."""
-        while self._unsent:
-            self.pub_samples.publish(wire.SAMPLE.encode(self._unsent.pop(0), self.n))
+    def _flush_samples(self, force=False):
+        """The samples learned since the last message, in one message once the next request is out: when
+        seq is a multiple of samples_per_message, the oldest waited samples_max_delay, or ``force``."""
+        if not self._unsent:
+            return
+        if not (force or self.seq % self.p.samples_per_message == 0
+                or time.monotonic() - self._t_unsent >= self.p.samples_max_delay):
+            return
+        rows = self._unsent[0] if len(self._unsent) == 1 else np.vstack(self._unsent)
+        self._unsent = []
+        self.pub_samples.publish(wire.SAMPLE.encode(rows, self.n))
+
+    def before_teardown(self):
+        """Stopping: the samples still waiting for their message go out (isl_ros.ros.runtime.Runtime.close)."""
+        self._flush_samples(force=True)
 
     # ------------------------------------------------------------ diagnostics
     def _replica_status(self):

@@ -139,6 +139,21 @@ def parse_args(argv=None):
 # profiles end at a joint limit and nothing is discovered (EXPERIMENTS.md section 2.1).
 DISCOVERY_VIA_SCALE = {'3r': 0.3}
 
+def eval_every_for(args):
+    """Samples between learning-curve points: --eval-every, else a twentieth of the budget."""
+    return args.eval_every or max(1, args.max_samples // 20)
+
+
+def samples_per_message(args, most=16):
+    """The babbler's samples per isl/samples message: the largest divisor of the curve's spacing up to
+    ``most``, so that the monitor's sample count meets each curve point exactly; 1 for a payload change
+    (its dense points follow the change, not the spacing)."""
+    if getattr(args, 'payload_change', None):
+        return 1
+    every = eval_every_for(args)
+    return max(d for d in range(1, most + 1) if every % d == 0)
+
+
 def build_params(args, spec, targets):
     """Parameters of the three nodes for this run (``targets.train_q`` None: the babbler picks its goals)."""
     tau_home = TAU_HOME.get(spec.name, [0.0] * spec.n)
@@ -154,7 +169,7 @@ def build_params(args, spec, targets):
                     'tau_home': list(map(float, tau_home)), 'max_samples': args.max_samples,
                     'sst_samples': args.sst_samples, 'sst_torque_box': box, 'seed': args.seed,
                     'lower': spec.lower.tolist(), 'upper': spec.upper.tolist(),
-                    'sample_subscribers': ['learn_monitor'],
+                    'sample_subscribers': ['learn_monitor'], 'samples_per_message': samples_per_message(args),
                     # a fleet's babblers learn each other's samples; one arm's is the only source
                     'peer_samples': args.arms > 1},
     }
@@ -285,7 +300,7 @@ class LearnRun:
         self.rt = Runtime(domain_id=1 + os.getpid() % 100 if args.private_domain else None, name='learn')
         self.session = self.make_session(self.rt, args.out)
         self.session.before_respawn = self._before_respawn       # launch's respawn (isl_ros/tools/session.py)
-        eval_every = args.eval_every or max(1, args.max_samples // 20)
+        eval_every = eval_every_for(args)
         self.monitor = self.make_monitor(self.rt.create_node('learn_monitor'), plan.evaluator, plan.targets,
                                          plan.spec.n, eval_every, args.max_samples, args.quiet,
                                          interface=args.interface, arm_node='' if args.external else 'arm')
