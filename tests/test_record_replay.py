@@ -156,8 +156,9 @@ def test_live_graph_recorded_and_replayed_gives_the_same_model(ros_graph, tmp_pa
         'goals': [-2.2, 1.3, -2.0, 1.0, -2.4, 1.5, -1.8, 0.6], 'n_joints': 2, 'max_samples': 40,
         'sst_samples': 20, 'sst_torque_box': [20.0, 8.0], 'seed': 1, 'sample_subscribers': ['recorder']})
     assert ros_graph.spin_until(lambda: babbler.state == 'done', 120), babbler.counts
-    assert ros_graph.spin_until(lambda: learner.samples_applied == babbler.counts['samples']
-                                and recorder.counts.get('/isl/samples', 0) == babbler.counts['samples'], 10)
+    rows_seen = lambda: sum(len(wire.SAMPLE.decode(m, 2)[0]) for m in seen_samples)  # noqa: E731 (several a message)
+    assert ros_graph.spin_until(lambda: learner.samples_applied == babbler.counts['samples'] == rows_seen()
+                                and recorder.counts.get('/isl/samples', 0) == len(seen_samples), 10)
     ros_graph.spin_for(0.3)
     counts = recorder.close()
     assert counts['/joint_states'] > 20 and counts['/clock'] == counts['/joint_states']
@@ -222,7 +223,8 @@ def test_learn_record_and_view_write_a_bag_of_the_run(tmp_path, monkeypatch, cap
     info = metrics['run']['data']
     assert info['bag']['path'] == str(out / 'bag') and info['view']['logged']['learning_curve'] >= 2
     msgs, types = read_back(out / 'bag')
-    assert len(msgs['/isl/samples']) == metrics['samples'] == 30, 'the recorder was matched before babbling'
+    recorded = sum(len(wire.SAMPLE.decode(_as_rclpy(m))[0]) for _, m in msgs['/isl/samples'])
+    assert recorded == metrics['samples'] == 30, 'the recorder was matched before babbling'
     for topic in ('/joint_states', '/clock', '/isl/sst', '/isl/predict_request', '/isl/predict_reply',
                   '/arm/settle_request', '/arm/settled', '/learned_torque', '/diagnostics'):
         assert topic in msgs, topic
