@@ -26,6 +26,7 @@ BENCHES = [
     ('bench_learning.py', 'learning_3r_17x11.md', ['--samples', '3000', '--task', '3r_17x11']),
     ('bench_learning.py', 'learning_4r_16x16x2.5.md', ['--samples', '2000', '--task', '4r_16x16x2.5']),
     ('bench_trig_update.py', 'trig_update.md', []),   # seconds (issue 16: the trig update, kernel by kernel)
+    ('oneway_floor.py', 'oneway_floor.md', []),        # reads result files only (issue 16: goals against the floor)
     ('bench_data.py', 'data.md', []),
     ('compensator.py', 'compensator.md', []),          # about 20 minutes of real time (issue 12)
     ('standard_robot_time.py', 'standard_robot_time.md', []),   # about 15-30 minutes (issue 12 §2, §2b)
@@ -70,6 +71,7 @@ PAGE = [
     Result('learning_oneway_4r_16x16x2.5.md', level=3),
     Result('flow_profile.md', level=3, preface='flow_profile.md'),
     Result('trig_update.md', level=3, preface='trig_update.md'),
+    Result('oneway_floor.md', level=3, preface='oneway_floor.md'),
     Notes('oneway_analysis.md'),
     Notes('payload.md'),
     Result('data.md'),

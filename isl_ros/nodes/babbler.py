@@ -7,7 +7,7 @@ An event-driven shell around :mod:`isl_ros.goal_babbling` /
   →  τ+ = Ĝ(q*) + σ(q*, t), moved into the SST (Alg. 1 l. 13-17)
   →  settle τ+ on the arm (:class:`isl_ros.ros.arm_client.ArmClient`)  →  settled q+ (l. 18)
   →  w_dir (Eq. 3)  →  the replica learns it, the next target's settle request goes out,
-     then the sample goes to the learner on isl/samples (l. 20)
+     then the sample goes to the learner on isl/samples (l. 20), several to a message
 
 The one round trip per sample is the arm's.  The replica is a copy of the learner
 (:class:`isl_ros.learning_core.LearningCore`, the same code): it starts from the learner's
@@ -26,7 +26,7 @@ simulator's accelerator topics (``interface:=sim``) or the two standard topics
 alone (``interface:=standard``: homing is then physical, a PD hold plus τ_home).
 Topic contracts: ``msgs_doc/learning.md``.
 
-At about 590 lines this is the one node over the 500-line guide: a single state machine
+At about 620 lines this is the one node over the 500-line guide: a single state machine
 (wait for the graph, home, explore the SST, choose goals, babble) whose steps share the
 arm client, the replica and the counters; the algorithms themselves live in the modules
 named above.
