@@ -116,7 +116,8 @@ PARAMS = (
           "source's samples then reach the replica with the learner's next model on isl/model", read_only=True),
     Param('samples_per_message', 16, 'samples per isl/samples message: a message goes out when seq reaches a multiple '
           'of this (so a consumer counting rows meets every such multiple exactly), when its oldest sample is '
-          'samples_max_delay old, or when babbling ends; 1 = a message per sample', range=(1, 1000)),
+          'samples_max_delay old, or when babbling ends; 1 = a message per sample (always with max_samples_scope '
+          "'all': the fleet's babblers count each other's samples against the shared budget)", range=(1, 1000)),
     Param('samples_max_delay', 0.05, 'wall seconds a sample may wait for its message to fill (on a slow arm each '
           'sample goes out about this late)', range=(0, 10)),
     Param('bcts', False, 'restrict exploration to the BCTS (Sec. V-B-1) of the primary relations received on '
@@ -170,6 +171,8 @@ class BabblerNode(Node):
         self.seq = 0                         # last sample sequence number sent
         self._unsent = []                    # sample rows to publish once the next request is out
         self._t_unsent = 0.0                 # when the oldest of them was learned (wall, monotonic)
+        # a shared budget (scope 'all') is counted from the peers' samples: each goes out at once
+        self._per_message = 1 if p.max_samples_scope == 'all' else p.samples_per_message
         self.counts = {'samples': 0, 'settles': 0, 'joint_limit': 0, 'timeouts': 0, 'moved_to_sst': 0,
                        'sst_valid': 0, 'sst_invalid': 0, 'homed': 0, 'goals_chosen': 0, 'change_homes': 0}
         self._changes_seen = 0               # the replica learner's changes_detected, last seen
@@ -556,7 +559,7 @@ class BabblerNode(Node):
         seq is a multiple of samples_per_message, the oldest waited samples_max_delay, or ``force``."""
         if not self._unsent:
             return
-        if not (force or self.seq % self.p.samples_per_message == 0
+        if not (force or self.seq % self._per_message == 0
                 or time.monotonic() - self._t_unsent >= self.p.samples_max_delay):
             return
         rows = self._unsent[0] if len(self._unsent) == 1 else np.vstack(self._unsent)

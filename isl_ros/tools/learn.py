@@ -147,8 +147,9 @@ def eval_every_for(args):
 def samples_per_message(args, most=16):
     """The babbler's samples per isl/samples message: the largest divisor of the curve's spacing up to
     ``most``, so that the monitor's sample count meets each curve point exactly; 1 for a payload change
-    (its dense points follow the change, not the spacing)."""
-    if getattr(args, 'payload_change', None):
+    (its dense points follow the change, not the spacing) and for a fleet (each replica learns the other
+    arms' samples as they come, and the babblers count them against the shared budget)."""
+    if getattr(args, 'payload_change', None) or args.arms > 1:
         return 1
     every = eval_every_for(args)
     return max(d for d in range(1, most + 1) if every % d == 0)
