@@ -47,6 +47,12 @@ def trig_features(X, features):
     return np.prod(B[:, np.arange(n)[None, :], idx], axis=2)             # (N, p)
 
 
+def _diagonal_signs(R):
+    """+1 / -1 per row of a triangular factor: multiplying its rows by these makes its diagonal positive,
+    so every QR here gives the unique factor the row fold keeps (R and Z rows flipped together)."""
+    return np.where(np.diagonal(R) < 0, -1.0, 1.0)
+
+
 def _fold_row(R, Z, v, r):
     """Fold one row (v, r) into the square-root information pair (R, Z) in place: the QR of
     [[R, Z], [v, r]] by one LAPACK call (``dtpqrt``: Householder, triangular-pentagonal), O(p^2).
@@ -63,7 +69,7 @@ def _fold_row(R, Z, v, r):
     A, _, _, info = lapack.dtpqrt(0, 1, A, B, overwrite_a=1, overwrite_b=1)
     if info != 0:
         raise np.linalg.LinAlgError(f'dtpqrt info {info}')
-    sign = np.where(np.diagonal(A)[:p] < 0, -1.0, 1.0)[:, None]
+    sign = _diagonal_signs(A[:p, :p])[:, None]
     R[:] = A[:p, :p] * sign
     Z[:] = A[:p, p:] * sign
 
@@ -84,7 +90,7 @@ def _forget(R, Z, lam, floor):
     theta = _back_substitute(R, Z)
     p = R.shape[0]
     Rn = np.linalg.qr(np.vstack([np.sqrt(lam) * R, np.sqrt((1.0 - lam) * floor) * np.eye(p)]), mode='r')
-    Rn *= np.where(np.diag(Rn) < 0, -1.0, 1.0)[:, None]      # positive diagonal, as the row fold keeps it
+    Rn *= _diagonal_signs(Rn)[:, None]
     R[:] = Rn
     Z[:] = Rn @ theta
 
@@ -345,7 +351,7 @@ class TrigRLS(model_file.Persistent):
             loss = max(0.0, float(np.sum(prev_Z[i] ** 2) - np.sum(Zn ** 2)))
             info.append({'k': int(B.shape[0]),
                          'rms_increase': float(np.sqrt(loss / self.w_sum_)) if self.w_sum_ > 0 else 0.0})
-            sign = np.where(np.diag(Rn) < 0, -1.0, 1.0)     # positive diagonal, as the row fold keeps it
+            sign = _diagonal_signs(Rn)
             new_B.append(B)
             new_R.append(sign[:, None] * Rn)
             new_Z.append(sign[:, None] * Zn)
