@@ -50,13 +50,14 @@ def median_rate(doc, learner, way, code):
     return None
 
 
-def floor_rows(flow, transport):
+def floor_rows(flow, transport, oneway):
+    """The table's rows from the three kinds of result file (``oneway``: task -> its learning_oneway doc)."""
     one = transport_overhead(transport, 'ROS 2, one process')
     two = transport_overhead(transport, 'ROS 2, two processes')
     update = {(r['task'], r['learner']): r['plain']['learner update'] for r in flow['rows']}
     rows = []
     for task in TASKS:
-        doc = _load(f'learning_oneway_{task}.json')
+        doc = oneway[task]
         for learner in ('trig', 'llm'):
             plain = 1e3 / median_rate(doc, learner, 'plain', 'plain')
             live = {way: median_rate(doc, learner, way, 'after') for way in ('in-process', 'processes')}
@@ -91,10 +92,11 @@ def table(rows):
 
 def main(argv=None):
     flow, transport = _load('flow_profile.json'), _load('transport.json')
-    rows, one, two = floor_rows(flow, transport)
+    oneway = {t: _load(f'learning_oneway_{t}.json') for t in TASKS}
+    rows, one, two = floor_rows(flow, transport, oneway)
     from isl_ros.results import write_result
     sources = {'transport': transport['date'], 'flow_profile': flow['date'],
-               **{f'learning_oneway_{t}': _load(f'learning_oneway_{t}.json')['date'] for t in TASKS}}
+               **{f'learning_oneway_{t}': doc['date'] for t, doc in oneway.items()}}
     write_result(os.path.join(HERE, 'results', 'oneway_floor'),
                  {'round_trip_overhead_one_process_ms': one, 'round_trip_overhead_two_processes_ms': two,
                   'work_per_side_ms': WORK_MS, 'sources_dated': sources}, rows,
