@@ -265,7 +265,8 @@ def test_bad_model_file_exits_with_code_2_naming_it(tmp_path):
     ('babbler', 'mode', 'random'), ('babbler', 'goals', [0.1, 0.2, 0.3]), ('babbler', 'L', 0),
     ('babbler', 'sst_torque_box', [-1.0]), ('learner', 'local_fit', 'newton'), ('learner', 'rls_prior', 0.0),
     ('babbler', 'sst_margin', -0.5), ('babbler', 'tau_home', [1.0, 2.0, 3.0]), ('learner', 'tau_home', [1.0, 2.0, 3.0]),
-    ('babbler', 'lower', [0.0, 0.0, 0.0]),
+    ('babbler', 'lower', [0.0, 0.0, 0.0]), ('babbler', 'samples_per_message', 0),
+    ('babbler', 'samples_max_delay', -0.1),
 ])
 def test_bad_parameters_stop_the_node_naming_the_parameter(ros_graph, node, name, value):
     from isl_ros.nodes.babbler import BabblerNode
